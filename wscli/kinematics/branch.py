@@ -1,0 +1,206 @@
+"""The home branch of one mechanism over its actuator box (DESIGN.md section 6).
+
+A real machine stays on the assembly mode connected to its home configuration. The atlas
+finds that mode on a grid of the actuator box by flood fill: starting from home, each node
+is reached by a checked continuation step (:func:`wscli.kinematics.triangle.track`) from a
+neighbour already on the branch. A node is on the home branch when a chain of steps that
+cross no fold and jump to no other mode connects it to home inside the box.
+
+Forward kinematics of a sample is then one checked step from its nearest node on the branch,
+predicted with the node's stored tangent dpsi/dq and corrected by Newton; samples that fail
+that step are retried from the other corners of their cell with finer steps, and flagged
+when none reaches them.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from wscli.kinematics.triangle import CircleFamily, newton, tangent, track
+from wscli.tolerances import TOL
+
+_CORNERS = np.array(list(itertools.product((0, 1), repeat=3)))  # (8, 3)
+_NEIGHBOURS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
+#: Samples per chunk: small enough that a chunk's arrays stay in cache.
+CHUNK = 16384
+#: Worker threads for large queries (NumPy releases the GIL inside its loops).
+THREADS = max(1, min(2, os.cpu_count() or 1))
+#: Corners of its cell a hard sample is tried from, nearest first.
+HARD_CORNERS = 4
+
+
+class HomeNotAssembled(ValueError):
+    """The home actuator values do not assemble on the chosen mode."""
+
+
+def symmetric_solution(family: CircleFamily, q: float, upper: bool):
+    """Unit vectors (c, s) of the symmetric pose at equal actuators q: every point at
+    rho = s / sqrt3. ``upper`` picks the point above the circle centre (the platform above
+    its base in the kernel's frame). Raises HomeNotAssembled when the circle cannot reach."""
+    circ = family.circles(np.full((3, 1), q))
+    rho = family.side / np.sqrt(3.0)
+    cr, R = circ.cr[0, 0], circ.R[0, 0]
+    h2 = R * R - (rho - cr) ** 2
+    if h2 <= 0.0:
+        raise HomeNotAssembled("the legs cannot reach the platform at the mean home value")
+    dz = np.sqrt(h2) if upper else -np.sqrt(h2)
+    return np.full((3, 1), (rho - cr) / R), np.full((3, 1), dz / R)
+
+
+class BranchAtlas:
+    """Home-branch solutions of one mechanism on a grid of its actuator box.
+
+    family : the mechanism's circle family
+    lower, upper : actuator limits (the same for the three legs)
+    home : (3,) home actuator values
+    upper_mode : which symmetric pose the home branch starts from (:func:`symmetric_solution`)
+    """
+
+    def __init__(self, family: CircleFamily, lower: float, upper: float, home: np.ndarray,
+                 upper_mode: bool, nodes: int = TOL.atlas_nodes):
+        self.family = family
+        self.lower, self.upper = float(lower), float(upper)
+        self.n = nodes
+        self.h = (self.upper - self.lower) / (nodes - 1)
+        self.axis = np.linspace(self.lower, self.upper, nodes)
+        self.home_q = np.asarray(home, dtype=float).reshape(3, 1)
+        self.home_cs, self.sign = self._home(upper_mode)
+        grid = np.stack(np.meshgrid(self.axis, self.axis, self.axis, indexing="ij"))
+        self.q = grid.reshape(3, -1)  # (3, n^3), node k at flat index (i n + j) n + l
+        self.c = np.full(self.q.shape, np.nan)
+        self.s = np.full(self.q.shape, np.nan)
+        self.ok = np.zeros(self.q.shape[1], dtype=bool)
+        self._flood()
+        G = np.full((3, 3, self.q.shape[1]), np.nan)
+        on = np.flatnonzero(self.ok)
+        G[:, :, on] = tangent(self.c[:, on], self.s[:, on], family.circles(self.q[:, on]))
+        # One row per node, [q, c, s, G], so a query gathers each node with one row read.
+        self._rows = np.ascontiguousarray(
+            np.concatenate([self.q, self.c, self.s, G.reshape(9, -1)]).T)
+        # Cells with at least one corner on the branch; a sample elsewhere is not on it.
+        ok = self.ok.reshape(nodes, nodes, nodes)
+        self._cell_ok = np.zeros((nodes - 1,) * 3, dtype=bool)
+        for di, dj, dk in _CORNERS:
+            self._cell_ok |= ok[di:nodes - 1 + di, dj:nodes - 1 + dj, dk:nodes - 1 + dk]
+
+    # -- construction ------------------------------------------------------------------
+
+    def _home(self, upper_mode: bool):
+        """Continue from the symmetric pose at the mean home value to the home values."""
+        q_mean = np.full((3, 1), float(self.home_q.mean()))
+        c, s = symmetric_solution(self.family, float(q_mean[0, 0]), upper_mode)
+        c, s, converged, det = newton(c, s, self.family.circles(q_mean), self.family.side)
+        if not converged[0] or det[0] == 0.0:
+            raise HomeNotAssembled("the symmetric home pose is singular")
+        sign = float(np.sign(det[0]))
+        c, s, ok = track(self.family, q_mean, (c, s), self.home_q, sign, steps=64)
+        if not ok[0]:
+            raise HomeNotAssembled(
+                "the home values are not connected to the symmetric home pose without a fold")
+        return (c, s), sign
+
+    def _flat(self, idx: np.ndarray) -> np.ndarray:
+        """Flat node numbers of grid indices idx : (3, M)."""
+        return (idx[0] * self.n + idx[1]) * self.n + idx[2]
+
+    def _flood(self) -> None:
+        n = self.n
+        start = np.clip(np.rint((self.home_q - self.lower) / self.h), 0, n - 1).astype(int)
+        k = self._flat(start)
+        c, s, ok = track(self.family, self.home_q, self.home_cs, self.q[:, k], self.sign,
+                         steps=16)
+        if not ok[0]:
+            raise HomeNotAssembled("no grid node next to home is on the home branch")
+        self.c[:, k], self.s[:, k], self.ok[k] = c, s, True
+        fresh = start
+        while fresh.shape[1]:
+            # Every not-yet-reached neighbour of a freshly reached node, paired with it.
+            src = np.repeat(fresh, len(_NEIGHBOURS), axis=1)
+            dst = src + np.tile(_NEIGHBOURS.T, fresh.shape[1])
+            inside = np.all((dst >= 0) & (dst < n), axis=0)
+            src, dst = src[:, inside], dst[:, inside]
+            fs, fd = self._flat(src), self._flat(dst)
+            todo = ~self.ok[fd]
+            src, dst, fs, fd = src[:, todo], dst[:, todo], fs[todo], fd[todo]
+            if fd.size == 0:
+                break
+            c, s, ok = track(self.family, self.q[:, fs], (self.c[:, fs], self.s[:, fs]),
+                             self.q[:, fd], self.sign, steps=2)
+            # A node reached from several neighbours keeps the first solution.
+            fd, first = np.unique(fd[ok], return_index=True)
+            self.c[:, fd], self.s[:, fd] = c[:, ok][:, first], s[:, ok][:, first]
+            self.ok[fd] = True
+            fresh = dst[:, ok][:, first]
+
+    # -- queries -----------------------------------------------------------------------
+
+    @property
+    def assembled_fraction(self) -> float:
+        """Share of grid nodes on the home branch."""
+        return float(self.ok.mean())
+
+    def solve(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Home-branch points for actuator sets q : (3, N) (leg-major).
+
+        returns (c, s, ok): unit vectors (3, N) of the points on their circles, NaN where
+        the sample does not assemble on the home branch, and ok (N,) bool
+        """
+        q = np.ascontiguousarray(q, dtype=float)
+        N = q.shape[1]
+        c, s = np.empty((3, N)), np.empty((3, N))
+        ok = np.empty(N, dtype=bool)
+        bounds = [(i, min(i + CHUNK, N)) for i in range(0, N, CHUNK)]
+
+        def work(b):
+            c[:, b[0]:b[1]], s[:, b[0]:b[1]], ok[b[0]:b[1]] = self._solve_chunk(q[:, b[0]:b[1]])
+
+        if len(bounds) > 1 and THREADS > 1:
+            with ThreadPoolExecutor(THREADS) as pool:
+                list(pool.map(work, bounds))
+        else:
+            for b in bounds:
+                work(b)
+        return c, s, ok
+
+    def _solve_chunk(self, q: np.ndarray):
+        node = np.clip(np.rint((q - self.lower) / self.h), 0, self.n - 1).astype(np.intp)
+        rows = self._rows[self._flat(node)].T
+        c, s, ok = track(self.family, rows[0:3], (rows[3:6], rows[6:9]), q, self.sign,
+                         steps=1, tangent0=rows[9:18].reshape(3, 3, -1), iterations=4)
+        if not ok.all():
+            bad = np.flatnonzero(~ok)
+            cell = np.clip(np.floor((q[:, bad] - self.lower) / self.h), 0, self.n - 2)
+            bad = bad[self._cell_ok[tuple(cell.astype(np.intp))]]
+            if bad.size:
+                c[:, bad], s[:, bad], ok[bad] = self._solve_hard(q[:, bad])
+        return c, s, ok
+
+    def _solve_hard(self, q: np.ndarray):
+        """Samples whose nearest node failed: try the nearest corners of their cell that are
+        on the branch, with two substeps (more for samples outside the box)."""
+        N = q.shape[1]
+        c, s = np.full((3, N), np.nan), np.full((3, N), np.nan)
+        ok = np.zeros(N, dtype=bool)
+        t = (q - self.lower) / self.h
+        cell = np.clip(np.floor(t), 0, self.n - 2).astype(np.intp)
+        corners = cell[:, None, :] + _CORNERS.T[:, :, None]  # (3, 8, N)
+        dist = np.linalg.norm(t[:, None, :] - corners, axis=0)  # (8, N) in cells
+        dist[~self.ok[self._flat(corners)]] = np.inf
+        order = np.argsort(dist, axis=0)
+        for rank in range(HARD_CORNERS):
+            pick = order[rank]
+            d = dist[pick, np.arange(N)]
+            idx = np.flatnonzero(~ok & np.isfinite(d))
+            if idx.size == 0:
+                break
+            k = self._flat(corners[:, pick[idx], idx])
+            steps = 2 * int(np.ceil(d[idx].max()))
+            ci, si, good = track(self.family, self.q[:, k], (self.c[:, k], self.s[:, k]),
+                                 q[:, idx], self.sign, steps=steps, iterations=6)
+            c[:, idx[good]], s[:, idx[good]] = ci[:, good], si[:, good]
+            ok[idx[good]] = True
+        return c, s, ok

@@ -1,0 +1,154 @@
+"""The whole (3-RRS)+(3-SPR) simulator: branch-tracked forward kinematics of each mechanism and
+of the S-PM by superposition (Eq. 4a, 5b), and all assembly modes of one configuration."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from wscli.geometry import Machine
+from wscli.kinematics.branch import BranchAtlas, HomeNotAssembled
+from wscli.kinematics.mechanisms import (
+    InnerFamily,
+    OuterFamily,
+    inner_constraint_residuals,
+    inner_pose,
+    outer_constraint_residuals,
+    outer_pose,
+)
+from wscli.kinematics.triangle import all_modes, points
+from wscli.tolerances import TOL
+
+
+@dataclass(frozen=True)
+class Poses:
+    """Platform poses of N samples; NaN where ``assembled`` is False.
+
+    o : (N, 3) origin [m]; R : (N, 3, 3) rotation; assembled : (N,) bool
+    residual : (N,) largest joint-constraint residual of the pose [m] (NaN where not assembled)
+    """
+
+    o: np.ndarray
+    R: np.ndarray
+    assembled: np.ndarray
+    residual: np.ndarray
+
+
+@dataclass(frozen=True)
+class TerminalPoses:
+    """Forward kinematics of the S-PM for N actuator sets (Eq. 4a, 5b).
+
+    o2, R : terminal platform {n21} in the base {n10}; outer : {n11} in {n10};
+    inner : {n21} in {n20}; assembled : both mechanisms on their home branch.
+    """
+
+    o2: np.ndarray
+    R: np.ndarray
+    outer: Poses
+    inner: Poses
+    assembled: np.ndarray
+
+
+def _flag(o, R, residual, ok):
+    """Poses with samples that fail ``ok`` or the constraint tolerance set to NaN."""
+    ok = ok & (residual <= TOL.constraint_m)
+    o = np.where(ok[:, None], o, np.nan)
+    R = np.where(ok[:, None, None], R, np.nan)
+    return Poses(o, R, ok, np.where(ok, residual, np.nan))
+
+
+class Simulator:
+    """Kinematics of one design. Building it finds the home branch of both mechanisms.
+
+    Raises HomeNotAssembled when the home actuator values do not assemble.
+    """
+
+    def __init__(self, machine: Machine):
+        self.machine = m = machine
+        self.outer_family = OuterFamily.of(m)
+        self.inner_family = InnerFamily.of(m)
+        try:
+            self.outer_atlas = BranchAtlas(self.outer_family, *m.theta_limits, m.home_theta,
+                                           upper_mode=True)
+        except HomeNotAssembled as exc:
+            raise HomeNotAssembled(f"outer 3-RRS: {exc}") from None
+        try:
+            # In {n21} the base joints sit above the platform exactly when it hangs below.
+            self.inner_atlas = BranchAtlas(self.inner_family, *m.r_limits, m.home_r,
+                                           upper_mode=(m.mounting == "below"))
+        except HomeNotAssembled as exc:
+            raise HomeNotAssembled(f"inner 3-SPR: {exc}") from None
+
+    # -- forward kinematics ------------------------------------------------------------
+
+    def outer_fk(self, theta: np.ndarray) -> Poses:
+        """{n11} in {n10} on the home branch. theta : (N, 3) actuated angles [rad]."""
+        theta = np.atleast_2d(np.asarray(theta, dtype=float))
+        c, s, ok = self.outer_atlas.solve(theta.T)
+        rho, z = points(c, s, self.outer_family.circles(theta.T))
+        o1, R1 = outer_pose(rho, z, self.machine.e1)
+        res = np.abs(outer_constraint_residuals(self.machine, theta, o1, R1)).max(axis=1)
+        return _flag(o1, R1, res, ok)
+
+    def inner_fk(self, r: np.ndarray) -> Poses:
+        """{n21} in {n20} on the home branch. r : (N, 3) leg lengths [m]."""
+        r = np.atleast_2d(np.asarray(r, dtype=float))
+        c, s, ok = self.inner_atlas.solve(r.T)
+        rho, z = points(c, s, self.inner_family.circles(r.T))
+        o2l, R2 = inner_pose(rho, z, self.machine.E2)
+        res = np.abs(inner_constraint_residuals(self.machine, r, o2l, R2)).max(axis=1)
+        return _flag(o2l, R2, res, ok)
+
+    def fk(self, q: np.ndarray) -> TerminalPoses:
+        """Terminal pose by superposition: R = R1 R2, o2 = o1 + R1 o2_local (Eq. 4a, 5b).
+
+        q : (N, 6) actuator sets (theta_1..3 [rad], r_1..3 [m])
+        """
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        outer, inner = self.outer_fk(q[:, :3]), self.inner_fk(q[:, 3:])
+        o2 = outer.o + np.einsum("nij,nj->ni", outer.R, inner.o)
+        R = outer.R @ inner.R
+        return TerminalPoses(o2, R, outer, inner, outer.assembled & inner.assembled)
+
+    @cached_property
+    def home(self) -> TerminalPoses:
+        """Forward kinematics at the home actuator values (one sample)."""
+        return self.fk(self.machine.home[None])
+
+    # -- diagnostics -------------------------------------------------------------------
+
+    def outer_modes(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, int | None]:
+        """All real assembly modes of the 3-RRS at one theta (3,) [rad].
+
+        returns (o1 (K, 3), R1 (K, 3, 3), index of the home-branch mode or None)
+        """
+        theta = np.asarray(theta, dtype=float).reshape(3, 1)
+        circ = self.outer_family.circles(theta)
+        psi = all_modes(circ, self.outer_family.side)
+        o, R = self._mode_poses(psi, circ, outer_pose, self.machine.e1)
+        return o, R, _matching(o, R, self.outer_fk(theta.T))
+
+    def inner_modes(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, int | None]:
+        """All real assembly modes of the 3-SPR at one r (3,) [m]; as :meth:`outer_modes`."""
+        r = np.asarray(r, dtype=float).reshape(3, 1)
+        circ = self.inner_family.circles(r)
+        psi = all_modes(circ, self.inner_family.side)
+        o, R = self._mode_poses(psi, circ, inner_pose, self.machine.E2)
+        return o, R, _matching(o, R, self.inner_fk(r.T))
+
+    @staticmethod
+    def _mode_poses(psi, circ, pose, radius):
+        wide = circ.take(np.zeros(len(psi), dtype=np.intp))
+        rho, z = points(np.cos(psi.T), np.sin(psi.T), wide)
+        return pose(rho, z, radius)
+
+
+def _matching(o: np.ndarray, R: np.ndarray, ref: Poses) -> int | None:
+    """Index of the pose in (o, R) equal to the single reference pose, if any."""
+    if not ref.assembled[0]:
+        return None
+    d = np.linalg.norm(o - ref.o[0], axis=1) + np.linalg.norm(R - ref.R[0], axis=(1, 2))
+    hits = np.flatnonzero(d < TOL.same_pose_m)
+    return int(hits[0]) if hits.size else None

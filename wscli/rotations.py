@@ -1,0 +1,64 @@
+"""Rotation matrices and XYX Euler angles (paper Eq. 3c), batched over a leading axis."""
+
+from __future__ import annotations
+
+import numpy as np
+
+# Below this |sin(beta)| the XYX angles alpha and lambda are not separable (beta = 0 is home).
+_GIMBAL_EPS = 1e-12
+
+
+def matrix_from_euler_xyx(angles: np.ndarray) -> np.ndarray:
+    """R = Rx(alpha) @ Ry(beta) @ Rx(lambda) (Eq. 3c).
+
+    angles : (..., 3) float, (alpha, beta, lambda) [rad]
+    returns : (..., 3, 3) float
+    """
+    angles = np.asarray(angles, dtype=float)
+    ca, cb, cl = np.cos(angles).T
+    sa, sb, sl = np.sin(angles).T
+    R = np.empty(angles.shape[:-1] + (3, 3))
+    R[..., 0, 0] = cb.T
+    R[..., 0, 1] = (sb * sl).T
+    R[..., 0, 2] = (sb * cl).T
+    R[..., 1, 0] = (sa * sb).T
+    R[..., 1, 1] = (ca * cl - sa * cb * sl).T
+    R[..., 1, 2] = (-ca * sl - sa * cb * cl).T
+    R[..., 2, 0] = (-ca * sb).T
+    R[..., 2, 1] = (sa * cl + ca * cb * sl).T
+    R[..., 2, 2] = (-sa * sl + ca * cb * cl).T
+    return R
+
+
+def euler_xyx_from_matrix(R: np.ndarray) -> np.ndarray:
+    """XYX angles of R with beta in [0, pi]; at beta = 0 or pi, lambda = 0 by convention.
+
+    R : (..., 3, 3) float
+    returns : (..., 3) float [rad]
+    """
+    R = np.asarray(R, dtype=float)
+    beta = np.arccos(np.clip(R[..., 0, 0], -1.0, 1.0))
+    regular = np.hypot(R[..., 1, 0], R[..., 2, 0]) > _GIMBAL_EPS
+    alpha = np.where(
+        regular, np.arctan2(R[..., 1, 0], -R[..., 2, 0]), np.arctan2(R[..., 2, 1], R[..., 1, 1])
+    )
+    lam = np.where(regular, np.arctan2(R[..., 0, 1], R[..., 0, 2]), 0.0)
+    return np.stack([alpha, beta, lam], axis=-1)
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """S(v) with S(v) @ h = v x h (Eq. 28). v : (..., 3) -> (..., 3, 3)."""
+    v = np.asarray(v, dtype=float)
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
+    return S
+
+
+def vee(S: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`skew` on the skew part of S. (..., 3, 3) -> (..., 3)."""
+    return 0.5 * np.stack(
+        [S[..., 2, 1] - S[..., 1, 2], S[..., 0, 2] - S[..., 2, 0], S[..., 1, 0] - S[..., 0, 1]],
+        axis=-1,
+    )

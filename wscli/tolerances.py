@@ -1,0 +1,32 @@
+"""Every numerical tolerance of wscli, in one frozen object."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    #: Newton stops when every |P_i - P_j|^2 - s^2 is below this times s^2 (relative).
+    residual_m2: float = 1e-14
+    newton_iterations: int = 12
+    #: A Newton step larger than this is damped to it [rad].
+    max_newton_step_rad: float = 0.5
+    #: A continuation substep is a jump when the corrector lands farther from the tangent
+    #: prediction than jump_ratio * |prediction step| + jump_floor_rad.
+    jump_ratio: float = 0.5
+    jump_floor_rad: float = 1e-6
+    #: Largest joint-constraint residual of a pose we return [m] (issue: 1e-10 m).
+    constraint_m: float = 1e-10
+    #: Two assembly modes closer than this in every psi are the same mode [rad].
+    same_mode_rad: float = 1e-6
+    #: Grid samples over psi_1 (or the line parameter) when enumerating all modes.
+    mode_samples: int = 4096
+    #: Nodes per actuator axis of the branch atlas.
+    atlas_nodes: int = 33
+    #: Two poses are the same when positions agree to this [m] and rotations to this.
+    same_pose_m: float = 1e-7
+    same_pose_rot: float = 1e-7
+
+
+TOL = Tolerances()
