@@ -31,7 +31,10 @@ def matrix_from_euler_xyx(angles: np.ndarray) -> np.ndarray:
 
 
 def euler_xyx_from_matrix(R: np.ndarray) -> np.ndarray:
-    """XYX angles of R with beta in [0, pi]; at beta = 0 or pi, lambda = 0 by convention.
+    """XYX angles of R, of the two sets (alpha, beta, lambda) and (alpha +- pi, -beta,
+    lambda +- pi) the one with the smaller |alpha| + |lambda|, so a pose near the level one
+    reads as small angles; where alpha and lambda are not separable (beta = 0 or pi),
+    lambda = 0.
 
     R : (..., 3, 3) float
     returns : (..., 3) float [rad]
@@ -43,7 +46,11 @@ def euler_xyx_from_matrix(R: np.ndarray) -> np.ndarray:
         regular, np.arctan2(R[..., 1, 0], -R[..., 2, 0]), np.arctan2(R[..., 2, 1], R[..., 1, 1])
     )
     lam = np.where(regular, np.arctan2(R[..., 0, 1], R[..., 0, 2]), 0.0)
-    return np.stack([alpha, beta, lam], axis=-1)
+    alt_alpha = alpha - np.copysign(np.pi, alpha)
+    alt_lam = lam - np.copysign(np.pi, lam)
+    flip = regular & (np.abs(alt_alpha) + np.abs(alt_lam) < np.abs(alpha) + np.abs(lam))
+    return np.stack([np.where(flip, alt_alpha, alpha), np.where(flip, -beta, beta),
+                     np.where(flip, alt_lam, lam)], axis=-1)
 
 
 def skew(v: np.ndarray) -> np.ndarray:

@@ -34,6 +34,10 @@ class IKUnsupported(WscliError):
     """The design is outside what the inverse kinematics solves."""
 
 
+class IKContinuum(WscliError):
+    """The pose is reached by a continuum of actuator sets: no finite list of solutions."""
+
+
 @dataclass(frozen=True)
 class IKSolution:
     """One inverse-kinematics solution: actuators and the outer platform pose it implies."""
@@ -57,9 +61,17 @@ def _lines(o2: np.ndarray, R: np.ndarray, e2: float):
     w = (R @ AXES.T).T  # inner revolute axes in {n10}
     d = np.cross(AXES, w)
     norm = np.linalg.norm(d, axis=1)
-    if np.any(norm < 1e-9):
-        raise IKUnsupported("an inner revolute axis is normal to its outer leg plane; "
-                            "the joint is not located by the pose")
+    flat = norm < 1e-9
+    if np.any(flat):
+        # Inner revolute plane parallel to the outer leg plane (R turns R_j into itself, as at
+        # the level pose): the joint lies in both planes only if they coincide, and then
+        # anywhere in them.
+        if np.all(np.abs(np.sum(AXES[flat] * B2[flat], axis=1)) < 1e-9):
+            raise IKContinuum(
+                "a continuum of actuator sets reaches this pose (a singular pose: with "
+                "E2 = e1 a level terminal platform can only sit on the z axis, and there "
+                "both mechanisms trade vertical motion)")
+        return None
     d = d / norm[:, None]
     p0 = np.empty((3, 3))
     for j in range(3):  # three 3x3 solves, not a loop over samples
@@ -157,7 +169,10 @@ def solve_ik(sim: Simulator, o2: np.ndarray, R: np.ndarray) -> list[IKSolution]:
     o2 = np.asarray(o2, dtype=float)
     R = np.asarray(R, dtype=float)
     side = SQRT3 * m.e1
-    p0, d, B2 = _lines(o2, R, m.e2)
+    lines = _lines(o2, R, m.e2)
+    if lines is None:
+        return []
+    p0, d, B2 = lines
     t = _candidates(p0, d, side, TOL.mode_samples)
     if len(t) == 0:
         return []

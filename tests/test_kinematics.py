@@ -1,0 +1,201 @@
+"""Forward kinematics and assembly modes: constraints, closed forms, branch, modes."""
+
+import numpy as np
+import pytest
+from conftest import machine, random_actuators
+
+from wscli.kinematics.mechanisms import (
+    inner_constraint_residuals,
+    outer_constraint_residuals,
+)
+from wscli.kinematics.simulator import Simulator
+from wscli.kinematics.triangle import (
+    cyclic_det,
+    jacobian_psi,
+    newton,
+    points,
+    residual,
+    track,
+)
+from wscli.rotations import euler_xyx_from_matrix
+
+
+def test_home_is_level_and_centred(sim):
+    h = sim.home
+    assert h.assembled[0]
+    for R in (h.R[0], h.outer.R[0], h.inner.R[0]):
+        np.testing.assert_allclose(R, np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(h.o2[0, :2], 0.0, atol=1e-12)
+    np.testing.assert_allclose(h.outer.o[0, :2], 0.0, atol=1e-12)
+    # Outer platform above the base, inner platform hanging below it (mounting: below).
+    assert h.outer.o[0, 2] > 0.0 and h.inner.o[0, 2] < 0.0
+
+
+def test_poses_satisfy_every_joint_constraint(sim):
+    q = random_actuators(sim.machine, 5000, seed=1)
+    res = sim.fk(q)
+    m = sim.machine
+    ok = res.assembled
+    assert ok.sum() > 1000
+    outer = outer_constraint_residuals(m, q[ok, :3], res.outer.o[ok], res.outer.R[ok])
+    inner = inner_constraint_residuals(m, q[ok, 3:], res.inner.o[ok], res.inner.R[ok])
+    assert np.abs(outer).max() < 1e-10
+    assert np.abs(inner).max() < 1e-10
+    for R in (res.outer.R[ok], res.inner.R[ok], res.R[ok]):
+        np.testing.assert_allclose(R @ np.swapaxes(R, 1, 2), np.broadcast_to(np.eye(3), R.shape),
+                                   atol=1e-12)
+        np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
+    # Flagged samples carry no pose.
+    assert np.all(np.isnan(res.o2[~ok]))
+
+
+def test_superposition(sim):
+    """Eq. 4a and 5b: R = R1 R2 and o2 = o1 + R1 o2_local."""
+    res = sim.fk(random_actuators(sim.machine, 300, seed=2))
+    ok = res.assembled
+    np.testing.assert_allclose(res.R[ok], res.outer.R[ok] @ res.inner.R[ok], atol=1e-14)
+    o2 = res.outer.o[ok] + np.einsum("nij,nj->ni", res.outer.R[ok], res.inner.o[ok])
+    np.testing.assert_allclose(res.o2[ok], o2, atol=1e-14)
+
+
+def test_outer_closed_form_relations(sim):
+    """Eq. 16a-16c, 17a and 18a-18b on the 3-RRS poses."""
+    m = sim.machine
+    res = sim.outer_fk(random_actuators(m, 3000, seed=3)[:, :3])
+    R, o = res.R[res.assembled], res.o[res.assembled]
+    np.testing.assert_allclose(R[:, 1, 0], R[:, 0, 1], atol=1e-12)
+    np.testing.assert_allclose(R[:, 2, 0], -R[:, 0, 2], atol=1e-12)
+    np.testing.assert_allclose(R[:, 2, 1], -R[:, 1, 2], atol=1e-12)
+    np.testing.assert_allclose(o[:, 0], -m.e1 * R[:, 0, 1], atol=1e-12)
+    np.testing.assert_allclose(o[:, 1], m.e1 * (R[:, 1, 1] - R[:, 0, 0]) / 2, atol=1e-12)
+    a, b, lam = euler_xyx_from_matrix(R).T
+    regular = np.abs(np.sin(b)) > 1e-6
+    np.testing.assert_allclose(a[regular], lam[regular], atol=1e-9)  # Eq. 17a
+    sa, ca, sb, cb = np.sin(a), np.cos(a), np.sin(b), np.cos(b)
+    np.testing.assert_allclose(o[:, 0], -m.e1 * sa * sb, atol=1e-12)  # Eq. 18a
+    np.testing.assert_allclose(o[:, 1], m.e1 * (ca**2 - sa**2 * cb - cb) / 2, atol=1e-12)
+
+
+def test_inner_closed_form_relations(sim):
+    """Eq. 19a and 20 on the 3-SPR poses in {n20}, and the inverse-pose form of DESIGN.md s.4."""
+    m = sim.machine
+    res = sim.inner_fk(random_actuators(m, 3000, seed=4)[:, 3:])
+    R, o = res.R[res.assembled], res.o[res.assembled]
+    np.testing.assert_allclose(R[:, 1, 0], R[:, 0, 1], atol=1e-12)
+    np.testing.assert_allclose(R[:, 2, 0], -R[:, 0, 2], atol=1e-12)
+    np.testing.assert_allclose(R[:, 2, 1], -R[:, 1, 2], atol=1e-12)
+    a, b, _ = euler_xyx_from_matrix(R).T
+    sa, ca, sb, cb = np.sin(a), np.cos(a), np.sin(b), np.cos(b)
+    D = 2 * (-sa**2 + ca**2 * cb)
+    Z = o[:, 2]
+    X = (m.E2 * sa * sb * (3 * (ca**2 - sa**2 * cb) - cb) + 2 * Z * sb * ca) / D
+    Y = (m.E2 * cb * (cb - ca**2 + sa**2 * cb) - 2 * m.E2 * sa**2 * sb**2
+         - 2 * Z * ca * sa * (1 + cb)) / D
+    np.testing.assert_allclose(o[:, 0], X, atol=1e-10)
+    np.testing.assert_allclose(o[:, 1], Y, atol=1e-10)
+    Rt = np.swapaxes(R, 1, 2)
+    o_inv = -np.einsum("nij,nj->ni", Rt, o)
+    np.testing.assert_allclose(o_inv[:, 0], -m.E2 * Rt[:, 0, 1], atol=1e-12)
+    np.testing.assert_allclose(o_inv[:, 1], m.E2 * (Rt[:, 1, 1] - Rt[:, 0, 0]) / 2, atol=1e-12)
+
+
+def test_vectorised_equals_single_sample(sim):
+    q = random_actuators(sim.machine, 40, seed=5)
+    batch = sim.fk(q)
+    for k in range(len(q)):
+        one = sim.fk(q[k])
+        assert one.assembled[0] == batch.assembled[k]
+        if one.assembled[0]:
+            np.testing.assert_allclose(one.o2[0], batch.o2[k], atol=1e-13)
+            np.testing.assert_allclose(one.R[0], batch.R[k], atol=1e-13)
+
+
+def test_paper_box_assembles_and_long_links_box_does_not(sims):
+    q = random_actuators(sims["paper"].machine, 20000, seed=6)
+    assert sims["paper"].fk(q).assembled.all()
+    assert sims["paper"].outer_atlas.assembled_fraction == 1.0
+    ll = sims["long-links"]
+    frac = ll.outer_fk(random_actuators(ll.machine, 20000, seed=6)[:, :3]).assembled.mean()
+    assert 0.3 < frac < 0.9
+    assert ll.inner_atlas.assembled_fraction == 1.0
+
+
+@pytest.mark.parametrize("which", ["outer", "inner"])
+def test_all_modes_include_every_root_newton_finds(sim, which):
+    """all_modes against Newton from many random starts: every root found is listed."""
+    m = sim.machine
+    rng = np.random.default_rng(7)
+    q = random_actuators(m, 3, seed=8)
+    for k in range(3):
+        if which == "outer":
+            family, qk = sim.outer_family, q[k, :3]
+            o, R, home = sim.outer_modes(qk)
+            fk = sim.outer_fk(qk)
+        else:
+            family, qk = sim.inner_family, q[k, 3:]
+            o, R, home = sim.inner_modes(qk)
+            fk = sim.inner_fk(qk)
+        assert len(o) <= 16
+        if fk.assembled[0]:
+            assert home is not None  # the home-branch pose is one of the modes
+        starts = rng.uniform(0, 2 * np.pi, size=(3, 3000))
+        circ = family.circles(np.repeat(qk[:, None], 3000, axis=1))
+        c, s, conv, _ = newton(np.cos(starts), np.sin(starts), circ, family.side, 40)
+        rho, z = points(c[:, conv], s[:, conv], circ.take(np.flatnonzero(conv)))
+        assert np.abs(residual(rho, z, family.side)).max() < 1e-12
+        psi_modes = np.arctan2(*_mode_cs(sim, which, qk))
+        psi_found = np.arctan2(s[:, conv], c[:, conv]).T
+        for p in psi_found:
+            gap = np.abs((psi_modes - p + np.pi) % (2 * np.pi) - np.pi).max(axis=1).min()
+            assert gap < 1e-6
+
+
+def _mode_cs(sim, which, qk):
+    from wscli.kinematics.triangle import all_modes
+
+    family = sim.outer_family if which == "outer" else sim.inner_family
+    psi = all_modes(family.circles(qk.reshape(3, 1)), family.side)
+    return np.sin(psi), np.cos(psi)
+
+
+def test_home_has_the_expected_number_of_modes(sims):
+    """At the symmetric home each leg's circle meets its partners twice or not at all; the
+    paper design has 8 real 3-RRS modes and 16 real 3-SPR modes there."""
+    sim = sims["paper"]
+    assert len(sim.outer_modes(sim.machine.home_theta)[0]) == 8
+    assert len(sim.inner_modes(sim.machine.home_r)[0]) == 16
+
+
+def test_no_jump_across_the_fold():
+    """Long-links: walk from home straight into the part of the box beyond the fold. Every
+    pose returned is on the home branch (det sign of home, tiny residual) and varies
+    continuously; past the fold the samples are flagged, not given another mode's pose."""
+    sim = Simulator(machine("long-links"))
+    m = sim.machine
+    lo, hi = m.theta_limits
+    end = np.array([lo, lo, hi])  # a tilting corner, cut off by the fold
+    t = np.linspace(0.0, 1.0, 4001)[:, None]
+    theta = m.home_theta + t * (end - m.home_theta)
+    res = sim.outer_fk(theta)
+    ok = res.assembled
+    assert ok[0] and not ok[-1]
+    last = np.flatnonzero(ok)[-1]
+    assert ok[: last + 1].all()  # one connected run from home up to the fold
+    # The same poses by fine continuation along the walk itself (the home branch by
+    # definition): the atlas answer must be that one, not another mode's.
+    atlas = sim.outer_atlas
+    path_c, path_s, path_ok = track(sim.outer_family, np.repeat(atlas.home_q, len(t), axis=1),
+                                    (np.repeat(atlas.home_cs[0], len(t), axis=1),
+                                     np.repeat(atlas.home_cs[1], len(t), axis=1)),
+                                    theta.T, atlas.sign, steps=400)
+    assert path_ok[ok].all()
+    c, s, _ = sim.outer_atlas.solve(theta[ok].T)
+    np.testing.assert_allclose(c, path_c[:, ok], atol=1e-9)
+    np.testing.assert_allclose(s, path_s[:, ok], atol=1e-9)
+    circ = sim.outer_family.circles(theta[ok].T)
+    rho, z = points(c, s, circ)
+    det = cyclic_det(*jacobian_psi(c, s, circ, rho, z))
+    assert np.all(np.sign(det) == sim.outer_atlas.sign)
+    # The determinant falls towards zero as the walk nears the fold: this is a fold, not a
+    # limit of the method.
+    assert abs(det[-1]) < 0.05 * abs(det[0])

@@ -1,0 +1,46 @@
+import numpy as np
+
+from wscli.rotations import euler_xyx_from_matrix, matrix_from_euler_xyx, skew, vee
+
+
+def _rx(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _ry(b):
+    c, s = np.cos(b), np.sin(b)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def test_matrix_is_rx_ry_rx():
+    rng = np.random.default_rng(10)
+    for a, b, lam in rng.uniform(-np.pi, np.pi, size=(20, 3)):
+        expected = _rx(a) @ _ry(b) @ _rx(lam)
+        np.testing.assert_allclose(matrix_from_euler_xyx([a, b, lam]), expected, atol=1e-14)
+
+
+def test_angles_round_trip_through_the_matrix():
+    rng = np.random.default_rng(11)
+    angles = rng.uniform(-np.pi, np.pi, size=(500, 3))
+    R = matrix_from_euler_xyx(angles)
+    back = euler_xyx_from_matrix(R)
+    np.testing.assert_allclose(matrix_from_euler_xyx(back), R, atol=1e-12)
+    # Small tilts come back as small angles, not as their (alpha + pi, -beta, lambda + pi) twin.
+    small = rng.uniform(-0.3, 0.3, size=(100, 3))
+    np.testing.assert_allclose(euler_xyx_from_matrix(matrix_from_euler_xyx(small)), small,
+                               atol=1e-10)
+
+
+def test_gimbal_lock_at_home():
+    R = matrix_from_euler_xyx([0.4, 0.0, 0.3])
+    a, b, lam = euler_xyx_from_matrix(R)
+    assert b == 0.0 and lam == 0.0
+    np.testing.assert_allclose(a, 0.7, atol=1e-12)
+
+
+def test_skew_vee():
+    rng = np.random.default_rng(12)
+    v, h = rng.normal(size=(2, 10, 3))
+    np.testing.assert_allclose(skew(v) @ h[..., None], np.cross(v, h)[..., None], atol=1e-14)
+    np.testing.assert_allclose(vee(skew(v)), v)

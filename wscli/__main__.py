@@ -1,0 +1,3 @@
+from wscli.cli import main
+
+main()

@@ -1,0 +1,261 @@
+"""The ``wscli`` command line: parses, calls and prints; the work lives in the modules.
+
+Exit codes: 0 success, 1 no result (a pose that does not assemble or is unreachable, a
+numerical failure), 2 bad input (config file or command-line value).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from wscli import __version__
+from wscli.config import load_design
+from wscli.errors import EXIT_NO_RESULT, ConfigError, UsageError, WscliError
+from wscli.geometry import Machine
+from wscli.kinematics.branch import HomeNotAssembled
+from wscli.kinematics.ik import IKContinuum, solve_ik
+from wscli.kinematics.simulator import Simulator
+from wscli.rotations import euler_xyx_from_matrix, matrix_from_euler_xyx
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="Workspace analysis of the (3-RRS)+(3-SPR) serial-parallel motion simulator.\n\n"
+    "Example: wscli check configs/paper.yaml",
+)
+
+ConfigArg = Annotated[
+    Path | None,
+    typer.Argument(help="Design file (YAML). Default: the bundled paper design.",
+                   show_default=False),
+]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object and nothing else.")]
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"wscli {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Show the version and exit.")] = False,
+) -> None:
+    """Workspace analysis of the (3-RRS)+(3-SPR) serial-parallel motion simulator."""
+
+
+def _guarded(command):
+    """Turn wscli errors into one line on stderr and an exit code; no traceback."""
+
+    @functools.wraps(command)
+    def wrapper(*args, **kwargs):
+        try:
+            return command(*args, **kwargs)
+        except WscliError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(exc.exit_code) from None
+        except (typer.Exit, typer.Abort):
+            raise
+        except Exception as exc:  # an unexpected failure: still one line unless debugging
+            if os.environ.get("WSCLI_DEBUG"):
+                raise
+            typer.echo(f"error: internal failure: {type(exc).__name__}: {exc} "
+                       "(set WSCLI_DEBUG=1 for a traceback)", err=True)
+            raise typer.Exit(EXIT_NO_RESULT) from None
+
+    return wrapper
+
+
+def _simulator(config: Path | None) -> Simulator:
+    design = load_design(config)
+    try:
+        return Simulator(Machine.from_design(design))
+    except HomeNotAssembled as exc:
+        raise ConfigError(str(config) if config else "<bundled paper.yaml>", "home",
+                          f"does not assemble: {exc}") from None
+
+
+def _numbers(text: str, option: str, count: int = 3) -> np.ndarray:
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        values = np.array([float(p) for p in parts])
+    except ValueError:
+        raise UsageError(f"{option}: expected {count} comma-separated numbers, got {text!r}"
+                         ) from None
+    if len(values) != count:
+        raise UsageError(f"{option}: expected {count} comma-separated numbers, got {len(values)}")
+    if not np.all(np.isfinite(values)):
+        raise UsageError(f"{option}: values must be finite, got {text!r}")
+    return values
+
+
+def _within(values: np.ndarray, lo: float, hi: float, option: str, scale: float = 1.0) -> None:
+    for j, v in enumerate(values):
+        if not lo - 1e-12 <= v <= hi + 1e-12:
+            raise UsageError(f"{option}: value {j + 1} = {v * scale:g} is outside the actuator "
+                             f"limits [{lo * scale:g}, {hi * scale:g}]")
+
+
+def _fmt(v) -> str:
+    return "(" + ", ".join(f"{x:+.6f}" for x in np.ravel(v)) + ")"
+
+
+def _emit_json(obj: dict) -> None:
+    sys.stdout.write(json.dumps(obj) + "\n")
+
+
+@app.command()
+@_guarded
+def check(config: ConfigArg = None) -> None:
+    """Validate a design and print its summary and home pose.
+
+    Example: wscli check configs/long-links.yaml
+    """
+    sim = _simulator(config)
+    m, home = sim.machine, sim.home
+    deg = np.rad2deg
+    typer.echo(f"design {m.name}: valid")
+    typer.echo(f"  base E1 = {m.E1:.6f} m   outer platform e1 = {m.e1:.6f} m   "
+               f"inner base E2 = {m.E2:.6f} m   inner platform e2 = {m.e2:.6f} m")
+    typer.echo(f"  RRS links d1 = {m.d1:.6f} m, d2 = {m.d2:.6f} m   inner mechanism mounted "
+               f"{m.mounting} the outer platform")
+    typer.echo(f"  limits theta [{deg(m.theta_limits[0]):g}, {deg(m.theta_limits[1]):g}] deg,"
+               f" r [{m.r_limits[0]:g}, {m.r_limits[1]:g}] m")
+    typer.echo(f"  home actuators theta = {_fmt(deg(m.home_theta))} deg, r = {_fmt(m.home_r)} m")
+    typer.echo("home pose (XYX Euler angles in degrees):")
+    typer.echo(f"  outer platform o1 = {_fmt(home.outer.o[0])} m   "
+               f"angles {_fmt(deg(euler_xyx_from_matrix(home.outer.R[0])))}")
+    typer.echo(f"  inner platform in {{n20}} = {_fmt(home.inner.o[0])} m   "
+               f"angles {_fmt(deg(euler_xyx_from_matrix(home.inner.R[0])))}")
+    typer.echo(f"  terminal o2 = {_fmt(home.o2[0])} m   "
+               f"angles {_fmt(deg(euler_xyx_from_matrix(home.R[0])))}")
+    typer.echo(f"  share of actuator grid on the home branch: outer "
+               f"{sim.outer_atlas.assembled_fraction:.1%}, inner "
+               f"{sim.inner_atlas.assembled_fraction:.1%}")
+
+
+@app.command()
+@_guarded
+def fk(
+    config: ConfigArg = None,
+    theta_deg: Annotated[str, typer.Option("--theta-deg", help="T1,T2,T3 actuated angles [deg]")]
+    = ...,
+    r: Annotated[str, typer.Option("--r", help="R1,R2,R3 inner leg lengths [m]")] = ...,
+    as_json: JsonOpt = False,
+) -> None:
+    """Forward kinematics on the home branch: terminal pose from the six actuators.
+
+    Example: wscli fk configs/paper.yaml --theta-deg 100,110,120 --r 1.1,1.2,1.3 --json
+    """
+    theta = np.deg2rad(_numbers(theta_deg, "--theta-deg"))
+    lengths = _numbers(r, "--r")
+    sim = _simulator(config)
+    m = sim.machine
+    _within(theta, *m.theta_limits, "--theta-deg", scale=180.0 / np.pi)
+    _within(lengths, *m.r_limits, "--r")
+    res = sim.fk(np.concatenate([theta, lengths])[None])
+    ok = bool(res.assembled[0])
+    reason = None
+    if not ok:
+        which = [name for name, p in (("outer 3-RRS", res.outer), ("inner 3-SPR", res.inner))
+                 if not p.assembled[0]]
+        reason = f"does not assemble on the home branch ({' and '.join(which)})"
+    if as_json:
+        def lst(x):
+            return np.asarray(x).tolist() if ok else None
+
+        out = {"assembled": ok, "o1": lst(res.outer.o[0]), "R1": lst(res.outer.R[0]),
+               "o2": lst(res.o2[0]), "R": lst(res.R[0]),
+               "euler_xyx_deg": lst(np.rad2deg(euler_xyx_from_matrix(res.R[0])))}
+        if reason:
+            out["reason"] = reason
+        _emit_json(out)
+    elif ok:
+        typer.echo(f"terminal o2 = {_fmt(res.o2[0])} m")
+        typer.echo(f"terminal XYX angles = {_fmt(np.rad2deg(euler_xyx_from_matrix(res.R[0])))}"
+                   " deg")
+        typer.echo(f"outer platform o1 = {_fmt(res.outer.o[0])} m")
+        typer.echo(f"largest joint-constraint residual: "
+                   f"{max(res.outer.residual[0], res.inner.residual[0]):.1e} m")
+    else:
+        typer.echo(f"error: {reason}", err=True)
+    if not ok:
+        raise typer.Exit(EXIT_NO_RESULT)
+
+
+@app.command()
+@_guarded
+def ik(
+    config: ConfigArg = None,
+    position: Annotated[str, typer.Option("--position", help="X,Y,Z of o2 in {n10} [m]")] = ...,
+    euler_xyx_deg: Annotated[str, typer.Option("--euler-xyx-deg",
+                                               help="A,B,L XYX Euler angles [deg]")] = ...,
+    as_json: JsonOpt = False,
+) -> None:
+    """Inverse kinematics: every actuator set that reaches a terminal pose, home branch first.
+
+    Exit code 1 when no solution is on the home branch within the actuator limits.
+    Example: wscli ik --position -0.19,0.16,0.45 --euler-xyx-deg 5.8,10.2,2.6
+    """
+    o2 = _numbers(position, "--position")
+    R = matrix_from_euler_xyx(np.deg2rad(_numbers(euler_xyx_deg, "--euler-xyx-deg")))
+    sim = _simulator(config)
+    m = sim.machine
+    reason = None
+    try:
+        sols = solve_ik(sim, o2, R)
+    except IKContinuum as exc:
+        sols, reason = [], str(exc)
+    usable = [s for s in sols if s.home_branch and s.within_limits]
+    if reason is None and not sols:
+        reason = "no solution: no set of leg positions reaches this pose"
+    elif reason is None and not usable:
+        reason = "no solution on the home branch within the actuator limits"
+        worst = _nearest_violation(m, sols[0])
+        if worst:
+            reason += f" (nearest: {worst})"
+    if as_json:
+        out = {"solutions": [
+            {"theta_deg": np.rad2deg(s.theta).tolist(), "r": s.r.tolist(),
+             "within_limits": s.within_limits, "home_branch": s.home_branch,
+             "o1": s.o1.tolist(), "R1": s.R1.tolist()} for s in sols]}
+        if reason:
+            out["reason"] = reason
+        _emit_json(out)
+    else:
+        if reason:
+            typer.echo(f"error: {reason}", err=True)
+        for k, s in enumerate(sols):
+            flags = ", ".join(f for f, on in (("home branch", s.home_branch),
+                                              ("within limits", s.within_limits)) if on)
+            typer.echo(f"solution {k + 1}: theta = {_fmt(np.rad2deg(s.theta))} deg, "
+                       f"r = {_fmt(s.r)} m" + (f"  [{flags}]" if flags else ""))
+    if reason:
+        raise typer.Exit(EXIT_NO_RESULT)
+
+
+def _nearest_violation(m: Machine, s) -> str | None:
+    """The actuator of a solution that is farthest outside its limits, in words."""
+    names = [f"theta_{j + 1}" for j in range(3)] + [f"r_{j + 1}" for j in range(3)]
+    scale = np.array([180.0 / np.pi] * 3 + [1.0] * 3)
+    over = np.maximum(m.lower - s.q, s.q - m.upper) * scale
+    k = int(np.argmax(over))
+    if over[k] <= 0:
+        return None
+    unit = "deg" if k < 3 else "m"
+    lim = (m.lower if s.q[k] < m.lower[k] else m.upper)[k] * scale[k]
+    return f"{names[k]} = {s.q[k] * scale[k]:.4g} {unit} beyond its limit {lim:g} {unit}"
+
+
+def main() -> None:
+    app()

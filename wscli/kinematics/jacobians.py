@@ -1,0 +1,152 @@
+"""Jacobians of each mechanism and of the S-PM (paper Section 4, Eq. 22-32; DESIGN.md s. 5).
+
+Twists are (v, omega): v the velocity of the platform origin, omega the angular velocity, both
+in the frame the pose is given in. For each mechanism, differentiating its joint constraints
+gives ``Phi_x t = Phi_q qdot`` on the three actuation rows and ``Phi_x t = 0`` on the three
+constraint rows:
+
+* 3-RRS, actuation (Eq. 26a): ``d2_j . (v + omega x e_j) = (dC_j/dtheta_j . d2_j) thetadot_j``,
+  with d2_j = B_1j - C_1j and e_j = B_1j - o1; constraint (Eq. 22): a force along R_j
+  through B_1j, ``R_j . (v + omega x e_j) = 0``.
+* 3-SPR, actuation (Eq. 27b): ``delta_j . (v + omega x e_j) = rdot_j``, delta_j the unit leg
+  vector and e_j = B_2j - o2; constraint (Eq. 24): a force along the revolute axis R2 R_j
+  through the spherical joint A_2j.
+
+``Phi_q`` singular (a zero on its diagonal: an RRS leg stretched or folded) is an inverse,
+type I singularity; ``Phi_x`` singular is a direct, type II or constraint singularity.
+The S-PM's inverse Jacobian (Eq. 32) splits the terminal twist into an outer twist, which
+satisfies the outer constraints, and an inner relative twist, which satisfies the inner ones;
+that split fails, even with neither module singular, where the two 3-D motion spaces become
+dependent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from wscli.geometry import AXES, RADIAL, Z_AXIS, Machine
+from wscli.kinematics.mechanisms import elbow_points
+from wscli.rotations import skew
+
+
+@dataclass(frozen=True)
+class MechanismJacobians:
+    """Phi_x : (N, 6, 6), rows = 3 actuation then 3 constraint; Phi_q : (N, 3) its diagonal."""
+
+    Phi_x: np.ndarray
+    Phi_q: np.ndarray
+
+
+def _rows(direction: np.ndarray, arm: np.ndarray) -> np.ndarray:
+    """Rows [f, arm x f] of a force f acting at arm from the origin. (N, 3, 3) x2 -> (N, 3, 6)."""
+    return np.concatenate([direction, np.cross(arm, direction)], axis=-1)
+
+
+def outer_jacobians(m: Machine, theta: np.ndarray, o1: np.ndarray, R1: np.ndarray):
+    """Constraint Jacobians of the 3-RRS at N poses (Eq. 22, 26a). Twist of {n11} at o1."""
+    e = m.e1 * np.einsum("nik,jk->nji", R1, RADIAL)  # B_1j - o1
+    d2 = o1[:, None, :] + e - elbow_points(m, theta)
+    st, ct = np.sin(theta), np.cos(theta)
+    dC = m.d1 * (st[..., None] * RADIAL + ct[..., None] * Z_AXIS)  # dC_1j / dtheta_j
+    Phi_x = np.concatenate([_rows(d2, e), _rows(np.broadcast_to(AXES, e.shape), e)], axis=1)
+    return MechanismJacobians(Phi_x, np.sum(dC * d2, axis=-1))
+
+
+def inner_jacobians(m: Machine, r: np.ndarray, o2l: np.ndarray, R2: np.ndarray):
+    """Constraint Jacobians of the 3-SPR at N poses in {n20} (Eq. 24, 27b). Twist at o2."""
+    e = m.e2 * np.einsum("nik,jk->nji", R2, RADIAL)  # B_2j - o2
+    leg = o2l[:, None, :] + e - m.E2 * RADIAL  # B_2j - A_2j
+    delta = leg / np.linalg.norm(leg, axis=-1, keepdims=True)
+    w = np.einsum("nik,jk->nji", R2, AXES)
+    arm_A = m.E2 * RADIAL - o2l[:, None, :]  # A_2j - o2
+    Phi_x = np.concatenate([_rows(delta, e), _rows(w, arm_A)], axis=1)
+    return MechanismJacobians(Phi_x, np.ones(np.shape(r)))
+
+
+def _in_base(jac: MechanismJacobians, R1: np.ndarray) -> np.ndarray:
+    """Inner rows for twists expressed in {n10}: rotate both halves of each row by R1."""
+    f, moment = jac.Phi_x[..., :3], jac.Phi_x[..., 3:]
+    return np.concatenate([f @ np.swapaxes(R1, 1, 2), moment @ np.swapaxes(R1, 1, 2)], axis=-1)
+
+
+@dataclass(frozen=True)
+class SPMJacobian:
+    """The S-PM inverse Jacobian and what it is built from, for N poses.
+
+    J : (N, 6, 6), qdot = J t2 with t2 the terminal twist at o2 in {n10} (Eq. 32)
+    K : (N, 6, 6), the split matrix [outer constraints; inner constraints carried to o2]
+    outer, inner : per-mechanism Jacobians (inner in {n20})
+    """
+
+    J: np.ndarray
+    K: np.ndarray
+    outer: MechanismJacobians
+    inner: MechanismJacobians
+
+
+def spm_jacobian(m: Machine, q: np.ndarray, o1, R1, o2l, R2) -> SPMJacobian:
+    """Inverse Jacobian of the S-PM (Eq. 29-32) from the poses of both mechanisms.
+
+    t2 = Ad t1 + t_rel: the outer twist t1 (at o1) carried to o2 plus the inner relative twist.
+    J_beta1 t1 = 0 and J_beta2 t_rel = 0 give K t1 = [0; J_beta2 t2]; then
+    thetadot = Phi_q1^-1 A1 t1 and rdot = A2 t_rel.
+    """
+    outer = outer_jacobians(m, q[:, :3], o1, R1)
+    inner = inner_jacobians(m, q[:, 3:], o2l, R2)
+    inner_b = _in_base(inner, R1)  # rows for twists in {n10} at o2
+    arm = np.einsum("nij,nj->ni", R1, o2l)  # o2 - o1
+    N = len(q)
+    Ad = np.tile(np.eye(6), (N, 1, 1))
+    Ad[:, :3, 3:] = -skew(arm)
+    K = np.concatenate([outer.Phi_x[:, 3:], inner_b[:, 3:] @ Ad], axis=1)
+    rhs = np.concatenate([np.zeros((N, 3, 6)), inner_b[:, 3:]], axis=1)
+    # Where K is singular (the home pose is: both modules translate along z there and
+    # neither can yaw) the split does not exist and J is NaN.
+    split = np.linalg.cond(K) < 1e12
+    K_safe = np.where(split[:, None, None], K, np.eye(6))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        T1 = np.linalg.solve(K_safe, rhs)  # t1 = T1 t2
+        J_theta = (outer.Phi_x[:, :3] @ T1) / outer.Phi_q[..., None]
+    J_r = inner_b[:, :3] @ (np.eye(6) - Ad @ T1)
+    J = np.where(split[:, None, None], np.concatenate([J_theta, J_r], axis=1), np.nan)
+    return SPMJacobian(J, K, outer, inner)
+
+
+def inverse_conditioning(reciprocal: np.ndarray, length: float) -> np.ndarray:
+    """1/kappa of Phi_x-like matrices made dimensionless: moment columns divided by a
+    characteristic length, rows normalised. 0 at a singularity, 1 at best. (N, 6, 6) -> (N,)."""
+    A = np.array(reciprocal, dtype=float)
+    A[..., 3:] /= length
+    A /= np.linalg.norm(A, axis=-1, keepdims=True)
+    sv = np.linalg.svd(A, compute_uv=False)
+    return sv[..., -1] / sv[..., 0]
+
+
+@dataclass(frozen=True)
+class Singularity:
+    """Singularity indicators in [0, 1], each zero exactly at its kind of singularity. (N,) each.
+
+    outer_inverse : type I of the 3-RRS, min_j |sin| of the angle between d1 and d2
+    outer_direct : type II/constraint of the 3-RRS, 1/kappa of its dimensionless Phi_x
+    inner_direct : type II/constraint of the 3-SPR, likewise (a 3-SPR with r > 0 has no
+        type I singularity: its Phi_q is the identity)
+    coupling : the split of the terminal twist, 1/kappa of the dimensionless K
+    """
+
+    outer_inverse: np.ndarray
+    outer_direct: np.ndarray
+    inner_direct: np.ndarray
+    coupling: np.ndarray
+
+
+def singularity(m: Machine, jac: SPMJacobian, length: float) -> Singularity:
+    """Indicators from an :class:`SPMJacobian`; ``length`` makes moments comparable [m]."""
+    outer_inverse = np.min(np.abs(jac.outer.Phi_q), axis=1) / (m.d1 * m.d2)
+    return Singularity(
+        outer_inverse=outer_inverse,
+        outer_direct=inverse_conditioning(jac.outer.Phi_x, length),
+        inner_direct=inverse_conditioning(jac.inner.Phi_x, length),
+        coupling=inverse_conditioning(jac.K, length),
+    )
