@@ -131,6 +131,10 @@ def _first_error(exc: ValidationError) -> tuple[str, str]:
         return ".".join([*loc, ctx_error.field]), ctx_error.message
     field = ".".join(loc) or "(top level)"
     kind = err["type"]
+    if kind in ("missing", "too_long") and err["loc"] and isinstance(err["loc"][-1], int):
+        return ".".join(loc[:-1]), "wrong number of values"
+    if kind == "too_long":
+        return field, "wrong number of values"
     if kind == "missing":
         return field, "missing required field"
     if kind == "extra_forbidden":

@@ -104,7 +104,8 @@ def spm_jacobian(m: Machine, q: np.ndarray, o1, R1, o2l, R2) -> SPMJacobian:
     rhs = np.concatenate([np.zeros((N, 3, 6)), inner_b[:, 3:]], axis=1)
     # Where K is singular (the home pose is: both modules translate along z there and
     # neither can yaw) the split does not exist and J is NaN.
-    split = np.linalg.cond(K) < 1e12
+    split = np.isfinite(K).all(axis=(1, 2))
+    split[split] = np.linalg.cond(K[split]) < 1e12
     K_safe = np.where(split[:, None, None], K, np.eye(6))
     with np.errstate(divide="ignore", invalid="ignore"):
         T1 = np.linalg.solve(K_safe, rhs)  # t1 = T1 t2
@@ -120,8 +121,11 @@ def inverse_conditioning(reciprocal: np.ndarray, length: float) -> np.ndarray:
     A = np.array(reciprocal, dtype=float)
     A[..., 3:] /= length
     A /= np.linalg.norm(A, axis=-1, keepdims=True)
-    sv = np.linalg.svd(A, compute_uv=False)
-    return sv[..., -1] / sv[..., 0]
+    out = np.full(A.shape[:-2], np.nan)
+    finite = np.isfinite(A).all(axis=(-2, -1))  # samples that do not assemble stay NaN
+    sv = np.linalg.svd(A[finite], compute_uv=False)
+    out[finite] = sv[..., -1] / sv[..., 0]
+    return out
 
 
 @dataclass(frozen=True)

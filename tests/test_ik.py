@@ -1,0 +1,68 @@
+"""Inverse kinematics: round trips with the forward kinematics, the paper's example, limits."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import machine, random_actuators
+
+from wscli.kinematics.ik import IKContinuum, IKUnsupported, solve_ik
+from wscli.kinematics.simulator import Simulator
+from wscli.rotations import matrix_from_euler_xyx
+
+
+def test_ik_of_fk_recovers_the_actuators(sim):
+    q = random_actuators(sim.machine, 40, seed=30)
+    res = sim.fk(q)
+    for k in np.flatnonzero(res.assembled):
+        sols = solve_ik(sim, res.o2[k], res.R[k])
+        assert len(sols) <= 8
+        assert sols[0].home_branch and sols[0].within_limits
+        np.testing.assert_allclose(sols[0].q, q[k], atol=1e-9)
+        np.testing.assert_allclose(sols[0].o1, res.outer.o[k], atol=1e-9)
+
+
+def test_fk_of_every_ik_solution_is_the_pose(sim):
+    """Every solution satisfies all joint constraints; the home-branch ones map back by FK."""
+    q = random_actuators(sim.machine, 10, seed=31)
+    res = sim.fk(q)
+    for k in np.flatnonzero(res.assembled):
+        for s in solve_ik(sim, res.o2[k], res.R[k]):
+            assert s.residual < 1e-10
+            if s.home_branch:
+                back = sim.fk(s.q[None])
+                np.testing.assert_allclose(back.o2[0], res.o2[k], atol=1e-9)
+                np.testing.assert_allclose(back.R[0], res.R[k], atol=1e-9)
+
+
+def test_paper_section8_pose_is_reachable_within_limits(sims):
+    sim = sims["paper"]
+    R = matrix_from_euler_xyx(np.deg2rad([5.8, 10.2, 2.6]))
+    sols = solve_ik(sim, np.array([-0.19, 0.16, 0.45]), R)
+    best = sols[0]
+    assert best.home_branch and best.within_limits
+    m = sim.machine
+    # "with every actuator well inside its limits" (DESIGN.md s.2)
+    margin = np.minimum(best.q - m.lower, m.upper - best.q) / (m.upper - m.lower)
+    assert margin.min() > 0.05
+
+
+def test_level_pose_is_a_continuum_on_the_axis_and_unreachable_off_it(sims):
+    """With E2 = e1 the level terminal sits on the z axis (the parasitic offsets of the two
+    modules cancel, DESIGN.md s.4), reached by a continuum of actuator sets."""
+    sim = sims["paper"]
+    with pytest.raises(IKContinuum):
+        solve_ik(sim, sim.home.o2[0], np.eye(3))
+    assert solve_ik(sim, sim.home.o2[0] + [0.05, 0.0, 0.0], np.eye(3)) == []
+
+
+def test_far_pose_has_no_solution(sims):
+    R = matrix_from_euler_xyx(np.deg2rad([5.0, 10.0, 2.0]))
+    assert solve_ik(sims["paper"], np.array([3.0, 0.0, 0.4]), R) == []
+
+
+def test_ik_refuses_designs_without_shared_joints():
+    m = dataclasses.replace(machine("paper"), E2=0.4)
+    sim = Simulator(m)
+    with pytest.raises(IKUnsupported, match="E2 == e1"):
+        solve_ik(sim, np.array([0.0, 0.0, 0.4]), matrix_from_euler_xyx([0.1, 0.1, 0.1]))
