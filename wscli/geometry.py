@@ -17,11 +17,6 @@ AXES = np.array([[0.5, 0.5 * np.sqrt(3.0), 0.0], [1.0, 0.0, 0.0], [-0.5, 0.5 * n
 Z_AXIS = np.array([0.0, 0.0, 1.0])
 
 
-def triangle_points(radius: float) -> np.ndarray:
-    """Vertices radius * u_j of an equilateral triangle (Eq. 3a, 3b). returns (3, 3) [m]."""
-    return radius * RADIAL
-
-
 @dataclass(frozen=True)
 class Machine:
     """A design in SI units: every length in metres, every angle in radians."""

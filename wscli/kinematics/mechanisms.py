@@ -62,34 +62,51 @@ def plane_points(rho: np.ndarray, z: np.ndarray) -> np.ndarray:
     return rho.T[..., None] * RADIAL + z.T[..., None] * Z_AXIS
 
 
-def frame_from_triangle(P: np.ndarray, circumradius: float) -> tuple[np.ndarray, np.ndarray]:
-    """Pose (o, R) of the frame whose triangle circumradius * u_j sits at the points P_j.
+def _axes(rho: np.ndarray, z: np.ndarray, circumradius: float):
+    """Origin and x, y, z axes, each (3 components, N), of the frame whose triangle
+    circumradius * u_j sits at the points (rho_j u_j + z_j z).
 
-    With u_1 - u_3 = (sqrt3, 0, 0) and 2 u_2 - u_1 - u_3 = (0, 3, 0) the frame axes follow
-    directly; the result is orthonormal to the triangle residual (Eq. 5a).
-    P : (N, 3, 3) points, one per row
-    returns o (N, 3), R (N, 3, 3)
+    With u_1 - u_3 = (sqrt3, 0, 0) and 2 u_2 - u_1 - u_3 = (0, 3, 0) the axes follow directly
+    (Eq. 5a); Gram-Schmidt removes the last rounding-level skew.
     """
-    o = P.mean(axis=1)
-    x = (P[:, 0] - P[:, 2]) / (SQRT3 * circumradius)
-    y = (2.0 * P[:, 1] - P[:, 0] - P[:, 2]) / (3.0 * circumradius)
-    # Gram-Schmidt removes the last rounding-level skew so R is orthonormal to machine precision.
-    x = x / np.linalg.norm(x, axis=1, keepdims=True)
-    y = y - np.sum(x * y, axis=1, keepdims=True) * x
-    y = y / np.linalg.norm(y, axis=1, keepdims=True)
-    return o, np.stack([x, y, np.cross(x, y)], axis=-1)
+    ux, uy = RADIAL[:, 0:1], RADIAL[:, 1:2]
+    px, py = rho * ux, rho * uy  # (3 legs, N) each
+    o = np.stack([px.sum(0), py.sum(0), z.sum(0)]) / 3.0
+    x = np.stack([px[0] - px[2], py[0] - py[2], z[0] - z[2]])
+    y = np.stack([2.0 * px[1] - px[0] - px[2], 2.0 * py[1] - py[0] - py[2],
+                  2.0 * z[1] - z[0] - z[2]])
+    x /= np.sqrt(np.sum(x * x, axis=0))
+    y -= np.sum(x * y, axis=0) * x
+    y /= np.sqrt(np.sum(y * y, axis=0))
+    return o, x, y, np.cross(x, y, axis=0)
+
+
+def _matrix(x, y, zax) -> np.ndarray:
+    """(N, 3, 3) rotation with columns x, y, z given as (3, N) arrays."""
+    return np.ascontiguousarray(np.stack([x, y, zax]).transpose(2, 1, 0))
+
+
+def frame_from_triangle(P: np.ndarray, circumradius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pose (o (N, 3), R (N, 3, 3)) of the frame whose triangle circumradius * u_j sits at the
+    points P : (N, 3, 3), one point per row, each in its leg plane."""
+    rho = np.einsum("njk,jk->jn", P, RADIAL)
+    o, x, y, zax = _axes(rho, P[:, :, 2].T, circumradius)
+    return o.T, _matrix(x, y, zax)
 
 
 def outer_pose(rho: np.ndarray, z: np.ndarray, e1: float) -> tuple[np.ndarray, np.ndarray]:
     """Pose (o1, R1) of {n11} in {n10} from the B_1j in leg-plane coordinates (3, N)."""
-    return frame_from_triangle(plane_points(rho, z), e1)
+    o, x, y, zax = _axes(rho, z, e1)
+    return o.T, _matrix(x, y, zax)
 
 
 def inner_pose(rho: np.ndarray, z: np.ndarray, E2: float) -> tuple[np.ndarray, np.ndarray]:
     """Pose (o2_local, R2) of {n21} in {n20} from the A_2j seen in {n21}, (3, N) each."""
-    o_inv, R_inv = frame_from_triangle(plane_points(rho, z), E2)
-    R2 = np.swapaxes(R_inv, -1, -2)
-    return -np.einsum("nij,nj->ni", R2, o_inv), R2
+    o, x, y, zax = _axes(rho, z, E2)
+    # R2 is the transpose of (x y z): its columns are the rows of that matrix.
+    R2 = np.ascontiguousarray(np.stack([x, y, zax]).transpose(2, 0, 1))
+    o2l = -np.stack([np.sum(x * o, axis=0), np.sum(y * o, axis=0), np.sum(zax * o, axis=0)])
+    return np.ascontiguousarray(o2l.T), R2
 
 
 def elbow_points(m: Machine, theta: np.ndarray) -> np.ndarray:
@@ -98,25 +115,38 @@ def elbow_points(m: Machine, theta: np.ndarray) -> np.ndarray:
     return plane_points(m.E1 - m.d1 * np.cos(theta), m.d1 * np.sin(theta))
 
 
+def _platform_points(o, R, radius):
+    """Components (3, 3 legs, N) of o + radius R u_j, from o (N, 3) and R (N, 3, 3)."""
+    col_x, col_y = R[:, :, 0].T, R[:, :, 1].T  # (3 components, N)
+    return o.T[:, None, :] + radius * (col_x[:, None, :] * RADIAL[None, :, 0:1]
+                                       + col_y[:, None, :] * RADIAL[None, :, 1:2])
+
+
 def outer_constraint_residuals(
     m: Machine, theta: np.ndarray, o1: np.ndarray, R1: np.ndarray
 ) -> np.ndarray:
     """Joint constraints of the 3-RRS at a pose: plane R_j . B_1j (Eq. 6, 7) and link
-    |B_1j - C_1j| - d2, from the pose alone. returns (N, 6) [m]."""
-    B = o1[:, None, :] + m.e1 * np.einsum("nik,jk->nji", R1, RADIAL)
-    plane = np.einsum("njk,jk->nj", B, AXES)
-    link = np.linalg.norm(B - elbow_points(m, theta), axis=-1) - m.d2
-    return np.concatenate([plane, link], axis=1)
+    |B_1j - C_1j| - d2, from the pose alone. theta (N, 3); returns (N, 6) [m]."""
+    B = _platform_points(o1, R1, m.e1)  # (3, 3, N)
+    th = np.asarray(theta, dtype=float).T
+    plane = AXES[:, 0:1] * B[0] + AXES[:, 1:2] * B[1]  # R_j has no z component
+    rho_c = m.E1 - m.d1 * np.cos(th)
+    dx = B[0] - rho_c * RADIAL[:, 0:1]
+    dy = B[1] - rho_c * RADIAL[:, 1:2]
+    dz = B[2] - m.d1 * np.sin(th)
+    link = np.sqrt(dx * dx + dy * dy + dz * dz) - m.d2
+    return np.concatenate([plane, link]).T
 
 
 def inner_constraint_residuals(
     m: Machine, r: np.ndarray, o2l: np.ndarray, R2: np.ndarray
 ) -> np.ndarray:
     """Joint constraints of the 3-SPR in {n20}: revolute plane (R2 R_j) . (B_2j - A_2j)
-    (Eq. 1b, 6) and leg length |B_2j - A_2j| - r_2j (Eq. 15). returns (N, 6) [m]."""
-    B = o2l[:, None, :] + m.e2 * np.einsum("nik,jk->nji", R2, RADIAL)
-    leg = B - m.E2 * RADIAL
-    axes = np.einsum("nik,jk->nji", R2, AXES)
-    plane = np.sum(axes * leg, axis=-1)
-    length = np.linalg.norm(leg, axis=-1) - np.asarray(r, dtype=float)
-    return np.concatenate([plane, length], axis=1)
+    (Eq. 1b, 6) and leg length |B_2j - A_2j| - r_2j (Eq. 15). r (N, 3); returns (N, 6) [m]."""
+    leg = _platform_points(o2l, R2, m.e2) - m.E2 * RADIAL.T[:, :, None]  # B_2j - A_2j
+    # R2 R_j, with R_j = (a_x, a_y, 0): a_x col_x + a_y col_y.
+    col_x, col_y = R2[:, :, 0].T, R2[:, :, 1].T
+    axes = col_x[:, None, :] * AXES[None, :, 0:1] + col_y[:, None, :] * AXES[None, :, 1:2]
+    plane = np.sum(axes * leg, axis=0)
+    length = np.sqrt(np.sum(leg * leg, axis=0)) - np.asarray(r, dtype=float).T
+    return np.concatenate([plane, length]).T
