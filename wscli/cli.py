@@ -107,7 +107,8 @@ def _within(values: np.ndarray, lo: float, hi: float, option: str, scale: float 
 
 
 def _fmt(v) -> str:
-    return "(" + ", ".join(f"{x:+.6f}" for x in np.ravel(v)) + ")"
+    # Rounding first, then + 0.0, prints a rounding-level -1e-17 as +0.000000, not -0.000000.
+    return "(" + ", ".join(f"{x:+.6f}" for x in np.round(np.ravel(v), 6) + 0.0) + ")"
 
 
 def _emit_json(obj: dict) -> None:
