@@ -24,6 +24,7 @@ from wscli.kinematics.branch import HomeNotAssembled
 from wscli.kinematics.ik import IKContinuum, solve_ik
 from wscli.kinematics.simulator import Simulator
 from wscli.rotations import euler_xyx_from_matrix, matrix_from_euler_xyx
+from wscli.tolerances import TOL
 
 app = typer.Typer(
     add_completion=False,
@@ -101,7 +102,7 @@ def _numbers(text: str, option: str, count: int = 3) -> np.ndarray:
 
 def _within(values: np.ndarray, lo: float, hi: float, option: str, scale: float = 1.0) -> None:
     for j, v in enumerate(values):
-        if not lo - 1e-12 <= v <= hi + 1e-12:
+        if not lo - TOL.limit_slack <= v <= hi + TOL.limit_slack:
             raise UsageError(f"{option}: value {j + 1} = {v * scale:g} is outside the actuator "
                              f"limits [{lo * scale:g}, {hi * scale:g}]")
 

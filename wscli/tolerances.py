@@ -20,6 +20,8 @@ class Tolerances:
     constraint_m: float = 1e-10
     #: Two assembly modes closer than this in every psi are the same mode [rad].
     same_mode_rad: float = 1e-6
+    #: Actuator values this far outside a limit still count as within it (rounding) [rad, m].
+    limit_slack: float = 1e-12
     #: Grid samples over psi_1 (or the line parameter) when enumerating all modes.
     mode_samples: int = 4096
     #: Nodes per actuator axis of the branch atlas.

@@ -26,6 +26,7 @@ from wscli.kinematics.mechanisms import (
     inner_constraint_residuals,
     outer_constraint_residuals,
 )
+from wscli.kinematics.roots import sign_change_roots
 from wscli.kinematics.simulator import Simulator
 from wscli.tolerances import TOL
 
@@ -125,17 +126,9 @@ def _candidates(p0, d, side: float, samples: int) -> np.ndarray:
     phi = np.linspace(0.0, np.pi, samples)
     found = []
     for branch in range(4):
-        _, val = g(phi, branch)
-        idx = np.flatnonzero(np.sign(val[:-1]) != np.sign(val[1:]))
-        if idx.size == 0:
-            continue
-        a, b, ga = phi[idx], phi[idx + 1], val[idx]
-        for _ in range(60):
-            m = 0.5 * (a + b)
-            gm = g(m, branch)[1]
-            left = np.sign(gm) == np.sign(ga)
-            a, b, ga = np.where(left, m, a), np.where(left, b, m), np.where(left, gm, ga)
-        found.append(g(0.5 * (a + b), branch)[0])
+        roots = sign_change_roots(lambda p, b=branch: g(p, b)[1], phi)
+        if roots.size:
+            found.append(g(roots, branch)[0])
     return np.concatenate(found) if found else np.empty((0, 3))
 
 
@@ -150,7 +143,12 @@ def _polish(t: np.ndarray, p0, d, side: float) -> np.ndarray:
             diff = P[:, i] - P[:, j]
             J[:, k, i] = 2.0 * diff @ d[i]
             J[:, k, j] = -2.0 * diff @ d[j]
-        t = t - np.linalg.solve(J, F[..., None])[..., 0]
+        # A double root (two solutions merging) makes J singular: leave that candidate as
+        # it is; the constraint check afterwards keeps it only if it is a solution.
+        regular = np.abs(np.linalg.det(J)) > 1e-300
+        step = np.zeros_like(t)
+        step[regular] = np.linalg.solve(J[regular], F[regular, :, None])[..., 0]
+        t = t - step
     return t
 
 
@@ -199,12 +197,12 @@ def solve_ik(sim: Simulator, o2: np.ndarray, R: np.ndarray) -> list[IKSolution]:
     # Distinct solutions only (brackets on two branches can find the same root).
     q = np.concatenate([theta, r], axis=1)
     distinct = [k for k in range(len(q))
-                if all(np.max(np.abs(q[k] - q[j])) > 1e-8 for j in range(k))]
+                if all(np.max(np.abs(q[k] - q[j])) > TOL.same_mode_rad for j in range(k))]
     q, o1, R1, res = q[distinct], o1[distinct], R1[distinct], res[distinct]
     if len(q) == 0:
         return []
     lo, hi = m.lower, m.upper
-    within = np.all((q >= lo - 1e-12) & (q <= hi + 1e-12), axis=1)
+    within = np.all((q >= lo - TOL.limit_slack) & (q <= hi + TOL.limit_slack), axis=1)
     fk = sim.fk(q)
     home = fk.assembled & (np.linalg.norm(fk.o2 - o2, axis=1) < TOL.same_pose_m) & (
         np.linalg.norm(fk.R - R, axis=(1, 2)) < TOL.same_pose_rot)

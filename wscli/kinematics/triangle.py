@@ -24,6 +24,7 @@ from typing import Protocol
 
 import numpy as np
 
+from wscli.kinematics.roots import sign_change_roots
 from wscli.tolerances import TOL
 
 _NEXT = np.array([1, 2, 0])  # pair k joins point k and point _NEXT[k]
@@ -243,9 +244,9 @@ def all_modes(circ: Circles, side: float, samples: int = TOL.mode_samples) -> np
     (1,2) and (3,1) give psi_2 and psi_3 in closed form (two each); the equation of pair
     (2,3) is then a function of psi_1 on four branches whose sign changes bracket the roots.
     Brackets are bisected and every root is polished by Newton on the full system.
-    Where a partner point ceases to exist its two branches meet; that end is located by
-    bisection and used as a bracket end. A double root (two modes merging, at a fold) can
-    still be missed; tests compare the list against many random Newton starts.
+    Where a partner point ceases to exist its two branches meet; that end is used as a
+    bracket end (:func:`wscli.kinematics.roots.sign_change_roots`). A double root (two modes
+    merging, at a fold) can still be missed; tests compare the list with random Newton starts.
 
     circ : Circles of one sample (N = 1)
     returns (K, 3) float psi in [0, 2 pi), the distinct solutions, K <= 16
@@ -263,41 +264,11 @@ def all_modes(circ: Circles, side: float, samples: int = TOL.mode_samples) -> np
         return psi, np.where(p2[2] & p3[2], g, np.nan)
 
     grid = np.linspace(0.0, 2.0 * np.pi, samples, endpoint=False)
-    after = grid + (grid[1] - grid[0])
     found = []
     for branch in range(4):
-        _, g = branch_values(grid, branch)
-        g_next = np.roll(g, -1)
-        valid, valid_next = np.isfinite(g), np.isfinite(g_next)
-        # Ordinary brackets: a sign change between two valid neighbours.
-        idx = np.flatnonzero(valid & valid_next & (np.sign(g) != np.sign(g_next)))
-        x0, x1, g0 = [grid[idx]], [after[idx]], [g[idx]]
-        # Where a partner point ceases to exist, its two branches meet: find that end by
-        # bisection and bracket between it and the last valid sample, so roots close to the
-        # end are not lost between the grid and the end.
-        edge = np.flatnonzero(valid != valid_next)
-        if edge.size:
-            inside = np.where(valid[edge], grid[edge], after[edge])
-            outside = np.where(valid[edge], after[edge], grid[edge])
-            for _ in range(60):
-                mid = 0.5 * (inside + outside)
-                ok = np.isfinite(branch_values(mid, branch)[1])
-                inside, outside = np.where(ok, mid, inside), np.where(ok, outside, mid)
-            g_end = branch_values(inside, branch)[1]
-            g_in = np.where(valid[edge], g[edge], g_next[edge])
-            flip = np.isfinite(g_end) & (np.sign(g_end) != np.sign(g_in))
-            x0.append(np.where(valid[edge], grid[edge], after[edge])[flip])
-            x1.append(inside[flip])
-            g0.append(g_in[flip])
-        lo, hi, glo = np.concatenate(x0), np.concatenate(x1), np.concatenate(g0)
-        if lo.size == 0:
-            continue
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            gm = branch_values(mid, branch)[1]
-            left = np.sign(gm) == np.sign(glo)
-            lo, hi, glo = np.where(left, mid, lo), np.where(left, hi, mid), np.where(left, gm, glo)
-        found.append(branch_values(0.5 * (lo + hi), branch)[0])
+        roots = sign_change_roots(lambda p, b=branch: branch_values(p, b)[1], grid, 2.0 * np.pi)
+        if roots.size:
+            found.append(branch_values(roots, branch)[0])
     if not found:
         return np.empty((0, 3))
     psi = np.concatenate(found, axis=1)
