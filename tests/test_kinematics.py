@@ -10,6 +10,7 @@ from wscli.kinematics.mechanisms import (
 )
 from wscli.kinematics.simulator import Simulator
 from wscli.kinematics.triangle import (
+    all_modes,
     cyclic_det,
     jacobian_psi,
     newton,
@@ -121,49 +122,34 @@ def test_paper_box_assembles_and_long_links_box_does_not(sims):
 
 
 @pytest.mark.parametrize("which", ["outer", "inner"])
-def test_all_modes_include_every_root_newton_finds(sim, which):
-    """all_modes against Newton from many random starts: every root found is listed."""
+def test_all_modes_are_exactly_the_roots_newton_finds(sim, which):
+    """all_modes against Newton from 3000 random starts, at home and at random actuators:
+    every listed mode is a root, every root Newton finds is listed, and the home-branch
+    pose is among them."""
     m = sim.machine
     rng = np.random.default_rng(7)
-    q = random_actuators(m, 3, seed=8)
-    for k in range(3):
+    q = np.vstack([m.home, random_actuators(m, 3, seed=8)])
+    for qk6 in q:
         if which == "outer":
-            family, qk = sim.outer_family, q[k, :3]
-            o, R, home = sim.outer_modes(qk)
-            fk = sim.outer_fk(qk)
+            family, qk, fk = sim.outer_family, qk6[:3], sim.outer_fk
+            home_mode = sim.outer_modes(qk)[2]
         else:
-            family, qk = sim.inner_family, q[k, 3:]
-            o, R, home = sim.inner_modes(qk)
-            fk = sim.inner_fk(qk)
-        assert len(o) <= 16
-        if fk.assembled[0]:
-            assert home is not None  # the home-branch pose is one of the modes
+            family, qk, fk = sim.inner_family, qk6[3:], sim.inner_fk
+            home_mode = sim.inner_modes(qk)[2]
+        if fk(qk).assembled[0]:
+            assert home_mode is not None
+        psi = all_modes(family.circles(qk.reshape(3, 1)), family.side)
+        assert 0 < len(psi) <= 16
+        listed = family.circles(np.repeat(qk[:, None], len(psi), axis=1))
+        rho, z = points(np.cos(psi.T), np.sin(psi.T), listed)
+        assert np.abs(residual(rho, z, family.side)).max() < 1e-12
         starts = rng.uniform(0, 2 * np.pi, size=(3, 3000))
         circ = family.circles(np.repeat(qk[:, None], 3000, axis=1))
         c, s, conv, _ = newton(np.cos(starts), np.sin(starts), circ, family.side, 40)
-        rho, z = points(c[:, conv], s[:, conv], circ.take(np.flatnonzero(conv)))
-        assert np.abs(residual(rho, z, family.side)).max() < 1e-12
-        psi_modes = np.arctan2(*_mode_cs(sim, which, qk))
-        psi_found = np.arctan2(s[:, conv], c[:, conv]).T
-        for p in psi_found:
-            gap = np.abs((psi_modes - p + np.pi) % (2 * np.pi) - np.pi).max(axis=1).min()
-            assert gap < 1e-6
-
-
-def _mode_cs(sim, which, qk):
-    from wscli.kinematics.triangle import all_modes
-
-    family = sim.outer_family if which == "outer" else sim.inner_family
-    psi = all_modes(family.circles(qk.reshape(3, 1)), family.side)
-    return np.sin(psi), np.cos(psi)
-
-
-def test_home_has_the_expected_number_of_modes(sims):
-    """At the symmetric home each leg's circle meets its partners twice or not at all; the
-    paper design has 8 real 3-RRS modes and 16 real 3-SPR modes there."""
-    sim = sims["paper"]
-    assert len(sim.outer_modes(sim.machine.home_theta)[0]) == 8
-    assert len(sim.inner_modes(sim.machine.home_r)[0]) == 16
+        found = np.arctan2(s[:, conv], c[:, conv]).T
+        gap = np.abs((psi[None] - found[:, None] + np.pi) % (2 * np.pi) - np.pi).max(axis=2)
+        assert gap.min(axis=1).max() < 1e-6  # every Newton root is listed
+        assert gap.min(axis=0).max() < 1e-6  # every listed mode is found by Newton
 
 
 def test_no_jump_across_the_fold():

@@ -19,6 +19,12 @@ from wscli.kinematics.triangle import Circles
 SQRT3 = np.sqrt(3.0)
 
 
+def elbow_plane(E1: float, d1: float, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Elbow C_1j = A_1j + d1 (cos theta (-u_j) + sin theta z) in leg-plane coordinates
+    (rho, z) (Eq. 14); theta of any shape [rad]."""
+    return E1 - d1 * np.cos(theta), d1 * np.sin(theta)
+
+
 @dataclass(frozen=True)
 class OuterFamily:
     """Circles of the 3-RRS: centre C_1j = A_1j + d1 (cos theta (-u_j) + sin theta z) (Eq. 14)."""
@@ -34,10 +40,10 @@ class OuterFamily:
 
     def circles(self, theta: np.ndarray) -> Circles:
         """theta : (3, N) [rad] -> leg-major circles."""
-        c, s = np.cos(theta), np.sin(theta)
+        cr, cz = elbow_plane(self.E1, self.d1, theta)
         zero = np.zeros(theta.shape)
-        return Circles(self.E1 - self.d1 * c, self.d1 * s, zero + self.d2,
-                       self.d1 * s, self.d1 * c, zero)
+        # d(cr)/dtheta = d1 sin theta = cz, d(cz)/dtheta = d1 cos theta = E1 - cr.
+        return Circles(cr, cz, zero + self.d2, cz, self.E1 - cr, zero)
 
 
 @dataclass(frozen=True)
@@ -111,8 +117,7 @@ def inner_pose(rho: np.ndarray, z: np.ndarray, E2: float) -> tuple[np.ndarray, n
 
 def elbow_points(m: Machine, theta: np.ndarray) -> np.ndarray:
     """C_1j = A_1j + d1 (cos theta_j (-u_j) + sin theta_j z) in {n10} (Eq. 14). (N, 3, 3)."""
-    theta = np.asarray(theta, dtype=float).T
-    return plane_points(m.E1 - m.d1 * np.cos(theta), m.d1 * np.sin(theta))
+    return plane_points(*elbow_plane(m.E1, m.d1, np.asarray(theta, dtype=float).T))
 
 
 def _platform_points(o, R, radius):
@@ -128,12 +133,11 @@ def outer_constraint_residuals(
     """Joint constraints of the 3-RRS at a pose: plane R_j . B_1j (Eq. 6, 7) and link
     |B_1j - C_1j| - d2, from the pose alone. theta (N, 3); returns (N, 6) [m]."""
     B = _platform_points(o1, R1, m.e1)  # (3, 3, N)
-    th = np.asarray(theta, dtype=float).T
     plane = AXES[:, 0:1] * B[0] + AXES[:, 1:2] * B[1]  # R_j has no z component
-    rho_c = m.E1 - m.d1 * np.cos(th)
+    rho_c, z_c = elbow_plane(m.E1, m.d1, np.asarray(theta, dtype=float).T)
     dx = B[0] - rho_c * RADIAL[:, 0:1]
     dy = B[1] - rho_c * RADIAL[:, 1:2]
-    dz = B[2] - m.d1 * np.sin(th)
+    dz = B[2] - z_c
     link = np.sqrt(dx * dx + dy * dy + dz * dz) - m.d2
     return np.concatenate([plane, link]).T
 

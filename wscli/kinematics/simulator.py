@@ -124,25 +124,20 @@ class Simulator:
 
         returns (o1 (K, 3), R1 (K, 3, 3), index of the home-branch mode or None)
         """
-        theta = np.asarray(theta, dtype=float).reshape(3, 1)
-        circ = self.outer_family.circles(theta)
-        psi = all_modes(circ, self.outer_family.side)
-        o, R = self._mode_poses(psi, circ, outer_pose, self.machine.e1)
-        return o, R, _matching(o, R, self.outer_fk(theta.T))
+        return self._modes(self.outer_family, theta, outer_pose, self.machine.e1, self.outer_fk)
 
     def inner_modes(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, int | None]:
         """All real assembly modes of the 3-SPR at one r (3,) [m]; as :meth:`outer_modes`."""
-        r = np.asarray(r, dtype=float).reshape(3, 1)
-        circ = self.inner_family.circles(r)
-        psi = all_modes(circ, self.inner_family.side)
-        o, R = self._mode_poses(psi, circ, inner_pose, self.machine.E2)
-        return o, R, _matching(o, R, self.inner_fk(r.T))
+        return self._modes(self.inner_family, r, inner_pose, self.machine.E2, self.inner_fk)
 
     @staticmethod
-    def _mode_poses(psi, circ, pose, radius):
+    def _modes(family, q, pose, radius, fk):
+        q = np.asarray(q, dtype=float).reshape(3, 1)
+        circ = family.circles(q)
+        psi = all_modes(circ, family.side)
         wide = circ.take(np.zeros(len(psi), dtype=np.intp))
-        rho, z = points(np.cos(psi.T), np.sin(psi.T), wide)
-        return pose(rho, z, radius)
+        o, R = pose(*points(np.cos(psi.T), np.sin(psi.T), wide), radius)
+        return o, R, _matching(o, R, fk(q.T))
 
 
 def _matching(o: np.ndarray, R: np.ndarray, ref: Poses) -> int | None:
