@@ -2,6 +2,8 @@
 
 Prints one JSON line. Run: python benchmarks/fk_throughput.py [CONFIG] [--samples N]
 
+Our figures use the compiled kernel (wscli/kinematics/compiled.py) that FK takes for
+batches of MIN_BATCH samples or more; WSCLI_KERNEL=numpy measures the NumPy path instead.
 The baseline solves each pose alone with scipy.optimize.fsolve on the same triangle
 equations, started from the home solution (no branch tracking at all: it is the cheap
 thing a first implementation would do). Our figures are branch-tracked and include the
@@ -48,13 +50,16 @@ def _naive(sim: Simulator, family, atlas, q: np.ndarray, pose, radius) -> tuple[
         return residual(rho, z, family.side)[:, 0]
 
     out = np.empty((len(q), 3))
-    t = time.perf_counter()
-    for k in range(len(q)):  # the naive baseline: deliberately one pose at a time
-        circ = family.circles(q[k].reshape(3, 1))
-        psi = fsolve(equations, psi0, args=(circ,), xtol=1e-13)
-        rho, z = points(np.cos(psi)[:, None], np.sin(psi)[:, None], circ)
-        out[k] = pose(rho, z, radius)[0][0]
-    return len(q) / (time.perf_counter() - t), out
+    best = np.inf
+    for _ in range(3):  # best of three, as for our own figures: a conservative speedup
+        t = time.perf_counter()
+        for k in range(len(q)):  # the naive baseline: deliberately one pose at a time
+            circ = family.circles(q[k].reshape(3, 1))
+            psi = fsolve(equations, psi0, args=(circ,), xtol=1e-13)
+            rho, z = points(np.cos(psi)[:, None], np.sin(psi)[:, None], circ)
+            out[k] = pose(rho, z, radius)[0][0]
+        best = min(best, time.perf_counter() - t)
+    return len(q) / best, out
 
 
 def main() -> None:
@@ -90,6 +95,7 @@ def main() -> None:
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                     "numpy": np.__version__},
         "samples": len(q),
+        "kernel": os.environ.get("WSCLI_KERNEL", "auto"),
         "atlas_build_s": round(build, 3),
         "outer_solves_per_s": round(outer_rate),
         "inner_solves_per_s": round(inner_rate),

@@ -10,6 +10,11 @@ class Tolerances:
     #: Newton stops when every |P_i - P_j|^2 - s^2 is below this times s^2 (relative).
     residual_m2: float = 1e-14
     newton_iterations: int = 12
+    #: Newton iterations of the forward-kinematics fast path (one step from an atlas node);
+    #: samples that need more go to the careful fallback.
+    fast_iterations: int = 4
+    #: Newton iterations per substep of the fallback (from other corners, finer steps).
+    hard_iterations: int = 6
     #: A Newton step larger than this is damped to it [rad].
     max_newton_step_rad: float = 0.5
     #: A continuation substep is a jump when the corrector lands farther from the tangent

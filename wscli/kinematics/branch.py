@@ -166,11 +166,16 @@ class BranchAtlas:
                 work(b)
         return c, s, ok
 
+    def nearest_node(self, q: np.ndarray) -> np.ndarray:
+        """Grid index (3, N) of the node nearest each q (3, N) (halves round up)."""
+        return np.clip(np.floor((q - self.lower) / self.h + 0.5), 0, self.n - 1).astype(np.intp)
+
     def _solve_chunk(self, q: np.ndarray):
-        node = np.clip(np.rint((q - self.lower) / self.h), 0, self.n - 1).astype(np.intp)
+        node = self.nearest_node(q)
         rows = self._rows[self._flat(node)].T
         c, s, ok = track(self.family, rows[0:3], (rows[3:6], rows[6:9]), q, self.sign,
-                         steps=1, tangent0=rows[9:18].reshape(3, 3, -1), iterations=4)
+                         steps=1, tangent0=rows[9:18].reshape(3, 3, -1),
+                         iterations=TOL.fast_iterations)
         if not ok.all():
             bad = np.flatnonzero(~ok)
             cell = np.clip(np.floor((q[:, bad] - self.lower) / self.h), 0, self.n - 2)
@@ -190,17 +195,19 @@ class BranchAtlas:
         corners = cell[:, None, :] + _CORNERS.T[:, :, None]  # (3, 8, N)
         dist = np.linalg.norm(t[:, None, :] - corners, axis=0)  # (8, N) in cells
         dist[~self.ok[self._flat(corners)]] = np.inf
-        order = np.argsort(dist, axis=0)
+        order = np.argsort(dist, axis=0, kind="stable")  # ties: lower corner number first
         for rank in range(HARD_CORNERS):
             pick = order[rank]
             d = dist[pick, np.arange(N)]
-            idx = np.flatnonzero(~ok & np.isfinite(d))
-            if idx.size == 0:
-                break
-            k = self._flat(corners[:, pick[idx], idx])
-            steps = 2 * int(np.ceil(d[idx].max()))
-            ci, si, good = track(self.family, self.q[:, k], (self.c[:, k], self.s[:, k]),
-                                 q[:, idx], self.sign, steps=steps, iterations=6)
-            c[:, idx[good]], s[:, idx[good]] = ci[:, good], si[:, good]
-            ok[idx[good]] = True
+            todo = ~ok & np.isfinite(d)
+            # Two substeps per cell of distance, per sample (grouped by that count).
+            steps = 2 * np.maximum(np.ceil(np.where(todo, d, 0.0)), 1).astype(int)
+            for n_steps in np.unique(steps[todo]):
+                idx = np.flatnonzero(todo & (steps == n_steps))
+                k = self._flat(corners[:, pick[idx], idx])
+                ci, si, good = track(self.family, self.q[:, k], (self.c[:, k], self.s[:, k]),
+                                     q[:, idx], self.sign, steps=int(n_steps),
+                                     iterations=TOL.hard_iterations)
+                c[:, idx[good]], s[:, idx[good]] = ci[:, good], si[:, good]
+                ok[idx[good]] = True
         return c, s, ok

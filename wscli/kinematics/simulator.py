@@ -3,13 +3,16 @@ of the S-PM by superposition (Eq. 4a, 5b), and all assembly modes of one configu
 
 from __future__ import annotations
 
+import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
 from wscli.geometry import Machine
-from wscli.kinematics.branch import BranchAtlas, HomeNotAssembled
+from wscli.kinematics import compiled
+from wscli.kinematics.branch import HARD_CORNERS, BranchAtlas, HomeNotAssembled
 from wscli.kinematics.mechanisms import (
     InnerFamily,
     OuterFamily,
@@ -51,6 +54,31 @@ class TerminalPoses:
     assembled: np.ndarray
 
 
+@dataclass(frozen=True)
+class _Mechanism:
+    """What forward kinematics needs of one mechanism, for both the NumPy and compiled paths.
+
+    radius : circumradius of the triangle the kernel solves (e1 outer, E2 inner)
+    platform : circumradius of the moving platform's joints (e1 outer, e2 inner)
+    link : d2 (outer; unused inner)
+    """
+
+    atlas: BranchAtlas
+    kind: int
+    params: tuple
+    radius: float
+    platform: float
+    link: float
+    pose: Callable
+    residuals: Callable
+
+
+def _use_compiled(n: int) -> bool:
+    """The compiled path for large batches, unless WSCLI_KERNEL=numpy asks for NumPy."""
+    return (n >= compiled.MIN_BATCH and compiled.available()
+            and os.environ.get("WSCLI_KERNEL", "auto") != "numpy")
+
+
 def _flag(o, R, residual, ok):
     """Poses with samples that fail ``ok`` or the constraint tolerance set to NaN."""
     ok = ok & (residual <= TOL.constraint_m)
@@ -80,26 +108,41 @@ class Simulator:
                                            upper_mode=(m.mounting == "below"))
         except HomeNotAssembled as exc:
             raise HomeNotAssembled(f"inner 3-SPR: {exc}") from None
+        self._outer = _Mechanism(self.outer_atlas, compiled.OUTER, (m.E1, m.d1, m.d2), m.e1,
+                                 m.e1, m.d2, outer_pose, outer_constraint_residuals)
+        self._inner = _Mechanism(self.inner_atlas, compiled.INNER, (m.e2,), m.E2, m.e2, 0.0,
+                                 inner_pose, inner_constraint_residuals)
 
     # -- forward kinematics ------------------------------------------------------------
 
     def outer_fk(self, theta: np.ndarray) -> Poses:
         """{n11} in {n10} on the home branch. theta : (N, 3) actuated angles [rad]."""
-        theta = np.atleast_2d(np.asarray(theta, dtype=float))
-        c, s, ok = self.outer_atlas.solve(theta.T)
-        rho, z = points(c, s, self.outer_family.circles(theta.T))
-        o1, R1 = outer_pose(rho, z, self.machine.e1)
-        res = np.abs(outer_constraint_residuals(self.machine, theta, o1, R1)).max(axis=1)
-        return _flag(o1, R1, res, ok)
+        return self._mechanism_fk(self._outer, theta)
 
     def inner_fk(self, r: np.ndarray) -> Poses:
         """{n21} in {n20} on the home branch. r : (N, 3) leg lengths [m]."""
-        r = np.atleast_2d(np.asarray(r, dtype=float))
-        c, s, ok = self.inner_atlas.solve(r.T)
-        rho, z = points(c, s, self.inner_family.circles(r.T))
-        o2l, R2 = inner_pose(rho, z, self.machine.E2)
-        res = np.abs(inner_constraint_residuals(self.machine, r, o2l, R2)).max(axis=1)
-        return _flag(o2l, R2, res, ok)
+        return self._mechanism_fk(self._inner, r)
+
+    def _mechanism_fk(self, mech: _Mechanism, q: np.ndarray) -> Poses:
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        if _use_compiled(len(q)):
+            o, R, res, ok, retry = compiled.fast_fk(mech.atlas, mech.kind, mech.params,
+                                                    mech.radius, mech.platform, mech.link, q.T,
+                                                    HARD_CORNERS)
+            idx = np.flatnonzero(retry)
+            if idx.size:  # outside the actuator box: the NumPy path handles those
+                again = self._numpy_fk(mech, q[idx])
+                o[idx], R[idx], res[idx], ok[idx] = (again.o, again.R, again.residual,
+                                                     again.assembled)
+            return Poses(o, R, ok, res)
+        return self._numpy_fk(mech, q)
+
+    def _numpy_fk(self, mech: _Mechanism, q: np.ndarray) -> Poses:
+        c, s, ok = mech.atlas.solve(q.T)
+        rho, z = points(c, s, mech.atlas.family.circles(q.T))
+        o, R = mech.pose(rho, z, mech.radius)
+        res = np.abs(mech.residuals(self.machine, q, o, R)).max(axis=1)
+        return _flag(o, R, res, ok)
 
     def fk(self, q: np.ndarray) -> TerminalPoses:
         """Terminal pose by superposition: R = R1 R2, o2 = o1 + R1 o2_local (Eq. 4a, 5b).
@@ -108,8 +151,11 @@ class Simulator:
         """
         q = np.atleast_2d(np.asarray(q, dtype=float))
         outer, inner = self.outer_fk(q[:, :3]), self.inner_fk(q[:, 3:])
-        o2 = outer.o + np.einsum("nij,nj->ni", outer.R, inner.o)
-        R = outer.R @ inner.R
+        if _use_compiled(len(q)):
+            o2, R = compiled.compose(outer.o, outer.R, inner.o, inner.R)
+        else:
+            o2 = outer.o + np.einsum("nij,nj->ni", outer.R, inner.o)
+            R = outer.R @ inner.R
         return TerminalPoses(o2, R, outer, inner, outer.assembled & inner.assembled)
 
     @cached_property

@@ -1,0 +1,328 @@
+"""Compiled (numba) forward kinematics of one mechanism, for large batches.
+
+Per sample it does what the NumPy path does in bulk, with the same rules and tolerances:
+1. :meth:`BranchAtlas._solve_chunk`: one step from the nearest atlas node with the node's
+   stored tangent, Newton, and the refusals of :func:`wscli.kinematics.triangle.track`;
+2. :meth:`BranchAtlas._solve_hard` for refused samples in a cell with a corner on the branch:
+   up to HARD_CORNERS nearest such corners, 2 ceil(distance) substeps with fresh tangents;
+3. :func:`wscli.kinematics.mechanisms.outer_pose` / ``inner_pose``;
+4. the constraint check of ``outer_constraint_residuals`` / ``inner_constraint_residuals``
+   and the TOL.constraint_m flag of ``Simulator``.
+Samples outside the actuator box are handed back to the NumPy path. Tests compare the two
+paths sample by sample.
+
+All per-sample work is scalar code inside one parallel loop: a per-sample call passing
+arrays would reference-count each of them (atomic operations), costing more than the maths.
+The kernels compile on first use and are cached on disk; :data:`MIN_BATCH` keeps small calls
+(a single ``wscli fk``) on NumPy, so they never wait for the compiler.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wscli.geometry import AXES, RADIAL
+from wscli.tolerances import TOL
+
+try:
+    import numba
+except ImportError:  # pragma: no cover - numba is a dependency; this keeps NumPy usable
+    numba = None
+
+#: Batches smaller than this stay on the NumPy path (no JIT wait for a handful of poses).
+MIN_BATCH = 20_000
+
+OUTER, INNER = 0, 1
+
+
+def available() -> bool:
+    return numba is not None
+
+
+if numba is not None:
+    njit = numba.njit(cache=True, nogil=True, error_model="numpy")
+    pnjit = numba.njit(cache=True, parallel=True, nogil=True, error_model="numpy")
+    prange = numba.prange
+
+    @njit
+    def _circle(kind, p0, p1, p2, q):
+        """(cr, cz, R, dcr, dcz, dR) of one leg's circle (as the circle families):
+        (p0, p1, p2) = (E1, d1, d2) outer, (e2, -, -) inner."""
+        if kind == OUTER:
+            cr, cz = p0 - p1 * np.cos(q), p1 * np.sin(q)
+            return cr, cz, p2, cz, p0 - cr, 0.0
+        return p0, 0.0, q, 0.0, 0.0, 1.0
+
+    @njit
+    def _rotate(c, s, d):
+        """As triangle.rotate."""
+        cn = c - s * d
+        sn = s + c * d
+        norm = 1.0 / np.sqrt(cn * cn + sn * sn)
+        return cn * norm, sn * norm
+
+    @njit
+    def _pair(rk, zk, drk, dzk, rn, zn, drn, dzn, side):
+        """Pair equation f and its partials by point k's and point next's parameter, given
+        each point's rate (dr, dz) with that parameter (as triangle._partials)."""
+        zz = 2.0 * (zk - zn)
+        f = rk * rk + rn * rn + rk * rn + 0.25 * zz * zz - side * side
+        return f, (2.0 * rk + rn) * drk + zz * dzk, (2.0 * rn + rk) * drn - zz * dzn
+
+    @njit
+    def _cyclic_solve(a0, a1, a2, b0, b1, b2, f0, f1, f2):
+        """As triangle.cyclic_solve."""
+        inv = 1.0 / (a0 * a1 * a2 + b0 * b1 * b2)
+        return ((a1 * a2 * f0 - b0 * a2 * f1 + b0 * b1 * f2) * inv,
+                (b1 * b2 * f0 + a0 * a2 * f1 - a0 * b1 * f2) * inv,
+                (b0 * b2 * f1 - a1 * b2 * f0 + a0 * a1 * f2) * inv)
+
+    @njit
+    def _track_one(kind, p0, p1, p2, side, tol, iterations, max_step, ratio, floor, sign,
+                   qa0, qa1, qa2, c0, s0, c1, s1, c2, s2, q0, q1, q2, steps, use_g,
+                   g0, g1, g2, g3, g4, g5, g6, g7, g8):
+        """One sample of triangle.track: from (qa, c, s) to q in ``steps`` substeps; the first
+        predictor uses the tangent g (row-major dpsi/dq) when use_g, later ones a fresh one.
+        returns (ok, c0, s0, c1, s1, c2, s2)."""
+        d0, d1, d2 = (q0 - qa0) / steps, (q1 - qa1) / steps, (q2 - qa2) / steps
+        for k in range(steps):
+            if k == 0 and use_g:
+                e0 = g0 * d0 + g1 * d1 + g2 * d2
+                e1 = g3 * d0 + g4 * d1 + g5 * d2
+                e2 = g6 * d0 + g7 * d1 + g8 * d2
+            else:  # dpsi = -F_psi^-1 F_q dq at the current point (triangle.tangent)
+                cr0, cz0, R0, dcr0, dcz0, dR0 = _circle(kind, p0, p1, p2, qa0 + k * d0)
+                cr1, cz1, R1, dcr1, dcz1, dR1 = _circle(kind, p0, p1, p2, qa1 + k * d1)
+                cr2, cz2, R2, dcr2, dcz2, dR2 = _circle(kind, p0, p1, p2, qa2 + k * d2)
+                r0, z0 = cr0 + R0 * c0, cz0 + R0 * s0
+                r1, z1 = cr1 + R1 * c1, cz1 + R1 * s1
+                r2, z2 = cr2 + R2 * c2, cz2 + R2 * s2
+                _, a0, b0 = _pair(r0, z0, -R0 * s0, R0 * c0, r1, z1, -R1 * s1, R1 * c1, side)
+                _, a1, b1 = _pair(r1, z1, -R1 * s1, R1 * c1, r2, z2, -R2 * s2, R2 * c2, side)
+                _, a2, b2 = _pair(r2, z2, -R2 * s2, R2 * c2, r0, z0, -R0 * s0, R0 * c0, side)
+                qr0, qz0 = dcr0 + dR0 * c0, dcz0 + dR0 * s0
+                qr1, qz1 = dcr1 + dR1 * c1, dcz1 + dR1 * s1
+                qr2, qz2 = dcr2 + dR2 * c2, dcz2 + dR2 * s2
+                _, aq0, bq0 = _pair(r0, z0, qr0, qz0, r1, z1, qr1, qz1, side)
+                _, aq1, bq1 = _pair(r1, z1, qr1, qz1, r2, z2, qr2, qz2, side)
+                _, aq2, bq2 = _pair(r2, z2, qr2, qz2, r0, z0, qr0, qz0, side)
+                e0, e1, e2 = _cyclic_solve(a0, a1, a2, b0, b1, b2, aq0 * d0 + bq0 * d1,
+                                           aq1 * d1 + bq1 * d2, aq2 * d2 + bq2 * d0)
+                e0, e1, e2 = -e0, -e1, -e2
+            e0 = e0 if np.isfinite(e0) else 0.0
+            e1 = e1 if np.isfinite(e1) else 0.0
+            e2 = e2 if np.isfinite(e2) else 0.0
+            pred = max(abs(e0), abs(e1), abs(e2))
+            cp0, sp0 = _rotate(c0, s0, e0)
+            cp1, sp1 = _rotate(c1, s1, e1)
+            cp2, sp2 = _rotate(c2, s2, e2)
+            c0, s0, c1, s1, c2, s2 = cp0, sp0, cp1, sp1, cp2, sp2
+            cr0, cz0, R0, _, _, _ = _circle(kind, p0, p1, p2, qa0 + (k + 1) * d0)
+            cr1, cz1, R1, _, _, _ = _circle(kind, p0, p1, p2, qa1 + (k + 1) * d1)
+            cr2, cz2, R2, _, _, _ = _circle(kind, p0, p1, p2, qa2 + (k + 1) * d2)
+            converged = False
+            a0 = a1 = a2 = b0 = b1 = b2 = 0.0
+            for it in range(iterations + 1):  # triangle.newton
+                r0, z0 = cr0 + R0 * c0, cz0 + R0 * s0
+                r1, z1 = cr1 + R1 * c1, cz1 + R1 * s1
+                r2, z2 = cr2 + R2 * c2, cz2 + R2 * s2
+                f0, a0, b0 = _pair(r0, z0, -R0 * s0, R0 * c0, r1, z1, -R1 * s1, R1 * c1, side)
+                f1, a1, b1 = _pair(r1, z1, -R1 * s1, R1 * c1, r2, z2, -R2 * s2, R2 * c2, side)
+                f2, a2, b2 = _pair(r2, z2, -R2 * s2, R2 * c2, r0, z0, -R0 * s0, R0 * c0, side)
+                converged = max(abs(f0), abs(f1), abs(f2)) < tol
+                if it == iterations or converged:
+                    break
+                x0, x1, x2 = _cyclic_solve(a0, a1, a2, b0, b1, b2, f0, f1, f2)
+                big = max(abs(x0), abs(x1), abs(x2))
+                scale = max_step / big if big > max_step else 1.0
+                if not (np.isfinite(x0) and np.isfinite(x1) and np.isfinite(x2)):
+                    x0 = x1 = x2 = 0.0
+                c0, s0 = _rotate(c0, s0, -x0 * scale)
+                c1, s1 = _rotate(c1, s1, -x1 * scale)
+                c2, s2 = _rotate(c2, s2, -x2 * scale)
+            det = a0 * a1 * a2 + b0 * b1 * b2
+            miss = max(abs(cp0 * s0 - sp0 * c0), abs(cp1 * s1 - sp1 * c1),
+                       abs(cp2 * s2 - sp2 * c2))
+            ahead = (cp0 * c0 + sp0 * s0 > 0.0) and (cp1 * c1 + sp1 * s1 > 0.0) and (
+                cp2 * c2 + sp2 * s2 > 0.0)
+            if not (converged and np.isfinite(c0) and np.isfinite(c1) and np.isfinite(c2)
+                    and np.sign(det) == sign and miss <= ratio * pred + floor and ahead):
+                return False, c0, s0, c1, s1, c2, s2
+        return True, c0, s0, c1, s1, c2, s2
+
+    @pnjit
+    def _fk(kind, p0, p1, p2, radius, platform, link, rows, node_ok, cell_ok, lower, upper,
+            h, n, sign, q, side, tol, fast_iterations, hard_iterations, hard_corners,
+            max_step, ratio, floor, constraint_tol, ux, uy, ax, ay, o, Rm, res, ok, retry):
+        """Home-branch pose, its largest constraint residual, ok and retry (outside the box:
+        for the NumPy path) for each q (3, N).
+
+        Outer: {n11} in {n10}; inner: {n21} in {n20}. radius: triangle circumradius (e1, E2);
+        platform: moving-platform joints (e1, e2); link: d2 (outer).
+        """
+        N = q.shape[1]
+        nan = np.nan
+        for i in prange(N):
+            q0, q1, q2 = q[0, i], q[1, i], q[2, i]
+            ok[i] = False
+            retry[i] = False
+            res[i] = nan
+            for a_ in range(3):
+                o[i, a_] = nan
+                for b_ in range(3):
+                    Rm[i, a_, b_] = nan
+            if min(q0, q1, q2) < lower or max(q0, q1, q2) > upper:
+                retry[i] = True
+                continue
+            t0, t1, t2 = (q0 - lower) / h, (q1 - lower) / h, (q2 - lower) / h
+            i0 = min(max(int(np.floor(t0 + 0.5)), 0), n - 1)
+            i1 = min(max(int(np.floor(t1 + 0.5)), 0), n - 1)
+            i2 = min(max(int(np.floor(t2 + 0.5)), 0), n - 1)
+            k = (i0 * n + i1) * n + i2
+            good = False
+            c0 = s0 = c1 = s1 = c2 = s2 = 0.0
+            if node_ok[k]:
+                good, c0, s0, c1, s1, c2, s2 = _track_one(
+                    kind, p0, p1, p2, side, tol, fast_iterations, max_step, ratio, floor,
+                    sign, rows[k, 0], rows[k, 1], rows[k, 2], rows[k, 3], rows[k, 6],
+                    rows[k, 4], rows[k, 7], rows[k, 5], rows[k, 8], q0, q1, q2, 1, True,
+                    rows[k, 9], rows[k, 10], rows[k, 11], rows[k, 12], rows[k, 13],
+                    rows[k, 14], rows[k, 15], rows[k, 16], rows[k, 17])
+            if not good:
+                # The fallback of BranchAtlas._solve_hard, in the same corner order.
+                j0 = min(max(int(np.floor(t0)), 0), n - 2)
+                j1 = min(max(int(np.floor(t1)), 0), n - 2)
+                j2 = min(max(int(np.floor(t2)), 0), n - 2)
+                if not cell_ok[(j0 * (n - 1) + j1) * (n - 1) + j2]:
+                    continue
+                dist = np.empty(8)
+                for corner in range(8):
+                    a, b, c = j0 + (corner >> 2), j1 + ((corner >> 1) & 1), j2 + (corner & 1)
+                    kk = (a * n + b) * n + c
+                    dist[corner] = np.sqrt((t0 - a) ** 2 + (t1 - b) ** 2 + (t2 - c) ** 2) \
+                        if node_ok[kk] else np.inf
+                for _ in range(hard_corners):
+                    best = 0
+                    for corner in range(1, 8):
+                        if dist[corner] < dist[best]:
+                            best = corner
+                    if not np.isfinite(dist[best]):
+                        break
+                    a, b, c = j0 + (best >> 2), j1 + ((best >> 1) & 1), j2 + (best & 1)
+                    kk = (a * n + b) * n + c
+                    steps = 2 * max(int(np.ceil(dist[best])), 1)
+                    dist[best] = np.inf
+                    good, c0, s0, c1, s1, c2, s2 = _track_one(
+                        kind, p0, p1, p2, side, tol, hard_iterations, max_step, ratio, floor,
+                        sign, rows[kk, 0], rows[kk, 1], rows[kk, 2], rows[kk, 3], rows[kk, 6],
+                        rows[kk, 4], rows[kk, 7], rows[kk, 5], rows[kk, 8], q0, q1, q2, steps,
+                        False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+                    if good:
+                        break
+                if not good:
+                    continue
+            # Frame of the triangle (as mechanisms._axes).
+            cr0, cz0, R0, _, _, _ = _circle(kind, p0, p1, p2, q0)
+            cr1, cz1, R1, _, _, _ = _circle(kind, p0, p1, p2, q1)
+            cr2, cz2, R2, _, _, _ = _circle(kind, p0, p1, p2, q2)
+            r0, z0 = cr0 + R0 * c0, cz0 + R0 * s0
+            r1, z1 = cr1 + R1 * c1, cz1 + R1 * s1
+            r2, z2 = cr2 + R2 * c2, cz2 + R2 * s2
+            px0, px1, px2 = r0 * ux[0], r1 * ux[1], r2 * ux[2]
+            py0, py1, py2 = r0 * uy[0], r1 * uy[1], r2 * uy[2]
+            ox, oy, oz = (px0 + px1 + px2) / 3.0, (py0 + py1 + py2) / 3.0, (z0 + z1 + z2) / 3.0
+            X0, X1, X2 = px0 - px2, py0 - py2, z0 - z2
+            Y0, Y1, Y2 = 2.0 * px1 - px0 - px2, 2.0 * py1 - py0 - py2, 2.0 * z1 - z0 - z2
+            nx = 1.0 / np.sqrt(X0 * X0 + X1 * X1 + X2 * X2)
+            X0, X1, X2 = X0 * nx, X1 * nx, X2 * nx
+            dd = X0 * Y0 + X1 * Y1 + X2 * Y2
+            Y0, Y1, Y2 = Y0 - dd * X0, Y1 - dd * X1, Y2 - dd * X2
+            ny = 1.0 / np.sqrt(Y0 * Y0 + Y1 * Y1 + Y2 * Y2)
+            Y0, Y1, Y2 = Y0 * ny, Y1 * ny, Y2 * ny
+            Z0, Z1, Z2 = X1 * Y2 - X2 * Y1, X2 * Y0 - X0 * Y2, X0 * Y1 - X1 * Y0
+            if kind == OUTER:  # R1 has the axes as columns
+                M00, M01, M02, M10, M11, M12, M20, M21, M22 = X0, Y0, Z0, X1, Y1, Z1, X2, Y2, Z2
+                Ox, Oy, Oz = ox, oy, oz
+            else:  # {n21} in {n20}: R2 has the axes as rows, o2 = -R2 o'
+                M00, M01, M02, M10, M11, M12, M20, M21, M22 = X0, X1, X2, Y0, Y1, Y2, Z0, Z1, Z2
+                Ox = -(X0 * ox + X1 * oy + X2 * oz)
+                Oy = -(Y0 * ox + Y1 * oy + Y2 * oz)
+                Oz = -(Z0 * ox + Z1 * oy + Z2 * oz)
+            # Joint constraints from the pose alone (as the *_constraint_residuals).
+            worst = 0.0
+            for j in range(3):
+                if j == 0:
+                    qj, cr, cz = q0, cr0, cz0
+                elif j == 1:
+                    qj, cr, cz = q1, cr1, cz1
+                else:
+                    qj, cr, cz = q2, cr2, cz2
+                Bx = Ox + platform * (M00 * ux[j] + M01 * uy[j])
+                By = Oy + platform * (M10 * ux[j] + M11 * uy[j])
+                Bz = Oz + platform * (M20 * ux[j] + M21 * uy[j])
+                if kind == OUTER:
+                    plane = ax[j] * Bx + ay[j] * By
+                    dx, dy, dz = Bx - cr * ux[j], By - cr * uy[j], Bz - cz
+                    length = np.sqrt(dx * dx + dy * dy + dz * dz) - link
+                else:
+                    dx, dy, dz = Bx - radius * ux[j], By - radius * uy[j], Bz
+                    wx = M00 * ax[j] + M01 * ay[j]
+                    wy = M10 * ax[j] + M11 * ay[j]
+                    wz = M20 * ax[j] + M21 * ay[j]
+                    plane = wx * dx + wy * dy + wz * dz
+                    length = np.sqrt(dx * dx + dy * dy + dz * dz) - qj
+                worst = max(worst, abs(plane), abs(length))
+            if not worst <= constraint_tol:
+                continue
+            o[i, 0], o[i, 1], o[i, 2] = Ox, Oy, Oz
+            Rm[i, 0, 0], Rm[i, 0, 1], Rm[i, 0, 2] = M00, M01, M02
+            Rm[i, 1, 0], Rm[i, 1, 1], Rm[i, 1, 2] = M10, M11, M12
+            Rm[i, 2, 0], Rm[i, 2, 1], Rm[i, 2, 2] = M20, M21, M22
+            res[i] = worst
+            ok[i] = True
+
+    @pnjit
+    def _compose(o1, R1, o2l, R2, o2, R):
+        """o2 = o1 + R1 o2_local, R = R1 R2 (Eq. 4a, 5b), per sample."""
+        for i in prange(o1.shape[0]):
+            for a_ in range(3):
+                acc = o1[i, a_]
+                for b_ in range(3):
+                    acc += R1[i, a_, b_] * o2l[i, b_]
+                    t = 0.0
+                    for k in range(3):
+                        t += R1[i, a_, k] * R2[i, k, b_]
+                    R[i, a_, b_] = t
+                o2[i, a_] = acc
+
+
+def fast_fk(atlas, kind: int, params: tuple, radius: float, platform: float, link: float,
+            q: np.ndarray, hard_corners: int):
+    """Compiled forward kinematics over q : (3, N).
+
+    returns o (N, 3), R (N, 3, 3), residual (N,), ok (N,), retry (N,): samples outside the
+    actuator box, left for the NumPy path; not-ok samples carry NaN.
+    """
+    q = np.ascontiguousarray(q, dtype=float)
+    N = q.shape[1]
+    o, R = np.empty((N, 3)), np.empty((N, 3, 3))
+    res = np.empty(N)
+    ok, retry = np.empty(N, dtype=np.bool_), np.empty(N, dtype=np.bool_)
+    p0, p1, p2 = (tuple(params) + (0.0, 0.0))[:3]
+    side = atlas.family.side
+    _fk(kind, p0, p1, p2, radius, platform, link, atlas._rows, atlas.ok,
+        atlas._cell_ok.ravel(), atlas.lower, atlas.upper, atlas.h, atlas.n, atlas.sign, q,
+        side, TOL.residual_m2 * side * side, TOL.fast_iterations, TOL.hard_iterations,
+        hard_corners, TOL.max_newton_step_rad, TOL.jump_ratio, TOL.jump_floor_rad,
+        TOL.constraint_m, np.ascontiguousarray(RADIAL[:, 0]), np.ascontiguousarray(RADIAL[:, 1]),
+        np.ascontiguousarray(AXES[:, 0]), np.ascontiguousarray(AXES[:, 1]), o, R, res, ok,
+        retry)
+    return o, R, res, ok, retry
+
+
+def compose(o1, R1, o2l, R2):
+    """Compiled superposition; the same as the NumPy expression in Simulator.fk."""
+    o2 = np.empty_like(o1)
+    R = np.empty_like(R1)
+    _compose(o1, R1, o2l, R2, o2, R)
+    return o2, R
