@@ -83,8 +83,10 @@ if numba is not None:
                    g0, g1, g2, g3, g4, g5, g6, g7, g8):
         """One sample of triangle.track: from (qa, c, s) to q in ``steps`` substeps; the first
         predictor uses the tangent g (row-major dpsi/dq) when use_g, later ones a fresh one.
-        returns (ok, c0, s0, c1, s1, c2, s2)."""
+        returns (ok, c0, s0, c1, s1, c2, s2, circles at q: cr0, cz0, R0, cr1, cz1, R1, cr2,
+        cz2, R2) so the caller need not evaluate them again."""
         d0, d1, d2 = (q0 - qa0) / steps, (q1 - qa1) / steps, (q2 - qa2) / steps
+        cr0 = cz0 = R0 = cr1 = cz1 = R1 = cr2 = cz2 = R2 = 0.0
         for k in range(steps):
             if k == 0 and use_g:
                 e0 = g0 * d0 + g1 * d1 + g2 * d2
@@ -147,8 +149,9 @@ if numba is not None:
                 cp2 * c2 + sp2 * s2 > 0.0)
             if not (converged and np.isfinite(c0) and np.isfinite(c1) and np.isfinite(c2)
                     and np.sign(det) == sign and miss <= ratio * pred + floor and ahead):
-                return False, c0, s0, c1, s1, c2, s2
-        return True, c0, s0, c1, s1, c2, s2
+                return (False, c0, s0, c1, s1, c2, s2, cr0, cz0, R0, cr1, cz1, R1, cr2, cz2,
+                        R2)
+        return True, c0, s0, c1, s1, c2, s2, cr0, cz0, R0, cr1, cz1, R1, cr2, cz2, R2
 
     @pnjit
     def _fk(kind, p0, p1, p2, radius, platform, link, rows, node_ok, cell_ok, lower, upper,
@@ -181,8 +184,10 @@ if numba is not None:
             k = (i0 * n + i1) * n + i2
             good = False
             c0 = s0 = c1 = s1 = c2 = s2 = 0.0
+            cr0 = cz0 = R0 = cr1 = cz1 = R1 = cr2 = cz2 = R2 = 0.0
             if node_ok[k]:
-                good, c0, s0, c1, s1, c2, s2 = _track_one(
+                (good, c0, s0, c1, s1, c2, s2, cr0, cz0, R0, cr1, cz1, R1, cr2, cz2,
+                 R2) = _track_one(
                     kind, p0, p1, p2, side, tol, fast_iterations, max_step, ratio, floor,
                     sign, rows[k, 0], rows[k, 1], rows[k, 2], rows[k, 3], rows[k, 6],
                     rows[k, 4], rows[k, 7], rows[k, 5], rows[k, 8], q0, q1, q2, 1, True,
@@ -212,7 +217,8 @@ if numba is not None:
                     kk = (a * n + b) * n + c
                     steps = 2 * max(int(np.ceil(dist[best])), 1)
                     dist[best] = np.inf
-                    good, c0, s0, c1, s1, c2, s2 = _track_one(
+                    (good, c0, s0, c1, s1, c2, s2, cr0, cz0, R0, cr1, cz1, R1, cr2, cz2,
+                     R2) = _track_one(
                         kind, p0, p1, p2, side, tol, hard_iterations, max_step, ratio, floor,
                         sign, rows[kk, 0], rows[kk, 1], rows[kk, 2], rows[kk, 3], rows[kk, 6],
                         rows[kk, 4], rows[kk, 7], rows[kk, 5], rows[kk, 8], q0, q1, q2, steps,
@@ -222,9 +228,6 @@ if numba is not None:
                 if not good:
                     continue
             # Frame of the triangle (as mechanisms._axes).
-            cr0, cz0, R0, _, _, _ = _circle(kind, p0, p1, p2, q0)
-            cr1, cz1, R1, _, _, _ = _circle(kind, p0, p1, p2, q1)
-            cr2, cz2, R2, _, _, _ = _circle(kind, p0, p1, p2, q2)
             r0, z0 = cr0 + R0 * c0, cz0 + R0 * s0
             r1, z1 = cr1 + R1 * c1, cz1 + R1 * s1
             r2, z2 = cr2 + R2 * c2, cz2 + R2 * s2
