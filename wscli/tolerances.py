@@ -10,6 +10,10 @@ class Tolerances:
     #: Newton stops when every |P_i - P_j|^2 - s^2 is below this times s^2 (relative).
     residual_m2: float = 1e-14
     newton_iterations: int = 12
+    #: After a Newton step smaller than this [rad] (and not the first), the solution counts as
+    #: converged without another evaluation: quadratic convergence leaves ~1e-14 rad, and the
+    #: pose is verified against every joint constraint afterwards anyway.
+    newton_step_rad: float = 1e-7
     #: Newton iterations of the forward-kinematics fast path (one step from an atlas node);
     #: samples that need more go to the careful fallback.
     fast_iterations: int = 4

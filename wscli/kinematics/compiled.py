@@ -33,6 +33,9 @@ except ImportError:  # pragma: no cover - numba is a dependency; this keeps NumP
 MIN_BATCH = 20_000
 
 OUTER, INNER = 0, 1
+# Components of the radial unit vectors u_j and revolute axes R_j (both have no z part).
+_UX, _UY = np.ascontiguousarray(RADIAL[:, 0]), np.ascontiguousarray(RADIAL[:, 1])
+_AX, _AY = np.ascontiguousarray(AXES[:, 0]), np.ascontiguousarray(AXES[:, 1])
 
 
 def available() -> bool:
@@ -78,7 +81,8 @@ if numba is not None:
                 (b0 * b2 * f1 - a1 * b2 * f0 + a0 * a1 * f2) * inv)
 
     @njit
-    def _track_one(kind, p0, p1, p2, side, tol, iterations, max_step, ratio, floor, sign,
+    def _track_one(kind, p0, p1, p2, side, tol, step_tol, iterations, max_step, ratio, floor,
+                   sign,
                    qa0, qa1, qa2, c0, s0, c1, s1, c2, s2, q0, q1, q2, steps, use_g,
                    g0, g1, g2, g3, g4, g5, g6, g7, g8):
         """One sample of triangle.track: from (qa, c, s) to q in ``steps`` substeps; the first
@@ -135,13 +139,18 @@ if numba is not None:
                 if it == iterations or converged:
                     break
                 x0, x1, x2 = _cyclic_solve(a0, a1, a2, b0, b1, b2, f0, f1, f2)
-                big = max(abs(x0), abs(x1), abs(x2))
-                scale = max_step / big if big > max_step else 1.0
-                if not (np.isfinite(x0) and np.isfinite(x1) and np.isfinite(x2)):
+                if np.isfinite(x0) and np.isfinite(x1) and np.isfinite(x2):
+                    big = max(abs(x0), abs(x1), abs(x2))
+                else:
+                    big = np.inf
                     x0 = x1 = x2 = 0.0
+                scale = max_step / big if big > max_step else 1.0
                 c0, s0 = _rotate(c0, s0, -x0 * scale)
                 c1, s1 = _rotate(c1, s1, -x1 * scale)
                 c2, s2 = _rotate(c2, s2, -x2 * scale)
+                if it > 0 and big < step_tol:  # settled (as triangle.newton)
+                    converged = True
+                    break
             det = a0 * a1 * a2 + b0 * b1 * b2
             miss = max(abs(cp0 * s0 - sp0 * c0), abs(cp1 * s1 - sp1 * c1),
                        abs(cp2 * s2 - sp2 * c2))
@@ -155,7 +164,7 @@ if numba is not None:
 
     @pnjit
     def _fk(kind, p0, p1, p2, radius, platform, link, rows, node_ok, cell_ok, lower, upper,
-            h, n, sign, q, side, tol, fast_iterations, hard_iterations, hard_corners,
+            h, n, sign, q, side, tol, step_tol, fast_iterations, hard_iterations, hard_corners,
             max_step, ratio, floor, constraint_tol, ux, uy, ax, ay, o, Rm, res, ok, retry):
         """Home-branch pose, its largest constraint residual, ok and retry (outside the box:
         for the NumPy path) for each q (3, N).
@@ -188,8 +197,8 @@ if numba is not None:
             if node_ok[k]:
                 (good, c0, s0, c1, s1, c2, s2, cr0, cz0, R0, cr1, cz1, R1, cr2, cz2,
                  R2) = _track_one(
-                    kind, p0, p1, p2, side, tol, fast_iterations, max_step, ratio, floor,
-                    sign, rows[k, 0], rows[k, 1], rows[k, 2], rows[k, 3], rows[k, 6],
+                    kind, p0, p1, p2, side, tol, step_tol, fast_iterations, max_step, ratio,
+                    floor, sign, rows[k, 0], rows[k, 1], rows[k, 2], rows[k, 3], rows[k, 6],
                     rows[k, 4], rows[k, 7], rows[k, 5], rows[k, 8], q0, q1, q2, 1, True,
                     rows[k, 9], rows[k, 10], rows[k, 11], rows[k, 12], rows[k, 13],
                     rows[k, 14], rows[k, 15], rows[k, 16], rows[k, 17])
@@ -219,9 +228,10 @@ if numba is not None:
                     dist[best] = np.inf
                     (good, c0, s0, c1, s1, c2, s2, cr0, cz0, R0, cr1, cz1, R1, cr2, cz2,
                      R2) = _track_one(
-                        kind, p0, p1, p2, side, tol, hard_iterations, max_step, ratio, floor,
-                        sign, rows[kk, 0], rows[kk, 1], rows[kk, 2], rows[kk, 3], rows[kk, 6],
-                        rows[kk, 4], rows[kk, 7], rows[kk, 5], rows[kk, 8], q0, q1, q2, steps,
+                        kind, p0, p1, p2, side, tol, step_tol, hard_iterations, max_step, ratio,
+                        floor, sign, rows[kk, 0], rows[kk, 1], rows[kk, 2], rows[kk, 3],
+                        rows[kk, 6], rows[kk, 4], rows[kk, 7], rows[kk, 5], rows[kk, 8], q0, q1,
+                        q2, steps,
                         False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
                     if good:
                         break
@@ -315,11 +325,9 @@ def fast_fk(atlas, kind: int, params: tuple, radius: float, platform: float, lin
     side = atlas.family.side
     _fk(kind, p0, p1, p2, radius, platform, link, atlas._rows, atlas.ok,
         atlas._cell_ok.ravel(), atlas.lower, atlas.upper, atlas.h, atlas.n, atlas.sign, q,
-        side, TOL.residual_m2 * side * side, TOL.fast_iterations, TOL.hard_iterations,
-        hard_corners, TOL.max_newton_step_rad, TOL.jump_ratio, TOL.jump_floor_rad,
-        TOL.constraint_m, np.ascontiguousarray(RADIAL[:, 0]), np.ascontiguousarray(RADIAL[:, 1]),
-        np.ascontiguousarray(AXES[:, 0]), np.ascontiguousarray(AXES[:, 1]), o, R, res, ok,
-        retry)
+        side, TOL.residual_m2 * side * side, TOL.newton_step_rad, TOL.fast_iterations,
+        TOL.hard_iterations, hard_corners, TOL.max_newton_step_rad, TOL.jump_ratio,
+        TOL.jump_floor_rad, TOL.constraint_m, _UX, _UY, _AX, _AY, o, R, res, ok, retry)
     return o, R, res, ok, retry
 
 

@@ -136,36 +136,52 @@ def rotate(c: np.ndarray, s: np.ndarray, delta: np.ndarray) -> tuple[np.ndarray,
     return cn * norm, sn * norm
 
 
-def newton(c, s, circ: Circles, side: float, iterations: int = TOL.newton_iterations):
+def newton(c, s, circ: Circles, side: float, iterations: int = TOL.newton_iterations,
+           _start: int = 0):
     """Newton's method on the three triangle equations from unit vectors (c, s).
 
-    Once most samples have converged the rest continue on their own, so a few slow samples
-    do not make the whole batch iterate.
-    returns (c, s, converged (N,) bool, det (N,) of dF/dpsi at the returned point)
+    A sample has converged when every pair residual is below TOL.residual_m2 s^2, or when a
+    step after the first is below TOL.newton_step_rad (then settled without another
+    evaluation; callers verify poses against the joint constraints). Once most samples have
+    converged the rest continue on their own, so a few slow ones do not make the whole batch
+    iterate. ``_start`` is the iteration a continuation begins at.
+    returns (c, s, converged (N,) bool, det (N,) of dF/dpsi at the last evaluation)
     """
     tol = TOL.residual_m2 * side * side
-    for it in range(iterations + 1):
+    for it in range(_start, iterations + 1):
         rho, z = points(c, s, circ)
         f = residual(rho, z, side)
         a, b = jacobian_psi(c, s, circ, rho, z)
         converged = np.max(np.abs(f), axis=0) < tol
         if it == iterations or converged.all():
             break
-        if it > 0 and 2 * np.count_nonzero(converged) > converged.size:
-            idx = np.flatnonzero(~converged)
-            det = cyclic_det(a, b)
-            c, s = c.copy(), s.copy()
-            c[:, idx], s[:, idx], converged[idx], det[idx] = newton(
-                c[:, idx], s[:, idx], circ.take(idx), side, iterations - it)
-            return c, s, converged, det
+        if it > _start and 2 * np.count_nonzero(converged) > converged.size:
+            return _finish(c, s, circ, side, iterations, it, converged, cyclic_det(a, b),
+                           np.flatnonzero(~converged))
         step = cyclic_solve(a, b, f)
         # A step over half a radian is no Newton step any more: damp it; the caller judges.
         big = np.max(np.abs(step), axis=0)
+        big[~np.isfinite(big)] = np.inf
         with np.errstate(divide="ignore"):
             step *= np.where(big > TOL.max_newton_step_rad, TOL.max_newton_step_rad / big, 1.0)
         step[~np.isfinite(step)] = 0.0
         c, s = rotate(c, s, -step)
+        if it > 0:
+            settled = converged | (big < TOL.newton_step_rad)
+            if settled.any():
+                return _finish(c, s, circ, side, iterations, it + 1,
+                               settled & np.isfinite(c).all(axis=0), cyclic_det(a, b),
+                               np.flatnonzero(~settled))
     return c, s, converged & np.isfinite(c).all(axis=0), cyclic_det(a, b)
+
+
+def _finish(c, s, circ, side, iterations, start, converged, det, rest):
+    """Newton for the samples ``rest`` from iteration ``start``; the others are final."""
+    if rest.size:
+        c, s = c.copy(), s.copy()
+        c[:, rest], s[:, rest], converged[rest], det[rest] = newton(
+            c[:, rest], s[:, rest], circ.take(rest), side, iterations, start)
+    return c, s, converged, det
 
 
 def track(
