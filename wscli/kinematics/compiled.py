@@ -73,6 +73,18 @@ if numba is not None:
         return f, (2.0 * rk + rn) * drk + zz * dzk, (2.0 * rn + rk) * drn - zz * dzn
 
     @njit
+    def _equations(cr0, cz0, R0, c0, s0, cr1, cz1, R1, c1, s1, cr2, cz2, R2, c2, s2, side):
+        """Points, pair residuals and dF/dpsi diagonals (as triangle.points, residual and
+        jacobian_psi). returns (f0, f1, f2, a0, a1, a2, b0, b1, b2, r0, z0, r1, z1, r2, z2)."""
+        r0, z0 = cr0 + R0 * c0, cz0 + R0 * s0
+        r1, z1 = cr1 + R1 * c1, cz1 + R1 * s1
+        r2, z2 = cr2 + R2 * c2, cz2 + R2 * s2
+        f0, a0, b0 = _pair(r0, z0, -R0 * s0, R0 * c0, r1, z1, -R1 * s1, R1 * c1, side)
+        f1, a1, b1 = _pair(r1, z1, -R1 * s1, R1 * c1, r2, z2, -R2 * s2, R2 * c2, side)
+        f2, a2, b2 = _pair(r2, z2, -R2 * s2, R2 * c2, r0, z0, -R0 * s0, R0 * c0, side)
+        return f0, f1, f2, a0, a1, a2, b0, b1, b2, r0, z0, r1, z1, r2, z2
+
+    @njit
     def _cyclic_solve(a0, a1, a2, b0, b1, b2, f0, f1, f2):
         """As triangle.cyclic_solve."""
         inv = 1.0 / (a0 * a1 * a2 + b0 * b1 * b2)
@@ -100,12 +112,9 @@ if numba is not None:
                 cr0, cz0, R0, dcr0, dcz0, dR0 = _circle(kind, p0, p1, p2, qa0 + k * d0)
                 cr1, cz1, R1, dcr1, dcz1, dR1 = _circle(kind, p0, p1, p2, qa1 + k * d1)
                 cr2, cz2, R2, dcr2, dcz2, dR2 = _circle(kind, p0, p1, p2, qa2 + k * d2)
-                r0, z0 = cr0 + R0 * c0, cz0 + R0 * s0
-                r1, z1 = cr1 + R1 * c1, cz1 + R1 * s1
-                r2, z2 = cr2 + R2 * c2, cz2 + R2 * s2
-                _, a0, b0 = _pair(r0, z0, -R0 * s0, R0 * c0, r1, z1, -R1 * s1, R1 * c1, side)
-                _, a1, b1 = _pair(r1, z1, -R1 * s1, R1 * c1, r2, z2, -R2 * s2, R2 * c2, side)
-                _, a2, b2 = _pair(r2, z2, -R2 * s2, R2 * c2, r0, z0, -R0 * s0, R0 * c0, side)
+                (_, _, _, a0, a1, a2, b0, b1, b2, r0, z0, r1, z1, r2,
+                 z2) = _equations(cr0, cz0, R0, c0, s0, cr1, cz1, R1, c1, s1, cr2, cz2, R2, c2,
+                                  s2, side)
                 qr0, qz0 = dcr0 + dR0 * c0, dcz0 + dR0 * s0
                 qr1, qz1 = dcr1 + dR1 * c1, dcz1 + dR1 * s1
                 qr2, qz2 = dcr2 + dR2 * c2, dcz2 + dR2 * s2
@@ -129,12 +138,8 @@ if numba is not None:
             converged = False
             a0 = a1 = a2 = b0 = b1 = b2 = 0.0
             for it in range(iterations + 1):  # triangle.newton
-                r0, z0 = cr0 + R0 * c0, cz0 + R0 * s0
-                r1, z1 = cr1 + R1 * c1, cz1 + R1 * s1
-                r2, z2 = cr2 + R2 * c2, cz2 + R2 * s2
-                f0, a0, b0 = _pair(r0, z0, -R0 * s0, R0 * c0, r1, z1, -R1 * s1, R1 * c1, side)
-                f1, a1, b1 = _pair(r1, z1, -R1 * s1, R1 * c1, r2, z2, -R2 * s2, R2 * c2, side)
-                f2, a2, b2 = _pair(r2, z2, -R2 * s2, R2 * c2, r0, z0, -R0 * s0, R0 * c0, side)
+                f0, f1, f2, a0, a1, a2, b0, b1, b2, _, _, _, _, _, _ = _equations(
+                    cr0, cz0, R0, c0, s0, cr1, cz1, R1, c1, s1, cr2, cz2, R2, c2, s2, side)
                 converged = max(abs(f0), abs(f1), abs(f2)) < tol
                 if it == iterations or converged:
                     break
