@@ -31,3 +31,4 @@ mounting: below
 sweep:
   theta_step_deg: 5.0   # paper Section 7
   r_step: 0.05          # paper Section 7
+  voxel: 0.02           # dense workspace voxel edge [m] (ours; --voxel overrides)

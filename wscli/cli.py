@@ -6,6 +6,7 @@ numerical failure), 2 bad input (config file or command-line value).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import os
@@ -257,6 +258,131 @@ def _nearest_violation(m: Machine, s) -> str | None:
     unit = "deg" if k < 3 else "m"
     lim = (m.lower if s.q[k] < m.lower[k] else m.upper)[k] * scale[k]
     return f"{names[k]} = {s.q[k] * scale[k]:.4g} {unit} beyond its limit {lim:g} {unit}"
+
+
+@app.command()
+@_guarded
+def sweep(
+    config: ConfigArg = None,
+    method: Annotated[str, typer.Option("--method", help="paper | dense | both")] = "both",
+    voxel: Annotated[float | None, typer.Option(
+        "--voxel", help="Dense voxel edge [m] (default: sweep.voxel of the design).",
+        show_default=False)] = None,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Result folder (default: outputs/<name>).", show_default=False)] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress display.")] = False,
+) -> None:
+    """Compute the workspace of the terminal platform centre o2 and write the result folder.
+
+    The paper's boundary-surface procedure (Section 7) and the true reachable workspace, each
+    as a closed mesh with its volume; report.json, STL/PLY meshes and point clouds.
+    Example: wscli sweep configs/long-links.yaml --voxel 0.015 --out outputs/ll
+    """
+    from wscli import results
+    from wscli.sweep.run import METHODS
+    from wscli.sweep.run import sweep as run_sweep
+
+    if method not in METHODS:
+        raise UsageError(f"--method: expected one of {', '.join(METHODS)}, got {method!r}")
+    if voxel is not None and not (np.isfinite(voxel) and voxel > 0):
+        raise UsageError(f"--voxel: expected a positive length in metres, got {voxel:g}")
+    design = load_design(config)
+    target = out if out is not None else Path("outputs") / design.name
+    results.check_target(target)
+    with _progress(quiet) as tell:
+        try:
+            res = run_sweep(design, method, voxel, tell)
+        except HomeNotAssembled as exc:
+            raise ConfigError(str(config) if config else "<bundled paper.yaml>", "home",
+                              f"does not assemble: {exc}") from None
+        tell("writing files")
+        paths = results.write_folder(target, res.files, res.report)
+    _summary(res.report, target, paths)
+
+
+@contextlib.contextmanager
+def _progress(quiet: bool):
+    """A rich status line on stderr showing the current stage; nothing when quiet."""
+    if quiet:
+        yield lambda _msg: None
+        return
+    from rich.console import Console
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    console = Console(stderr=True)
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
+                  console=console, transient=True) as bar:
+        task = bar.add_task("starting", total=None)
+        yield lambda msg: bar.update(task, description=msg)
+
+
+def _summary(rep: dict, target: Path, paths: list[Path]) -> None:
+    """The terminal summary of a sweep report."""
+    typer.echo(f"design {rep['name']}: results in {target}/")
+    af = rep["assembled_fraction"]
+    typer.echo(f"  actuator box on the home branch: outer {af['outer']:.1%}, "
+               f"inner {af['inner']:.1%}")
+    if rep["volume_m3"] is not None:
+        d, mesh = rep["dense"], rep["mesh"]
+        typer.echo(f"  dense workspace volume: {rep['volume_m3']:.4f} +- "
+                   f"{rep['volume_error_m3']:.4f} m^3 ({d['volume']['relative_error']:.2%}); "
+                   f"mesh {mesh['volume_m3']:.4f} m^3 at voxel {d['voxel_m']:g} m, "
+                   f"{mesh['faces']} faces, watertight {mesh['watertight']}")
+        typer.echo(f"  bounding box {_fmt(rep['bbox_min'])} .. {_fmt(rep['bbox_max'])} m, "
+                   f"centroid {_fmt(rep['centroid'])} m")
+        ic = d["interior_check"]
+        typer.echo(f"  interior check: {ic['outside_shell']} of {ic['assembled']} random "
+                   f"assembled samples outside the boundary-sampled solid")
+    if rep["paper"] is not None:
+        p = rep["paper"]
+        typer.echo(f"  paper procedure: {p['points']} points on {p['two_faces']} two-faces, "
+                   f"{p['not_assembled']} not assembled; envelope {p['volume_m3']:.4f} +- "
+                   f"{p['volume_error_m3']:.4f} m^3, surfaces close: {p['surfaces_close']}")
+    if rep["paper_missed_fraction"] is not None:
+        c = rep["paper"]["comparison"]["distance_dense_boundary_to_paper_surfaces_m"]
+        typer.echo(f"  paper method misses {rep['paper_missed_fraction']:.2%} of the dense "
+                   f"volume; dense boundary to paper surfaces: median {c['median']:.3f} m, "
+                   f"90% {c['p90']:.3f} m, max {c['max']:.3f} m")
+    for name, sub in rep["sub_workspaces"].items():
+        typer.echo(f"  sub-workspace {name}: {sub['volume_m3']:.4g} m^3 ({sub['frame']})")
+    typer.echo("  time: " + ", ".join(f"{k} {v:.1f} s" for k, v in rep["timings_s"].items()))
+    typer.echo("  files: " + ", ".join(p.name for p in paths))
+
+
+@app.command()
+@_guarded
+def export(
+    mesh_file: Annotated[Path, typer.Argument(help="A mesh from a result folder (STL, PLY, ...).",
+                                              show_default=False)],
+    fmt: Annotated[str, typer.Option("--format", help="stl | ply | obj | glb")] = "stl",
+    ascii_: Annotated[bool, typer.Option("--ascii", help="Text STL or PLY.")] = False,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Output file (default: the mesh's name with the new suffix).",
+        show_default=False)] = None,
+) -> None:
+    """Convert a result mesh to another format; the copy is checked to reload watertight.
+
+    Example: wscli export outputs/paper/workspace.stl --format glb
+    """
+    from wscli import mesh as M
+
+    if fmt not in M.FORMATS:
+        raise UsageError(f"--format: expected one of {', '.join(M.FORMATS)}, got {fmt!r}")
+    if ascii_ and fmt not in ("stl", "ply"):
+        raise UsageError(f"--ascii: only for stl and ply, not {fmt}")
+    if not mesh_file.is_file():
+        raise UsageError(f"{mesh_file}: no such file")
+    mesh = M.load(mesh_file)
+    M.check(mesh, str(mesh_file))
+    suffix = "." + fmt
+    target = out if out is not None else mesh_file.with_suffix(suffix)
+    if target.resolve() == mesh_file.resolve():
+        target = mesh_file.with_name(mesh_file.stem + (".ascii" if ascii_ else ".copy") + suffix)
+    M.atomic_write(target, M.encode(mesh, fmt, ascii_))
+    back = M.load(target)
+    M.check(back, str(target))
+    typer.echo(f"{target}: {len(back.faces)} faces, volume {back.volume:.6f} m^3 "
+               f"(source {mesh.volume:.6f} m^3), watertight {back.is_watertight}")
 
 
 def main() -> None:

@@ -85,10 +85,17 @@ class Home(_Section):
 
 
 class Sweep(_Section):
-    """Sampling of the actuator box (paper Section 7 steps)."""
+    """How ``wscli sweep`` samples: the paper's steps (Section 7) and the dense workspace."""
 
-    theta_step_deg: Annotated[Finite, Field(gt=0.0)] = 5.0
-    r_step: Annotated[Finite, Field(gt=0.0)] = 0.05
+    theta_step_deg: Annotated[Finite, Field(gt=0.0)] = 5.0  # paper procedure
+    r_step: Annotated[Finite, Field(gt=0.0)] = 0.05  # paper procedure [m]
+    voxel: Annotated[Finite, Field(gt=0.0)] = 0.02  # dense voxel edge h [m]
+    # Boundary sampling of the dense method, in voxels (see wscli.sweep.dense.Density).
+    point_spacing_voxels: Annotated[Finite, Field(gt=0.0, le=4.0)] = 1.0
+    pose_spacing_voxels: Annotated[Finite, Field(gt=0.0, le=8.0)] = 2.0
+    interior_samples: Annotated[int, Field(ge=0)] = 100_000  # random 6-D check of the shell
+    point_cloud: Annotated[int, Field(ge=0)] = 200_000  # dense points written to PLY
+    seed: Annotated[int, Field(ge=0)] = 0
 
 
 class Design(_Section):

@@ -1,0 +1,113 @@
+"""Boundary meshes of voxel solids (marching cubes, trimesh), their checks, and mesh files.
+
+Marching cubes accepts anything and returns something: every mesh made here is checked to be
+watertight, consistently wound and of positive volume (outward normals) before it is used.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from skimage import measure
+
+from wscli.errors import WscliError
+from wscli.sweep.voxels import Grid
+
+FORMATS = ("stl", "ply", "obj", "glb")
+
+
+class MeshError(WscliError):
+    """A mesh failed a check (not watertight, inconsistent winding, non-positive volume)."""
+
+
+def from_solid(solid: np.ndarray, grid: Grid, what: str = "mesh") -> trimesh.Trimesh:
+    """The boundary of a voxel solid as a closed triangle mesh with outward normals [m].
+
+    The surface passes midway between voxel centres inside and outside (level 0.5 of the
+    occupancy), so its volume matches the voxel count up to the corners it cuts.
+    """
+    if not solid.any():
+        raise MeshError(f"{what}: the solid is empty")
+    padded = np.pad(solid, 1).astype(np.float32)
+    verts, faces, _, _ = measure.marching_cubes(padded, level=0.5, spacing=(grid.h,) * 3,
+                                                method="lewiner")
+    # Padded index 0 is the centre of voxel -1: origin + (i - 1 + 0.5) h.
+    verts = verts + grid.origin - 0.5 * grid.h
+    mesh = trimesh.Trimesh(verts, faces, process=True)
+    if mesh.volume < 0:
+        mesh.invert()
+    check(mesh, what)
+    return mesh
+
+
+def check(mesh: trimesh.Trimesh, what: str = "mesh") -> None:
+    """Raise MeshError unless the mesh is watertight, consistently wound, of positive volume."""
+    if not mesh.is_watertight:
+        raise MeshError(f"{what}: not watertight")
+    if not mesh.is_winding_consistent:
+        raise MeshError(f"{what}: inconsistent face winding")
+    if not mesh.volume > 0:
+        raise MeshError(f"{what}: volume {mesh.volume:.6g} m^3 is not positive")
+
+
+def describe(mesh: trimesh.Trimesh) -> dict:
+    """Volume, area, counts, checks, bounds and centroid (of the enclosed solid) of a mesh."""
+    return {
+        "volume_m3": float(mesh.volume),
+        "area_m2": float(mesh.area),
+        "vertices": int(len(mesh.vertices)),
+        "faces": int(len(mesh.faces)),
+        "watertight": bool(mesh.is_watertight),
+        "winding_consistent": bool(mesh.is_winding_consistent),
+        "bbox_min": [float(v) for v in mesh.bounds[0]],
+        "bbox_max": [float(v) for v in mesh.bounds[1]],
+        "centroid": [float(v) for v in mesh.center_mass],
+    }
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write bytes to a temporary file in the same folder, then rename it into place."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def encode(mesh: trimesh.Trimesh, fmt: str, ascii: bool = False) -> bytes:
+    """The mesh as file bytes. fmt : stl | ply | obj | glb; ascii : text STL/PLY (OBJ is
+    always text, GLB always binary)."""
+    if fmt not in FORMATS:
+        raise ValueError(f"unknown mesh format {fmt!r}; choose one of {', '.join(FORMATS)}")
+    if fmt == "stl":
+        data = mesh.export(file_type="stl_ascii" if ascii else "stl")
+    elif fmt == "ply":
+        data = mesh.export(file_type="ply", encoding="ascii" if ascii else "binary")
+    elif fmt == "obj":
+        data = mesh.export(file_type="obj", include_normals=False, include_texture=False)
+    else:
+        data = trimesh.Scene(mesh).export(file_type="glb")
+    return data.encode() if isinstance(data, str) else data
+
+
+def points_ply(points: np.ndarray) -> bytes:
+    """(N, 3) points [m] as a binary PLY point cloud."""
+    return trimesh.PointCloud(np.asarray(points, dtype=float)).export(file_type="ply")
+
+
+def load(path: Path) -> trimesh.Trimesh:
+    """A mesh file as one Trimesh (scenes, as GLB loads, are concatenated)."""
+    loaded = trimesh.load(str(path), force="mesh", process=True)
+    if not isinstance(loaded, trimesh.Trimesh) or not len(loaded.faces):
+        raise MeshError(f"{path}: holds no triangle mesh")
+    return loaded

@@ -1,0 +1,66 @@
+"""Result folders: written whole or not at all.
+
+All files go into a hidden staging folder next to the target, each fsynced, ``report.json``
+last. Only then does the staging folder replace the target (two renames: the previous
+result is moved aside, the new one takes its name, the old one is deleted). An interrupted
+or failed run leaves the previous result untouched; a folder holding ``report.json`` is
+always complete.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+from wscli.errors import UsageError
+
+REPORT = "report.json"
+
+
+def check_target(out: Path) -> None:
+    """Refuse a target that exists and is not a wscli result folder (nothing is written)."""
+    if out.exists():
+        if not out.is_dir():
+            raise UsageError(f"--out {out}: exists and is not a folder")
+        contents = [p for p in out.iterdir() if not p.name.startswith(".")]
+        if contents and not (out / REPORT).is_file():
+            raise UsageError(f"--out {out}: folder is not empty and holds no wscli result "
+                             f"({REPORT}); choose another folder")
+    parent = out.parent if out.parent != Path("") else Path(".")
+    parent.mkdir(parents=True, exist_ok=True)
+    if not os.access(parent, os.W_OK):
+        raise UsageError(f"--out {out}: cannot write into {parent}")
+
+
+def _write(path: Path, data: bytes) -> None:
+    with open(path, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def write_folder(out: Path, files: dict[str, bytes], report: dict) -> list[Path]:
+    """Write ``files`` and ``report`` (as report.json, last) into ``out``, replacing a previous
+    result only once everything is on disk. Returns the final paths."""
+    out = Path(out)
+    check_target(out)
+    stage = out.parent / f".{out.name}.partial-{os.getpid()}"
+    old = out.parent / f".{out.name}.previous-{os.getpid()}"
+    shutil.rmtree(stage, ignore_errors=True)
+    stage.mkdir(parents=True)
+    try:
+        for name, data in files.items():
+            _write(stage / name, data)
+        _write(stage / REPORT, (json.dumps(report, indent=2, allow_nan=False) + "\n").encode())
+        if out.exists():
+            os.replace(out, old)
+        os.replace(stage, out)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        if old.exists() and not out.exists():
+            os.replace(old, out)  # put the previous result back
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+    return [out / name for name in [*files, REPORT]]

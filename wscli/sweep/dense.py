@@ -1,0 +1,385 @@
+"""The true reachable workspace of o2: the image of every actuator set within limits that
+assembles on the home branch, by forward kinematics by superposition (Eq. 4a, 5b).
+
+Structure used (DESIGN.md s.6): o2 = o1(theta) + R1(theta) p(r), with p the inner platform
+centre in {n20}. Where the inner map r -> p is regular, a point with r inside the r box is
+inside the workspace, so the boundary comes from r on the faces of the r box; likewise it
+comes from theta on the boundary of the feasible theta set (box faces and the fold), except
+at interior critical points, which a sparse random sample of the whole 6-D box checks. So the
+samples are pairs (a boundary outer pose, a boundary inner point), their images mark voxels,
+and the solid is the filled shell (:mod:`wscli.sweep.voxels`).
+
+The pairs are marked in three nested passes (a quarter, half, then all of the samples along
+every lattice direction). Each pass skips group pairs whose images all fall inside the solid
+the previous pass already filled, which leaves the marking to the few pairs near the boundary.
+The half-density pass also gives the sampling error: the volume change from half to full
+density bounds what a denser sampling could still add.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from wscli.kinematics.simulator import Simulator
+from wscli.rotations import vee
+from wscli.sweep import samples as S
+from wscli.sweep import voxels as V
+
+#: Finite-difference step for the pilot Lipschitz estimates, as a share of the actuator span.
+_PILOT_STEP = 1e-4
+#: The pilot rate is this percentile of the sampled rates: near a fold the rate has no bound
+#: (the pose has no derivative there) and the fold is sampled by bisection instead.
+_PILOT_PERCENTILE = 95.0
+#: Safety factor on the pilot Lipschitz estimates.
+_PILOT_SAFETY = 1.25
+#: Edge of a fine sample group, in lattice steps; coarse groups are 4 times larger.
+_GROUP_STEPS = 3
+
+
+@dataclass(frozen=True)
+class Density:
+    """How densely the boundary is sampled for voxel size h (all spacings in voxels, as
+    estimated by :func:`pilot_lipschitz`).
+
+    point_spacing : image distance between lattice neighbours on the faces of the r box
+    pose_spacing : displacement of a terminal point between neighbouring outer poses (the union
+    of discrete copies scallops between them)
+    edge_factor, pose_edge_factor : how many times denser the edges of the r box and of the
+    theta box are sampled: the inner workspace has creases there, and a crease sweeps the
+    boundary point by point, so it needs more points than a smooth face
+    """
+
+    point_spacing: float = 1.0
+    pose_spacing: float = 2.0
+    edge_factor: int = 8
+    pose_edge_factor: int = 4
+
+
+@dataclass
+class Mapping:
+    """Boundary samples of one mechanism and their images.
+
+    q : (N, 3) actuators; level : (N,); on_fold : (N,); o : (N, 3); R : (N, 3, 3) or None
+    n : lattice points per axis; lost : surface lattice points that did not assemble
+    lipschitz : image distance per unit actuator change along a lattice direction (estimate)
+    """
+
+    q: np.ndarray
+    level: np.ndarray
+    on_fold: np.ndarray
+    o: np.ndarray
+    R: np.ndarray | None
+    n: int
+    lost: int
+    lipschitz: float
+
+
+def _assembles(fk: Callable) -> Callable[[np.ndarray], np.ndarray]:
+    return lambda q: fk(q).assembled
+
+
+def pilot_lipschitz(fk: Callable, lo: float, hi: float, lever: float, n: int = 9) -> float:
+    """|d image / d q_k| over a lattice of the box and k = 1..3 (finite differences): its
+    :data:`_PILOT_PERCENTILE` percentile, times a safety factor.
+
+    The image of a pose is a point at distance up to ``lever`` from o: |do| + |dR| lever.
+    """
+    g = np.linspace(lo, hi, n)
+    q = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+    base = fk(q)
+    ok = base.assembled
+    eps = _PILOT_STEP * (hi - lo)
+    worst = 0.0
+    for k in range(3):
+        moved = q.copy()
+        moved[:, k] -= eps * np.sign(moved[:, k] - 0.5 * (lo + hi) + 1e-300)
+        other = fk(moved)
+        both = ok & other.assembled
+        rate = np.linalg.norm(other.o[both] - base.o[both], axis=1)
+        if lever:
+            rate = rate + lever * np.linalg.norm(other.R[both] - base.R[both], axis=(1, 2))
+        if rate.size:
+            worst = max(worst, float(np.percentile(rate, _PILOT_PERCENTILE)) / eps)
+    return _PILOT_SAFETY * worst
+
+
+def sample_mechanism(fk: Callable, lo: float, hi: float, spacing: float, lever: float,
+                     keep_rotation: bool, edge_factor: int = 1) -> Mapping:
+    """Boundary samples of a box whose images are at most ``spacing`` apart [m]."""
+    lip = pilot_lipschitz(fk, lo, hi, lever)
+    n = S.lattice_size(hi - lo, spacing / max(lip, 1e-12))
+    b = S.boundary(_assembles(fk), lo, hi, n, edge_factor)
+    poses = fk(b.q)
+    ok = poses.assembled  # fold points assemble by construction; a few may not, re-checked here
+    return Mapping(b.q[ok], b.level[ok], b.on_fold[ok], poses.o[ok],
+                   poses.R[ok] if keep_rotation else None, n, b.lost, lip)
+
+
+#: Interior lattice points per axis at most, where a map has interior critical points.
+INTERIOR_LATTICE = 65
+
+
+def with_interior(fk: Callable, m: Mapping, lo: float, hi: float) -> Mapping:
+    """The samples plus the interior points of a lattice of the box (at most
+    :data:`INTERIOR_LATTICE` per axis) that assemble."""
+    n = min(m.n, INTERIOR_LATTICE)
+    i = np.arange(1, n - 1)
+    idx = np.stack(np.meshgrid(i, i, i, indexing="ij"), axis=-1).reshape(-1, 3)
+    q = lo + (hi - lo) * idx / (n - 1)
+    poses = fk(q)
+    ok = poses.assembled
+    level = np.where(np.all(idx % 4 == 0, axis=1), 2, np.where(np.all(idx % 2 == 0, axis=1), 1, 0))
+    R = None if m.R is None else np.concatenate([m.R, poses.R[ok]])
+    return Mapping(np.concatenate([m.q, q[ok]]), np.concatenate([m.level, level[ok]]),
+                   np.concatenate([m.on_fold, np.zeros(int(ok.sum()), dtype=bool)]),
+                   np.concatenate([m.o, poses.o[ok]]), R, m.n, m.lost, m.lipschitz)
+
+
+def regular(fk: Callable, lo: float, hi: float, n: int = 9) -> bool:
+    """Whether the Jacobian determinant of q -> o keeps one sign over a lattice of the box."""
+    g = np.linspace(lo, hi, n)
+    q = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+    eps = _PILOT_STEP * (hi - lo)
+    base = fk(q)
+    cols = []
+    ok = base.assembled
+    for k in range(3):
+        moved = q.copy()
+        moved[:, k] += eps
+        out = fk(moved)
+        ok = ok & out.assembled
+        cols.append((out.o - base.o) / eps)
+    det = np.linalg.det(np.stack(cols, axis=-1)[ok])
+    return bool(np.all(det > 0) or np.all(det < 0))
+
+
+def limit_status(q: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """(N, 3) int8: 0 where an actuator is strictly inside its range, 1 at lo, 2 at hi."""
+    tol = 1e-12 * (hi - lo)
+    return np.where(q <= lo + tol, 1, np.where(q >= hi - tol, 2, 0)).astype(np.int8)
+
+
+def _inward_step(status: np.ndarray, k: int, eps: float) -> np.ndarray:
+    """(N,) signed finite-difference step along axis k that stays inside the box."""
+    return np.where(status[:, k] == 2, -eps, eps)
+
+
+def body_twists(fk: Callable, m: Mapping, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
+    """Body twists (w, Omega) of the outer pose along +theta_k, by finite differences.
+
+    returns (twist (N, 3, 6), status (N, 3) int8, -1 where a twist is not available: on the
+    fold, where the pose has no derivative, or where the step leaves the home branch)
+    """
+    status = limit_status(m.q, lo, hi)
+    status[m.on_fold] = -1
+    twist = np.zeros((len(m.q), 3, 6))
+    eps = _PILOT_STEP * (hi - lo)
+    Rt = np.swapaxes(m.R, 1, 2)
+    for k in range(3):
+        step = _inward_step(status, k, eps)
+        moved = m.q.copy()
+        moved[:, k] += step
+        out = fk(moved)
+        twist[:, k, :3] = np.einsum("nij,nj->ni", Rt, out.o - m.o) / step[:, None]
+        twist[:, k, 3:] = vee(Rt @ out.R) / step[:, None]
+        status[~out.assembled] = -1
+    return np.nan_to_num(twist), status
+
+
+def normal_lines(fk: Callable, m: Mapping, lo: float, hi: float) -> np.ndarray:
+    """(N, 2, 6) outward normal lines (n, p x n) of the inner workspace's surface: on a face of
+    the r box its normal twice, on an edge (a crease) the normals of its two faces; NaN at the
+    corners and on the fold, where no such pair describes the surface."""
+    status = limit_status(m.q, lo, hi)
+    eps = _PILOT_STEP * (hi - lo)
+    J = np.empty((len(m.q), 3, 3))
+    ok = ~m.on_fold
+    for k in range(3):
+        step = _inward_step(status, k, eps)
+        moved = m.q.copy()
+        moved[:, k] += step
+        out = fk(moved)
+        ok &= out.assembled
+        J[:, :, k] = (out.o - m.o) / step[:, None]
+    limited = status != 0
+    count = limited.sum(axis=1)
+    rows = np.arange(len(m.q))
+    # The axes at a limit: the first and the last (the same one on a face).
+    first = np.argmax(limited, axis=1)
+    last = 2 - np.argmax(limited[:, ::-1], axis=1)
+    lines = []
+    for axis in (first, last):
+        a, b = (axis + 1) % 3, (axis + 2) % 3
+        n = np.cross(J[rows, :, a], J[rows, :, b])
+        outward = np.where(status[rows, axis] == 2, 1.0, -1.0)
+        n *= np.sign(np.einsum("ni,ni->n", n, J[rows, :, axis]) * outward)[:, None]
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        lines.append(np.concatenate([n, np.cross(m.o, n)], axis=1))
+    line = np.stack(lines, axis=1)
+    line[~(ok & (count >= 1) & (count <= 2))] = np.nan
+    return line
+
+
+@dataclass
+class Dense:
+    """The dense workspace on one voxel grid.
+
+    grid, hit (the marked voxels), solid (filled, finest grid); volume : extrapolated
+    volume_half : the same from half the sampling density; outer, inner : the samples
+    stats : counts for the report
+    """
+
+    grid: V.Grid
+    hit: np.ndarray
+    solid: np.ndarray
+    solids: list[np.ndarray]
+    volume: V.Volume
+    outer: Mapping
+    inner: Mapping
+    stats: dict
+
+
+def compute(sim: Simulator, h: float, density: Density = Density(), interior: int = 100_000,
+            seed: int = 0, progress: Callable[[str], None] = lambda _: None) -> Dense:
+    """The dense workspace of o2 at voxel size h [m]."""
+    m = sim.machine
+    (tlo, thi), (rlo, rhi) = m.theta_limits, m.r_limits
+    progress("inner samples")
+    inner = sample_mechanism(sim.inner_fk, rlo, rhi, density.point_spacing * h, 0.0, False,
+                             density.edge_factor)
+    lever = float(np.linalg.norm(inner.o, axis=1).max())
+    progress("outer samples")
+    outer = sample_mechanism(sim.outer_fk, tlo, thi, density.pose_spacing * h, lever, True,
+                             density.pose_edge_factor)
+    inner_regular = regular(sim.inner_fk, rlo, rhi)
+    if not inner_regular:
+        # r -> p folds inside the r box: its critical points can bound the workspace too, so
+        # the inside of the r box is sampled as well (no normals there: nothing is skipped).
+        inner = with_interior(sim.inner_fk, inner, rlo, rhi)
+    twist, status = body_twists(sim.outer_fk, outer, tlo, thi)
+    line = normal_lines(sim.inner_fk, inner, rlo, rhi)
+
+    def sets(level: int) -> tuple[V.PoseSet, V.PointSet]:
+        a = outer.level >= level
+        b = inner.level >= level
+        cell_t = _GROUP_STEPS * (thi - tlo) / (outer.n - 1) * 2**level
+        cell_r = _GROUP_STEPS * (rhi - rlo) / (inner.n - 1) * 2**level
+        return (V.PoseSet.build(outer.q[a], cell_t, outer.o[a], outer.R[a], twist[a], status[a]),
+                V.PointSet.build(inner.q[b], cell_r, inner.o[b], line[b]))
+
+    passes = {lvl: sets(lvl) for lvl in (2, 1, 0)}
+    coarse_poses, coarse_points = passes[2]
+    lo, hi = V.pair_bounds(coarse_poses.o, coarse_poses.R, coarse_points.p)
+    pad = 4.0 * max(density.point_spacing, density.pose_spacing) * h + 2.0 * h
+    stats: dict = {"pairs": {}}
+    for _attempt in range(4):
+        grid = V.Grid.around(lo, hi, h, pad)
+        hit = np.zeros(grid.shape, dtype=bool)
+        known = None
+        hits, outside = {}, 0
+        for lvl in (2, 1, 0):
+            progress(f"marking pairs, pass {3 - lvl} of 3")
+            poses, points = passes[lvl]
+            # The quarter-density pass marks everything: it is the solid the others build on.
+            done, out = V.mark_pairs(grid, hit, poses, points, known, twists=lvl < 2)
+            outside += out
+            stats["pairs"][f"density_1/{2**lvl}"] = {"pairs": len(poses.o) * len(points.p),
+                                                    "marked": done}
+            hits[lvl] = hit.copy() if lvl else hit
+            if lvl:
+                known = V.depth(V.fill(hit), h)
+        if outside == 0:
+            break
+        pad *= 2.0
+    else:  # pragma: no cover - the bound above is generous; this guards the logic
+        raise RuntimeError("workspace samples fell outside the voxel grid")
+
+    progress("interior check")
+    rng = np.random.default_rng(seed)
+    q = np.column_stack([rng.uniform(tlo, thi, (interior, 3)),
+                         rng.uniform(rlo, rhi, (interior, 3))])
+    fk = sim.fk(q)
+    o2 = fk.o2[fk.assembled]
+    shell_solid = V.fill(hit)
+    inside = grid.contains(shell_solid, o2)
+    V.mark_points(grid, hit, o2)
+
+    progress("volumes")
+    solids, volumes = V.solid_volumes(hit, h)
+    _, half_volumes = V.solid_volumes(hits[1], h)
+    half = V.richardson(h, half_volumes)
+    full = V.richardson(h, volumes)
+    sampling = abs(full.value_m3 - half.value_m3)
+    volume = V.richardson(h, volumes, sampling_error=sampling)
+    stats.update({
+        "inner_map_regular": inner_regular,
+        "interior_check": {"samples": interior, "assembled": int(fk.assembled.sum()),
+                           "outside_shell": int((~inside).sum())},
+        "sampling_error_m3": sampling,
+        "half_density_volume_m3": half.value_m3,
+    })
+    return Dense(grid, hit, solids[0], solids, volume, outer, inner, stats)
+
+
+def image_points(d: Dense, count: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """A seeded random subsample of the sampled pairs: (o2 (count, 3) [m], q (count, 6)).
+
+    Each point is o1 + R1 p of one outer and one inner boundary sample (Eq. 5b)."""
+    rng = np.random.default_rng(seed)
+    a = rng.integers(0, len(d.outer.q), count)
+    b = rng.integers(0, len(d.inner.q), count)
+    o2 = d.outer.o[a] + np.einsum("nij,nj->ni", d.outer.R[a], d.inner.o[b])
+    return o2, np.concatenate([d.outer.q[a], d.inner.q[b]], axis=1)
+
+
+@dataclass
+class BoxWorkspace:
+    """The image of one mechanism's actuator box (a sub-workspace), on its own voxel grid.
+
+    grid; solid (finest); volume; samples : boundary samples; stats
+    """
+
+    grid: V.Grid
+    solid: np.ndarray
+    volume: V.Volume
+    samples: Mapping
+    stats: dict
+
+
+#: A sub-workspace's voxel: its smallest bounding-box extent over this many voxels, but no
+#: finer than needed for about this many voxels in its bounding box.
+_SUB_VOXELS_ACROSS = 32
+_SUB_VOXELS_MAX = 4e6
+
+
+def box_workspace(fk: Callable, lo: float, hi: float, interior: int = 20_000, seed: int = 0,
+                  edge_factor: int = 4) -> BoxWorkspace:
+    """The region the origin of one mechanism's platform reaches over its actuator box."""
+    g = np.linspace(lo, hi, 17)
+    pilot = fk(np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3))
+    pts = pilot.o[pilot.assembled]
+    extent = pts.max(axis=0) - pts.min(axis=0)
+    h = float(max(extent.min() / _SUB_VOXELS_ACROSS, np.cbrt(np.prod(extent) / _SUB_VOXELS_MAX)))
+    samples = sample_mechanism(fk, lo, hi, 0.5 * h, 0.0, False, edge_factor)
+    is_regular = regular(fk, lo, hi)
+    if not is_regular:
+        samples = with_interior(fk, samples, lo, hi)
+    grid = V.Grid.around(samples.o.min(axis=0), samples.o.max(axis=0), h, 2.0 * h)
+    hit = np.zeros(grid.shape, dtype=bool)
+    V.mark_points(grid, hit, samples.o)
+    rng = np.random.default_rng(seed)
+    inside = fk(rng.uniform(lo, hi, (interior, 3)))
+    o = inside.o[inside.assembled]
+    outside = int((~grid.contains(V.fill(hit), o)).sum())
+    V.mark_points(grid, hit, o)
+    solids, volumes = V.solid_volumes(hit, h)
+    stats = {"voxel_m": h, "lattice_per_axis": samples.n, "samples": len(samples.q),
+             "interior_lattice_per_axis": None if is_regular else min(samples.n,
+                                                                      INTERIOR_LATTICE),
+             "fold_samples": int(samples.on_fold.sum()), "map_regular": is_regular,
+             "interior_check": {"samples": interior, "assembled": int(inside.assembled.sum()),
+                                "outside_shell": outside}}
+    return BoxWorkspace(grid, solids[0], V.richardson(h, volumes), samples, stats)

@@ -1,0 +1,97 @@
+"""The paper's boundary-surface procedure (Section 7): images of the 2-faces of the actuator box.
+
+Four actuators at their min or max, the other two swept at the configured steps: all
+C(6, 2) x 2**4 = 240 two-faces, forward kinematics by superposition at each grid point. Each
+2-face grid becomes a triangulated surface patch; the envelope is the region these patches
+enclose, found by voxelizing the triangles (:func:`wscli.sweep.voxels.mark_triangles`) and
+filling. Points that do not assemble on the home branch are counted, and the triangles that
+touch them are left out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from wscli.kinematics.simulator import Simulator
+from wscli.sweep import samples as S
+from wscli.sweep import voxels as V
+
+
+@dataclass
+class PaperPoints:
+    """The procedure's points. q : (N, 6) actuators; o2 : (N, 3) [m] (NaN where not
+    assembled); assembled : (N,); residual : (N,) [m]; faces; triangles : (T, 3) indices"""
+
+    q: np.ndarray
+    o2: np.ndarray
+    assembled: np.ndarray
+    residual: np.ndarray
+    faces: list[S.TwoFace]
+    triangles: np.ndarray
+
+    def summary(self) -> dict:
+        missing = ~self.assembled
+        by_kind = {}
+        for f in self.faces:
+            kind = "".join("t" if k < 3 else "r" for k in f.swept)
+            sl = slice(f.start, f.start + f.shape[0] * f.shape[1])
+            entry = by_kind.setdefault({"tt": "theta-theta", "tr": "theta-r",
+                                        "rr": "r-r"}[kind], {"faces": 0, "points": 0,
+                                                             "not_assembled": 0})
+            entry["faces"] += 1
+            entry["points"] += f.shape[0] * f.shape[1]
+            entry["not_assembled"] += int(missing[sl].sum())
+        return {"two_faces": len(self.faces), "points": len(self.q),
+                "not_assembled": int(missing.sum()), "by_swept_pair": by_kind,
+                "triangles": len(self.triangles),
+                "max_residual_m": float(np.nanmax(self.residual)) if self.assembled.any()
+                else None}
+
+
+def points(sim: Simulator, theta_step: float, r_step: float) -> PaperPoints:
+    """The 2-face points at the paper's steps [rad, m] and their terminal positions."""
+    m = sim.machine
+    lower = np.r_[np.full(3, m.theta_limits[0]), np.full(3, m.r_limits[0])]
+    upper = np.r_[np.full(3, m.theta_limits[1]), np.full(3, m.r_limits[1])]
+    step = np.r_[np.full(3, theta_step), np.full(3, r_step)]
+    q, faces = S.two_faces(lower, upper, step)
+    fk = sim.fk(q)
+    residual = np.fmax(fk.outer.residual, fk.inner.residual)
+    return PaperPoints(q, fk.o2, fk.assembled, residual, faces,
+                       S.face_triangles(faces, fk.assembled))
+
+
+@dataclass
+class Envelope:
+    """The region the paper's surfaces enclose, on a voxel grid.
+
+    shell : voxels the triangles pass through; solids : filled, on grids h, 2h, 4h
+    volume; enclosed_fraction : share of the finest solid not on the shell itself
+    surface_points : (M, 3) points on the triangles, one per shell voxel
+    """
+
+    shell: np.ndarray
+    solids: list[np.ndarray]
+    volume: V.Volume
+    enclosed_fraction: float
+    surface_points: np.ndarray
+    outside_grid: int
+
+
+#: The surfaces are said to enclose a region when filling adds at least this share of the
+#: solid beyond the voxels the surfaces themselves pass through.
+ENCLOSES = 0.05
+
+
+def envelope(pp: PaperPoints, grid: V.Grid) -> Envelope:
+    """Voxelize the triangulated 2-face surfaces on ``grid`` and fill them."""
+    shell = np.zeros(grid.shape, dtype=bool)
+    outside, surface = V.mark_triangles(grid, shell, np.nan_to_num(pp.o2), pp.triangles,
+                                        keep_points=True)
+    solids, volumes = V.solid_volumes(shell, grid.h)
+    volume = V.richardson(grid.h, volumes)
+    filled = solids[0].sum()
+    enclosed = float((filled - shell.sum()) / filled) if filled else 0.0
+    return Envelope(shell, solids, volume, enclosed, surface, outside)

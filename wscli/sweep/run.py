@@ -1,0 +1,301 @@
+"""``wscli sweep``: both workspace methods, their meshes and measures, and the result folder.
+
+Stages, each timed: kinematics (home branches), paper (Section 7 points and envelope), dense
+(the true workspace), sub-workspaces (o1 over theta; o2 in {n20} over r), meshes, comparison
+of the two methods, files. Everything goes into one report dictionary (``report.json``).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from wscli import __version__
+from wscli import mesh as M
+from wscli.config import Design
+from wscli.geometry import Machine
+from wscli.kinematics.simulator import Simulator
+from wscli.sweep import dense as D
+from wscli.sweep import paper as P
+from wscli.sweep import voxels as V
+
+METHODS = ("both", "paper", "dense")
+#: Lattice points per axis for the assembled fractions of the actuator boxes.
+ASSEMBLY_LATTICE = 41
+#: The ``report.json`` keys scripts rely on (issue 3); everything else is extra.
+TOP_KEYS = ("name", "volume_m3", "volume_error_m3", "mesh", "paper", "paper_missed_fraction",
+            "assembled_fraction", "bbox_min", "bbox_max", "centroid", "timings_s")
+
+
+@dataclass
+class Result:
+    """What a sweep produced: the report and the files' contents by name."""
+
+    report: dict
+    files: dict[str, bytes] = field(default_factory=dict)
+    dense: D.Dense | None = None
+    paper: P.PaperPoints | None = None
+    envelope: P.Envelope | None = None
+
+
+class Stages:
+    """Times named stages and tells ``progress`` (description) as they start."""
+
+    def __init__(self, progress: Callable[[str], None]):
+        self.progress = progress
+        self.timings: dict[str, float] = {}
+
+    @contextmanager
+    def stage(self, name: str) -> Iterator[Callable[[str], None]]:
+        self.progress(name)
+        start = time.perf_counter()
+        try:
+            yield lambda detail: self.progress(f"{name}: {detail}")
+        finally:
+            self.timings[name] = round(time.perf_counter() - start, 3)
+
+
+def _f(v) -> float | None:
+    return None if v is None else float(v)
+
+
+def _vec(v) -> list[float]:
+    return [float(x) for x in v]
+
+
+def assembled_fraction(sim: Simulator) -> dict:
+    """Share of each actuator box (a lattice) that assembles on the home branch."""
+    m = sim.machine
+    out = {"lattice_per_axis": ASSEMBLY_LATTICE}
+    for name, fk, (lo, hi) in (("outer", sim.outer_fk, m.theta_limits),
+                               ("inner", sim.inner_fk, m.r_limits)):
+        g = np.linspace(lo, hi, ASSEMBLY_LATTICE)
+        q = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+        out[name] = float(fk(q).assembled.mean())
+        corners = np.array([[lo if (c >> k) & 1 == 0 else hi for k in range(3)]
+                            for c in range(8)])
+        ok = fk(corners).assembled
+        scale = np.rad2deg if name == "outer" else (lambda x: x)
+        key = "theta_deg" if name == "outer" else "r"
+        out[f"{name}_corners_not_assembled"] = [
+            {key: [round(float(v), 6) for v in scale(c)]} for c in corners[~ok]]
+    out["box"] = out["outer"] * out["inner"]
+    return out
+
+
+def _volume_dict(vol: V.Volume) -> dict:
+    d = vol.as_dict()
+    d["relative_error"] = vol.error_m3 / vol.value_m3 if vol.value_m3 else None
+    return d
+
+
+def _mesh_entry(mesh, solid: np.ndarray, grid: V.Grid) -> dict:
+    d = M.describe(mesh)
+    voxel = float(solid.sum()) * grid.h**3
+    d["voxel_volume_m3"] = voxel
+    d["voxel_m"] = grid.h
+    # Marching cubes at level 0.5 cuts the corners of the voxel staircase: the mesh volume is a
+    # little below the voxel count, by at most about 0.25 x area x h.
+    d["mesh_minus_voxel_m3"] = d["volume_m3"] - voxel
+    d["agreement_bound_m3"] = 0.25 * d["area_m2"] * grid.h
+    d["agrees_with_voxels"] = bool(abs(d["volume_m3"] - voxel) <= d["agreement_bound_m3"])
+    return d
+
+
+def sweep(design: Design, method: str = "both", voxel: float | None = None,
+          progress: Callable[[str], None] = lambda _: None) -> Result:
+    """Run the sweep of one design and return the report and the files to write."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}")
+    cfg = design.sweep
+    h = float(voxel if voxel is not None else cfg.voxel)
+    stages = Stages(progress)
+    report: dict = {k: None for k in TOP_KEYS}
+    report["name"] = design.name
+    files: dict[str, bytes] = {}
+    result = Result(report, files)
+
+    with stages.stage("kinematics"):
+        sim = Simulator(Machine.from_design(design))
+        report["assembled_fraction"] = assembled_fraction(sim)
+
+    grid = None
+    if method in ("both", "dense"):
+        with stages.stage("dense workspace") as tell:
+            density = D.Density(cfg.point_spacing_voxels, cfg.pose_spacing_voxels)
+            dn = D.compute(sim, h, density, cfg.interior_samples, cfg.seed, tell)
+            result.dense, grid = dn, dn.grid
+        with stages.stage("dense mesh"):
+            wmesh = M.from_solid(dn.solid, grid, "dense workspace mesh")
+            mesh_info = _mesh_entry(wmesh, dn.solid, grid)
+            files["workspace.stl"] = M.encode(wmesh, "stl")
+            files["workspace.ply"] = M.encode(wmesh, "ply")
+            pts, _ = D.image_points(dn, cfg.point_cloud, cfg.seed)
+            files["workspace_points.ply"] = M.points_ply(pts)
+        report.update({
+            "volume_m3": dn.volume.value_m3,
+            "volume_error_m3": dn.volume.error_m3,
+            "mesh": mesh_info,
+            "bbox_min": mesh_info["bbox_min"],
+            "bbox_max": mesh_info["bbox_max"],
+            "centroid": mesh_info["centroid"],
+        })
+        report["dense"] = {
+            "volume": _volume_dict(dn.volume),
+            "voxel_m": h,
+            "grid_shape": list(grid.shape),
+            "outer_samples": {"lattice_per_axis": dn.outer.n, "samples": len(dn.outer.q),
+                              "fold_samples": int(dn.outer.on_fold.sum()),
+                              "surface_points_not_assembled": dn.outer.lost},
+            "inner_samples": {"lattice_per_axis": dn.inner.n, "samples": len(dn.inner.q),
+                              "fold_samples": int(dn.inner.on_fold.sum()),
+                              "surface_points_not_assembled": dn.inner.lost},
+            "density": {"point_spacing_voxels": density.point_spacing,
+                        "pose_spacing_voxels": density.pose_spacing,
+                        "edge_factor": density.edge_factor,
+                        "pose_edge_factor": density.pose_edge_factor},
+            **dn.stats,
+        }
+
+    if method in ("both", "paper"):
+        with stages.stage("paper procedure") as tell:
+            tell("forward kinematics of the 2-faces")
+            pp = P.points(sim, np.deg2rad(cfg.theta_step_deg), cfg.r_step)
+            result.paper = pp
+            good = pp.o2[pp.assembled]
+            if not len(good):
+                raise M.MeshError("paper procedure: no 2-face point assembles")
+            if grid is None:
+                grid = V.Grid.around(good.min(axis=0), good.max(axis=0), h, 3.0 * h)
+            tell("envelope")
+            env = P.envelope(pp, grid)
+            result.envelope = env
+            emesh = M.from_solid(env.solids[0], grid, "paper envelope mesh")
+            files["paper_envelope.stl"] = M.encode(emesh, "stl")
+            files["paper_points.ply"] = M.points_ply(good)
+        closes = env.enclosed_fraction >= P.ENCLOSES
+        report["paper"] = {
+            **pp.summary(),
+            "theta_step_deg": cfg.theta_step_deg,
+            "r_step_m": cfg.r_step,
+            "volume_m3": env.volume.value_m3,
+            "volume_error_m3": env.volume.error_m3,
+            "volume": _volume_dict(env.volume),
+            "surfaces_close": bool(closes),
+            "enclosed_fraction": env.enclosed_fraction,
+            "outside_grid": env.outside_grid,
+            "mesh": _mesh_entry(emesh, env.solids[0], grid),
+        }
+        if report["bbox_min"] is None:
+            report["bbox_min"] = report["paper"]["mesh"]["bbox_min"]
+            report["bbox_max"] = report["paper"]["mesh"]["bbox_max"]
+            report["centroid"] = report["paper"]["mesh"]["centroid"]
+
+    if method == "both":
+        with stages.stage("comparison"):
+            report["paper_missed_fraction"] = float(
+                (dn.solid & ~env.solids[0]).sum() / dn.solid.sum())
+            report["paper"]["comparison"] = compare(wmesh, env, dn, grid)
+
+    with stages.stage("sub-workspaces"):
+        report["sub_workspaces"] = sub_workspaces(sim, cfg.seed)
+
+    report["timings_s"] = stages.timings
+    report["config"] = design.model_dump(mode="json")
+    report["method"] = method
+    report["version"] = __version__
+    report["notes"] = notes(report)
+    result.report = _finite(report)
+    return result
+
+
+def _finite(obj):
+    """The report with NaN and infinities replaced by None (JSON has neither)."""
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def compare(wmesh, env: P.Envelope, dn: D.Dense, grid: V.Grid) -> dict:
+    """How far the dense boundary lies from the paper's surfaces: distance from each dense
+    mesh vertex to the nearest point on the triangulated 2-face surfaces."""
+    if not len(env.surface_points):
+        return {"distance_m": None}
+    dist, _ = cKDTree(env.surface_points).query(wmesh.vertices, workers=-1)
+    return {
+        "paper_envelope_outside_dense_fraction": float(
+            (env.solids[0] & ~dn.solid).sum() / max(env.solids[0].sum(), 1)),
+        "distance_dense_boundary_to_paper_surfaces_m": {
+            "median": float(np.median(dist)), "p90": float(np.percentile(dist, 90)),
+            "max": float(dist.max()),
+            "within_two_voxels": float(np.mean(dist <= 2.0 * grid.h))},
+        "distance_method": "dense mesh vertices to paper-surface points spaced at most half a "
+                           "voxel on the triangulated 2-face grids (one kept per voxel)",
+    }
+
+
+def sub_workspaces(sim: Simulator, seed: int) -> dict:
+    """The outer platform centre o1 over the theta box; o2 in {n20} over the r box."""
+    m = sim.machine
+    out = {}
+    for name, fk, (lo, hi) in (("outer_o1", sim.outer_fk, m.theta_limits),
+                               ("inner_o2_local", sim.inner_fk, m.r_limits)):
+        bw = D.box_workspace(fk, lo, hi, seed=seed)
+        pts = bw.samples.o
+        out[name] = {"volume": _volume_dict(bw.volume), "volume_m3": bw.volume.value_m3,
+                     "bbox_min": _vec(pts.min(axis=0)), "bbox_max": _vec(pts.max(axis=0)),
+                     **bw.stats}
+    out["outer_o1"]["frame"] = "o1 in the base frame {n10}, over the theta box"
+    out["inner_o2_local"]["frame"] = "o2 in the inner base frame {n20}, over the r box"
+    return out
+
+
+def notes(report: dict) -> list[str]:
+    """Plain-language remarks a designer needs to read the numbers."""
+    out = []
+    af = report["assembled_fraction"]
+    if af["outer"] < 1.0:
+        out.append(f"Only {100 * af['outer']:.1f} % of the theta box assembles on the home "
+                   f"branch: a fold (type II singularity) cuts it, and the dense workspace "
+                   f"includes the images of that fold.")
+    else:
+        out.append("The whole theta box assembles on the home branch.")
+    if af["inner"] < 1.0:
+        out.append(f"Only {100 * af['inner']:.1f} % of the r box assembles on the home branch.")
+    dense = report.get("dense")
+    if dense:
+        v = dense["volume"]
+        out.append(
+            f"Dense volume {v['value_m3']:.4g} m^3 +- {v['error_m3']:.2g} "
+            f"({100 * v['relative_error']:.2f} %): Richardson extrapolation over voxel sizes "
+            f"{', '.join(f'{x:g}' for x in v['voxel_m'])} m, plus the change from half to full "
+            f"sampling density ({dense['sampling_error_m3']:.2g} m^3).")
+        ic = dense["interior_check"]
+        out.append(f"{ic['outside_shell']} of {ic['assembled']} random assembled 6-D samples "
+                   f"fell outside the boundary-sampled solid (0 means no missed boundary was "
+                   f"found). The solid is taken to have no internal cavities.")
+    paper = report.get("paper")
+    if paper:
+        out.append(f"Paper procedure: {paper['points']} points on {paper['two_faces']} "
+                   f"two-faces, {paper['not_assembled']} do not assemble on the home branch "
+                   f"(counted, left out of the surfaces).")
+        if not paper["surfaces_close"]:
+            out.append("The paper's surfaces do not enclose a region at this resolution: its "
+                       "envelope volume is ill-defined; use the distance measure instead.")
+    if report.get("paper_missed_fraction") is not None:
+        out.append(f"{100 * report['paper_missed_fraction']:.2f} % of the dense workspace "
+                   f"volume lies outside the paper-method envelope.")
+    return out

@@ -1,0 +1,198 @@
+"""Where to sample an actuator box: its faces, edges and corners, the fold that cuts it, and the
+2-faces of the paper's procedure (Section 7).
+
+A 3-box sampled on an n x n x n lattice (n = 4k + 1) keeps only the lattice points on its
+surface; each sample carries a *level* (0, 1 or 2: its lattice indices are all multiples of
+2**level), so the points of level >= 1 are the same surface at half the density and those of
+level 2 at a quarter. The fold is found on lattice lines along each axis: where a line leaves
+the home branch, bisection locates the last point that still assembles.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from itertools import combinations, product
+
+import numpy as np
+
+#: Bisection steps on a lattice line: the fold is located to 2**-30 of a lattice step.
+FOLD_BISECTIONS = 30
+#: Lattice points per axis searched for the fold at most (the search evaluates n**3 points).
+FOLD_LATTICE = 65
+
+
+@dataclass(frozen=True)
+class BoxSamples:
+    """Samples of the boundary of the feasible part of a 3-box.
+
+    q : (N, 3) actuator values; level : (N,) nesting level; on_fold : (N,) bool
+    n : lattice points per axis; lost : how many lattice surface points did not assemble
+    """
+
+    q: np.ndarray
+    level: np.ndarray
+    on_fold: np.ndarray
+    n: int
+    lost: int
+
+
+def lattice_size(span: float, step: float) -> int:
+    """Smallest n = 4k + 1 (k >= 2) with (n - 1) lattice steps no longer than ``step``."""
+    k = max(2, int(np.ceil(span / step / 4.0 - 1e-9)))
+    return 4 * k + 1
+
+
+def _levels(idx: np.ndarray) -> np.ndarray:
+    """(N,) nesting level of integer lattice indices (N, d): 2 if all are multiples of 4, 1 if
+    all are even, else 0."""
+    return np.where(np.all(idx % 4 == 0, axis=1), 2, np.where(np.all(idx % 2 == 0, axis=1), 1, 0))
+
+
+def box_surface(lo: float, hi: float, n: int, edge_factor: int = 1
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Lattice points on the surface of the cube [lo, hi]^3: (q (N, 3), level (N,)).
+
+    The 12 edges (where two faces meet, and the surface has a crease) are sampled
+    ``edge_factor`` times more densely than the faces.
+    """
+    inner = np.arange(1, n - 1)
+    u, v = (w.ravel() for w in np.meshgrid(inner, inner, indexing="ij"))
+    q, level = [], []
+    for axis in range(3):
+        others = [k for k in range(3) if k != axis]
+        for side in (0, n - 1):
+            idx = np.empty((u.size, 3), dtype=np.int64)
+            idx[:, axis], idx[:, others[0]], idx[:, others[1]] = side, u, v
+            q.append(lo + (hi - lo) * idx / (n - 1))
+            level.append(_levels(idx))
+    m = (n - 1) * edge_factor + 1
+    t = np.arange(m)
+    for axis in range(3):
+        for a, b in product((0, 1), repeat=2):
+            e = np.empty((m, 3), dtype=np.int64)
+            others = [k for k in range(3) if k != axis]
+            e[:, axis] = t
+            e[:, others[0]], e[:, others[1]] = a * (m - 1), b * (m - 1)
+            q.append(lo + (hi - lo) * e / (m - 1))
+            level.append(_levels(e[:, [axis]]))
+    q, level = np.concatenate(q), np.concatenate(level)
+    # Corners appear on three edges: keep one copy of each point.
+    _, first = np.unique(np.round((q - lo) / (hi - lo) * (m - 1)).astype(np.int64), axis=0,
+                         return_index=True)
+    first.sort()
+    return q[first], level[first]
+
+
+def fold_points(assembles: Callable[[np.ndarray], np.ndarray], lo: float, hi: float, n: int
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Points where lattice lines along each axis leave the feasible region (the fold).
+
+    assembles : (N, 3) -> (N,) bool, True on the home branch. Returns (q (F, 3), level (F,)).
+    A line is split at every change of feasibility between neighbours; each change is bisected
+    to its last feasible point.
+    """
+    i = np.arange(n)
+    grid = np.stack(np.meshgrid(i, i, i, indexing="ij"), axis=-1).reshape(-1, 3)
+    values = lo + (hi - lo) * grid / (n - 1)
+    ok = assembles(values).reshape(n, n, n)
+    step = (hi - lo) / (n - 1)
+    good, bad, levels = [], [], []
+    for axis in range(3):
+        a = np.moveaxis(ok, axis, -1)
+        change = np.argwhere(a[..., 1:] != a[..., :-1])  # (C, 3): two transverse, one along
+        first = lo + step * change.astype(float)
+        first = np.insert(first[:, :2], axis, first[:, 2], axis=1)  # back to (q1, q2, q3)
+        second = first.copy()
+        second[:, axis] += step
+        good_first = a[tuple(change.T)][:, None]
+        good.append(np.where(good_first, first, second))
+        bad.append(np.where(good_first, second, first))
+        levels.append(_levels(change[:, :2]))
+    good, bad = np.concatenate(good), np.concatenate(bad)
+    # All lines at once: each bisection step is one batch of forward kinematics.
+    for _ in range(FOLD_BISECTIONS):
+        mid = 0.5 * (good + bad)
+        inside = assembles(mid)[:, None]
+        good, bad = np.where(inside, mid, good), np.where(inside, bad, mid)
+    return good, np.concatenate(levels)
+
+
+def boundary(assembles: Callable[[np.ndarray], np.ndarray], lo: float, hi: float, n: int,
+             edge_factor: int = 1) -> BoxSamples:
+    """The faces, edges and corners of the box that assemble, plus the fold (if any)."""
+    q, level = box_surface(lo, hi, n, edge_factor)
+    ok = assembles(q)
+    lost = int((~ok).sum())
+    q, level, on_fold = q[ok], level[ok], np.zeros(int(ok.sum()), dtype=bool)
+    if lost or _cut(assembles, lo, hi):
+        fq, flevel = fold_points(assembles, lo, hi, min(n, FOLD_LATTICE))
+        q, level = np.concatenate([q, fq]), np.concatenate([level, flevel])
+        on_fold = np.concatenate([on_fold, np.ones(len(fq), dtype=bool)])
+    return BoxSamples(q, level, on_fold, n, lost)
+
+
+def _cut(assembles, lo, hi, n: int = 17) -> bool:
+    """Whether a coarse interior lattice finds points off the home branch (a fold can cut the
+    inside of the box even where all of its surface assembles)."""
+    g = np.linspace(lo, hi, n)
+    q = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+    return not assembles(q).all()
+
+
+# -- the paper's procedure -------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TwoFace:
+    """One 2-face of the 6-D actuator box: actuators ``swept`` (two indices) on a grid, the other
+    four at their min (0) or max (1) as in ``fixed``."""
+
+    swept: tuple[int, int]
+    fixed: tuple[int, ...]
+    shape: tuple[int, int]
+    start: int  # offset of its samples in the stacked sample array
+
+
+def steps(lo: float, hi: float, step: float) -> np.ndarray:
+    """Values lo, lo + step, ..., with hi always included (the last step may be shorter)."""
+    count = int(np.floor((hi - lo) / step + 1e-9))
+    values = lo + step * np.arange(count + 1)
+    return values if np.isclose(values[-1], hi, rtol=0, atol=1e-12) else np.r_[values, hi]
+
+
+def two_faces(lower: np.ndarray, upper: np.ndarray, step: np.ndarray
+              ) -> tuple[np.ndarray, list[TwoFace]]:
+    """All C(6, 2) x 2**4 = 240 two-faces of the actuator box at the paper's steps.
+
+    lower, upper, step : (6,) per actuator. Returns (q (N, 6), faces); each face's samples are
+    row-major over its two swept actuators.
+    """
+    blocks, faces, start = [], [], 0
+    for swept in combinations(range(6), 2):
+        rest = [k for k in range(6) if k not in swept]
+        a = steps(lower[swept[0]], upper[swept[0]], step[swept[0]])
+        b = steps(lower[swept[1]], upper[swept[1]], step[swept[1]])
+        A, B = (v.ravel() for v in np.meshgrid(a, b, indexing="ij"))
+        for fixed in product((0, 1), repeat=4):
+            q = np.empty((A.size, 6))
+            q[:, swept[0]], q[:, swept[1]] = A, B
+            for k, side in zip(rest, fixed, strict=True):
+                q[:, k] = upper[k] if side else lower[k]
+            blocks.append(q)
+            faces.append(TwoFace(swept, fixed, (a.size, b.size), start))
+            start += A.size
+    return np.concatenate(blocks), faces
+
+
+def face_triangles(faces: list[TwoFace], ok: np.ndarray) -> np.ndarray:
+    """(T, 3) sample indices of the triangles of every 2-face grid whose corners all assemble."""
+    tris = []
+    for f in faces:
+        na, nb = f.shape
+        ij = np.arange(na * nb).reshape(na, nb) + f.start
+        a, b, c, d = ij[:-1, :-1], ij[1:, :-1], ij[1:, 1:], ij[:-1, 1:]
+        tris.append(np.stack([a, b, c], axis=-1).reshape(-1, 3))
+        tris.append(np.stack([a, c, d], axis=-1).reshape(-1, 3))
+    tris = np.concatenate(tris)
+    return tris[ok[tris].all(axis=1)]

@@ -1,0 +1,498 @@
+"""Voxel occupancy of point sets, solids by filling, and volumes with an error estimate.
+
+A voxel is *hit* when a sample lands in it. Where the samples cover a surface densely, the hit
+voxels form a closed shell, and the solid is the shell plus everything the outside cannot reach
+(:func:`fill`). A hit volume is biased high by about 0.75 x area x voxel size (the mean half-width
+of a cube), so volumes are measured on nested grids h, 2h, 4h (a coarse voxel is hit when any of
+its 8 children is) and extrapolated (:func:`richardson`).
+
+Points x = o1 + R1 p of two sample sets (an outer pose and an inner point, Eq. 5b) are marked
+pair by pair by compiled kernels, without forming the product; :func:`mark_pairs_reference` is
+the NumPy version they are tested against.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from scipy import ndimage
+
+_njit = numba.njit(cache=True, nogil=True)
+_pnjit = numba.njit(cache=True, nogil=True, parallel=True)
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A regular voxel grid: voxel (i, j, k) spans origin + h (i, j, k) to origin + h (i + 1,
+    j + 1, k + 1).
+
+    origin : (3,) [m]; h : voxel edge [m]; shape : voxels per axis
+    """
+
+    origin: np.ndarray
+    h: float
+    shape: tuple[int, int, int]
+
+    @classmethod
+    def around(cls, lo: np.ndarray, hi: np.ndarray, h: float, pad: float, multiple: int = 4
+               ) -> Grid:
+        """A grid covering [lo - pad, hi + pad] whose shape is a multiple of ``multiple``, so the
+        coarser nested grids (2h, 4h) tile it exactly."""
+        lo = np.asarray(lo, float) - pad
+        n = np.ceil((np.asarray(hi, float) + pad - lo) / h / multiple).astype(int) * multiple
+        return cls(lo, float(h), tuple(int(v) for v in n))
+
+    @property
+    def voxels(self) -> int:
+        return int(np.prod(self.shape))
+
+    def coarser(self, k: int) -> Grid:
+        """The nested grid of voxel k h."""
+        return Grid(self.origin, self.h * k, tuple(s // k for s in self.shape))
+
+    def centres(self, idx: np.ndarray) -> np.ndarray:
+        """(N, 3) voxel centres [m] of (N, 3) integer indices."""
+        return self.origin + (np.asarray(idx) + 0.5) * self.h
+
+    def index(self, points: np.ndarray) -> np.ndarray:
+        """(N, 3) integer voxel indices of (N, 3) points (may lie outside the grid)."""
+        return np.floor((np.asarray(points) - self.origin) / self.h).astype(np.int64)
+
+    def contains(self, mask: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """(N,) True where a point falls in a True voxel of ``mask`` (False outside the grid)."""
+        idx = self.index(points)
+        inside = np.all((idx >= 0) & (idx < np.array(self.shape)), axis=1)
+        out = np.zeros(len(idx), dtype=bool)
+        i = idx[inside]
+        out[inside] = mask[i[:, 0], i[:, 1], i[:, 2]]
+        return out
+
+
+# -- marking ------------------------------------------------------------------------------
+
+
+@_pnjit
+def _mark_points(points, origin, h, hit):
+    nx, ny, nz = hit.shape
+    outside = 0
+    for n in numba.prange(points.shape[0]):
+        i = int(np.floor((points[n, 0] - origin[0]) / h))
+        j = int(np.floor((points[n, 1] - origin[1]) / h))
+        k = int(np.floor((points[n, 2] - origin[2]) / h))
+        if 0 <= i < nx and 0 <= j < ny and 0 <= k < nz:
+            hit[i, j, k] = True
+        else:
+            outside += 1
+    return outside
+
+
+def mark_points(grid: Grid, hit: np.ndarray, points: np.ndarray) -> int:
+    """Mark the voxels of (N, 3) points in ``hit``; returns how many fell outside the grid."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    return int(_mark_points(pts, grid.origin.astype(np.float64), grid.h, hit))
+
+
+@_njit
+def _interior(T, dT, status, L, Lmax, dL, slack):
+    """Whether moving the outer pose inside its feasible cone carries the inner surface point
+    into the moved copy of the inner workspace (the image is then interior), for every pair of
+    a pose group and a point group.
+
+    g_k = <T_k, L> is the outward speed of the image per unit theta_k, with T_k = (w, Omega)
+    the body twist of the outer pose along +theta_k and L = (n, p x n) an outward normal line
+    of the inner surface at p. On a face both rows of L are that face's line; on an edge of the
+    r box (a crease) they are the two faces' lines, and the point is carried inside only if
+    both speeds are positive. A free axis can move either way; an axis at its lower limit can
+    only increase, one at its upper only decrease. Bounds: |g - g_centre| <= dT Lmax + |T| dL.
+    """
+    for k in range(3):
+        st = status[k]
+        if st < 0:
+            continue
+        g0 = 0.0
+        g1 = 0.0
+        norm = 0.0
+        for d in range(6):
+            g0 += T[k, d] * L[0, d]
+            g1 += T[k, d] * L[1, d]
+            norm += T[k, d] * T[k, d]
+        eps = slack * (dT[k] * Lmax + np.sqrt(norm) * dL)
+        up = g0 > eps and g1 > eps
+        down = g0 < -eps and g1 < -eps
+        if (st == 0 and (up or down)) or (st == 1 and up) or (st == 2 and down):
+            return True
+    return False
+
+
+@_njit
+def _skip(o1, R1, p, ca, cb, a_spread, a_turn, b_spread, a_T, a_dT, a_status, b_L, b_Lmax,
+          b_dL, slack, depth, origin, h, margin):
+    """Whether the pair (pose group with centre ca, point group with centre cb) can be skipped:
+    all its images are interior by :func:`_interior`, or fall inside the known solid."""
+    if b_Lmax > 0.0 and _interior(a_T, a_dT, a_status, b_L, b_Lmax, b_dL,
+                                                       slack):
+        return True
+    if depth.shape[0] == 0:
+        return False
+    A = R1[ca]
+    q = p[cb]
+    i = int(np.floor((o1[ca, 0] + A[0, 0] * q[0] + A[0, 1] * q[1] + A[0, 2] * q[2]
+                      - origin[0]) / h))
+    j = int(np.floor((o1[ca, 1] + A[1, 0] * q[0] + A[1, 1] * q[1] + A[1, 2] * q[2]
+                      - origin[1]) / h))
+    k = int(np.floor((o1[ca, 2] + A[2, 0] * q[0] + A[2, 1] * q[1] + A[2, 2] * q[2]
+                      - origin[2]) / h))
+    nx, ny, nz = depth.shape
+    if not (0 <= i < nx and 0 <= j < ny and 0 <= k < nz):
+        return False
+    # |x_ab - x_centre| <= |do| + |dR| |p_b| + |p_b - p_centre|
+    norm = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
+    radius = b_spread + a_spread + a_turn * (norm + b_spread)
+    return depth[i, j, k] > radius + margin
+
+
+@_pnjit
+def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_spread, a_turn,
+                a_T, a_dT, a_status, b_centre, b_spread, b_L, b_Lmax, b_dL, slack, depth,
+                origin, h, margin, hit):
+    """Mark o1[a] + R1[a] p[b] over all pairs, group pair by group pair, coarse then fine.
+
+    Groups are numbered coarse first, then fine: a coarse group g spans fine groups
+    a_coarse[g] .. a_coarse[g + 1] (numbered from 0 among the fine ones), a fine group f spans
+    samples a_fine[f] .. a_fine[f + 1]; per-group arrays hold the C coarse entries, then the F
+    fine ones. Returns (pairs marked, points outside the grid).
+    """
+    nx, ny, nz = hit.shape
+    fx, fy, fz = float(nx), float(ny), float(nz)
+    inv = 1.0 / h
+    na, nb = a_coarse.shape[0] - 1, b_coarse.shape[0] - 1
+    marked = np.zeros(na, dtype=np.int64)
+    outside = np.zeros(na, dtype=np.int64)
+    for ga in numba.prange(na):
+        for gb in range(nb):
+            if _skip(o1, R1, p, a_centre[ga], b_centre[gb], a_spread[ga], a_turn[ga],
+                     b_spread[gb], a_T[ga], a_dT[ga],
+                     a_status[ga], b_L[gb], b_Lmax[gb], b_dL[gb], slack, depth, origin, h,
+                     margin):
+                continue
+            for fa in range(na + a_coarse[ga], na + a_coarse[ga + 1]):
+                for fb in range(nb + b_coarse[gb], nb + b_coarse[gb + 1]):
+                    if _skip(o1, R1, p, a_centre[fa], b_centre[fb], a_spread[fa], a_turn[fa],
+                             b_spread[fb], a_T[fa], a_dT[fa], a_status[fa], b_L[fb], b_Lmax[fb],
+                             b_dL[fb], slack, depth, origin, h, margin):
+                        continue
+                    sa, ea = a_fine[fa - na], a_fine[fa - na + 1]
+                    sb, eb = b_fine[fb - nb], b_fine[fb - nb + 1]
+                    for a in range(sa, ea):
+                        # The pose in voxel units: 9 multiply-adds and 3 casts per point.
+                        ox = (o1[a, 0] - origin[0]) * inv
+                        oy = (o1[a, 1] - origin[1]) * inv
+                        oz = (o1[a, 2] - origin[2]) * inv
+                        b00, b01, b02 = R1[a, 0, 0] * inv, R1[a, 0, 1] * inv, R1[a, 0, 2] * inv
+                        b10, b11, b12 = R1[a, 1, 0] * inv, R1[a, 1, 1] * inv, R1[a, 1, 2] * inv
+                        b20, b21, b22 = R1[a, 2, 0] * inv, R1[a, 2, 1] * inv, R1[a, 2, 2] * inv
+                        for b in range(sb, eb):
+                            q0, q1, q2 = p[b, 0], p[b, 1], p[b, 2]
+                            x = ox + b00 * q0 + b01 * q1 + b02 * q2
+                            y = oy + b10 * q0 + b11 * q1 + b12 * q2
+                            z = oz + b20 * q0 + b21 * q1 + b22 * q2
+                            if 0.0 <= x < fx and 0.0 <= y < fy and 0.0 <= z < fz:
+                                hit[int(x), int(y), int(z)] = True
+                            else:
+                                outside[ga] += 1
+                    marked[ga] += (ea - sa) * (eb - sb)
+    return marked.sum(), outside.sum()
+
+
+@_pnjit
+def _pair_bounds(o1, R1, p, lo, hi):
+    """Per-pose min and max of o1[a] + R1[a] p[b] over b, written into lo and hi (A, 3)."""
+    for a in numba.prange(o1.shape[0]):
+        B = R1[a]
+        for d in range(3):
+            lo[a, d], hi[a, d] = np.inf, -np.inf
+        for b in range(p.shape[0]):
+            for d in range(3):
+                v = o1[a, d] + B[d, 0] * p[b, 0] + B[d, 1] * p[b, 1] + B[d, 2] * p[b, 2]
+                lo[a, d] = min(lo[a, d], v)
+                hi[a, d] = max(hi[a, d], v)
+
+
+def pair_bounds(o1: np.ndarray, R1: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(3,) min and (3,) max of o1[a] + R1[a] p[b] over all pairs."""
+    lo, hi = np.empty((len(o1), 3)), np.empty((len(o1), 3))
+    _pair_bounds(np.ascontiguousarray(o1, dtype=np.float64),
+                 np.ascontiguousarray(R1, dtype=np.float64),
+                 np.ascontiguousarray(p, dtype=np.float64), lo, hi)
+    return lo.min(axis=0), hi.max(axis=0)
+
+
+@_pnjit
+def _mark_triangles(v, tris, spacing, origin, h, hit, where):
+    nx, ny, nz = hit.shape
+    store = where.shape[0] > 0
+    outside = np.zeros(tris.shape[0], dtype=np.int64)
+    for t in numba.prange(tris.shape[0]):
+        a, b, c = v[tris[t, 0]], v[tris[t, 1]], v[tris[t, 2]]
+        longest = max(np.sqrt(((b - a) ** 2).sum()), np.sqrt(((c - a) ** 2).sum()),
+                      np.sqrt(((c - b) ** 2).sum()))
+        m = max(1, int(np.ceil(longest / spacing)))
+        for i in range(m + 1):
+            for j in range(m + 1 - i):
+                u, w = i / m, j / m
+                x = a[0] + u * (b[0] - a[0]) + w * (c[0] - a[0])
+                y = a[1] + u * (b[1] - a[1]) + w * (c[1] - a[1])
+                z = a[2] + u * (b[2] - a[2]) + w * (c[2] - a[2])
+                ii = int(np.floor((x - origin[0]) / h))
+                jj = int(np.floor((y - origin[1]) / h))
+                kk = int(np.floor((z - origin[2]) / h))
+                if 0 <= ii < nx and 0 <= jj < ny and 0 <= kk < nz:
+                    hit[ii, jj, kk] = True
+                    if store:
+                        where[ii, jj, kk, 0] = x
+                        where[ii, jj, kk, 1] = y
+                        where[ii, jj, kk, 2] = z
+                else:
+                    outside[t] += 1
+    return outside.sum()
+
+
+def mark_triangles(grid: Grid, hit: np.ndarray, vertices: np.ndarray, triangles: np.ndarray,
+                   keep_points: bool = False) -> tuple[int, np.ndarray | None]:
+    """Mark every voxel a triangle passes through, by sampling each triangle on a barycentric
+    lattice finer than half a voxel. vertices : (V, 3) [m]; triangles : (T, 3) indices.
+
+    Returns (lattice points outside the grid, and with ``keep_points`` one point on the
+    triangles per marked voxel as (M, 3) [m], else None).
+    """
+    where = np.zeros(grid.shape + (3,) if keep_points else (0, 0, 0, 3))
+    out = int(_mark_triangles(np.ascontiguousarray(vertices, dtype=np.float64),
+                              np.ascontiguousarray(triangles, dtype=np.int64), 0.5 * grid.h,
+                              grid.origin.astype(np.float64), grid.h, hit, where))
+    return out, (where[hit] if keep_points else None)
+
+
+@dataclass(frozen=True)
+class Nesting:
+    """Samples sorted into groups of two nested sizes.
+
+    order : permutation that sorts the samples; coarse : (C + 1,) fine-group offsets of each
+    coarse group; fine : (F + 1,) sample offsets (sorted) of each fine group
+    centre : (C + F,) sorted index of each group's representative sample, coarse then fine
+    owner : (2, N) coarse and fine group (C + F numbering) of each sorted sample
+    """
+
+    order: np.ndarray
+    coarse: np.ndarray
+    fine: np.ndarray
+    centre: np.ndarray
+    owner: np.ndarray
+
+    def deviation(self, values: np.ndarray) -> np.ndarray:
+        """(C + F, ...) max over each group of |v - v[centre]| along the last axis, for sorted
+        (N, ..., D) values; NaN values make it infinite."""
+        out = np.zeros((len(self.centre),) + values.shape[1:-1])
+        for owner in self.owner:
+            dev = np.linalg.norm(values - values[self.centre[owner]], axis=-1)
+            np.maximum.at(out, owner, np.nan_to_num(dev, nan=np.inf))
+        return out
+
+
+def nest(keys: np.ndarray, cell: float, tag: np.ndarray, ratio: int = 4) -> Nesting:
+    """Group samples by the cells of ``keys`` (N, 3) of edge ``cell`` (fine) and ``ratio`` cell
+    (coarse), never mixing samples with different ``tag`` (N,) integers."""
+    fine = np.floor(keys / cell).astype(np.int64)
+    fine -= fine.min(axis=0)
+    coarse = fine // ratio
+    cols = np.column_stack([tag, coarse, fine])
+    order = np.lexsort(cols.T[::-1])
+    cols = cols[order]
+    new_fine = np.r_[True, np.any(cols[1:] != cols[:-1], axis=1)]
+    new_coarse = np.r_[True, np.any(cols[1:, :4] != cols[:-1, :4], axis=1)]
+    fine_start = np.r_[np.flatnonzero(new_fine), len(cols)]
+    coarse_start = np.r_[np.flatnonzero(new_coarse[fine_start[:-1]]), len(fine_start) - 1]
+    n_c = len(coarse_start) - 1
+    sample_fine = np.repeat(np.arange(len(fine_start) - 1), np.diff(fine_start))
+    fine_coarse = np.repeat(np.arange(n_c), np.diff(coarse_start))
+    sample_coarse = fine_coarse[sample_fine]
+    starts = [np.r_[fine_start[coarse_start[:-1]], len(cols)], fine_start]
+    centre = np.concatenate([(s[:-1] + s[1:]) // 2 for s in starts])
+    owner = np.stack([sample_coarse, n_c + sample_fine])
+    return Nesting(order, coarse_start, fine_start, centre, owner)
+
+
+@dataclass(frozen=True)
+class PoseSet:
+    """Outer poses sorted into nested groups, with what :func:`mark_pairs` needs to skip.
+
+    o : (A, 3), R : (A, 3, 3) sorted poses; groups : their :class:`Nesting`
+    spread, turn : (C + F,) max |o - o_centre| and Frobenius |R - R_centre| per group
+    twist : (C + F, 3, 6) centre body twists along +theta_k; twist_dev : (C + F, 3)
+    status : (C + F, 3) int8: 0 free, 1 at its lower limit, 2 at its upper, -1 unknown
+    (no twist: on the fold); a group is uniform in status by construction
+    """
+
+    o: np.ndarray
+    R: np.ndarray
+    groups: Nesting
+    spread: np.ndarray
+    turn: np.ndarray
+    twist: np.ndarray
+    twist_dev: np.ndarray
+    status: np.ndarray
+
+    @classmethod
+    def build(cls, keys, cell, o, R, twist, status) -> PoseSet:
+        tag = np.where(status.min(axis=1) < 0, 27, status.astype(np.int64) @ [1, 3, 9])
+        g = nest(keys, cell, tag)
+        o, R, twist, status = o[g.order], R[g.order], twist[g.order], status[g.order]
+        st = status[g.centre].astype(np.int8)
+        return cls(o, R, g, g.deviation(o), g.deviation(R.reshape(-1, 9)), twist[g.centre],
+                   g.deviation(twist), st)
+
+
+@dataclass(frozen=True)
+class PointSet:
+    """Inner points sorted into nested groups.
+
+    p : (B, 3) sorted points; groups : their :class:`Nesting`; spread : (C + F,)
+    line : (C + F, 2, 6) outward normal lines of each centre (see :func:`_interior`);
+    line_max : (C + F,) max |line| over the group, 0 where some sample has no usable normal
+    (a corner of the r box, the fold); line_dev : (C + F,) max deviation of either line
+    """
+
+    p: np.ndarray
+    groups: Nesting
+    spread: np.ndarray
+    line: np.ndarray
+    line_max: np.ndarray
+    line_dev: np.ndarray
+
+    @classmethod
+    def build(cls, keys, cell, p, line) -> PointSet:
+        """line : (B, 2, 6) outward normal lines (twice the same on a face), NaN: none."""
+        usable = ~np.isnan(line[:, :, 0]).any(axis=1)
+        g = nest(keys, cell, np.where(usable, 0, 1))
+        p, line, usable = p[g.order], line[g.order], usable[g.order]
+        clean = np.nan_to_num(line)
+        lmax = np.zeros(len(g.centre))
+        bad = np.zeros(len(g.centre), dtype=bool)
+        size = np.linalg.norm(clean, axis=2).max(axis=1)
+        for owner in g.owner:
+            np.maximum.at(lmax, owner, size)
+            np.logical_or.at(bad, owner, ~usable)
+        lmax[bad] = 0.0
+        return cls(p, g, g.deviation(p), clean[g.centre], lmax, g.deviation(clean).max(axis=1))
+
+
+#: Factor on the twist bounds, so that pairs next to a critical pair are kept as well.
+TWIST_SLACK = 2.0
+
+
+def mark_pairs(grid: Grid, hit: np.ndarray, poses: PoseSet, points: PointSet,
+               depth: np.ndarray | None = None, twists: bool = True) -> tuple[int, int]:
+    """Mark o1[a] + R1[a] p[b] for all pairs of poses and points (Eq. 5b).
+
+    depth : distance [m] from each voxel centre to the outside of a solid already known to be
+    reached, or None. A group pair is skipped only when all its images fall in voxels of that
+    solid, or (``twists``) when a feasible outer motion pushes each of them outward, so it is
+    interior. Returns (pairs marked, points that fell outside the grid).
+    """
+    f8 = np.float64
+    depth = np.zeros((0, 0, 0)) if depth is None else np.ascontiguousarray(depth, dtype=f8)
+    a, b = poses.groups, points.groups
+    status = poses.status if twists else np.full_like(poses.status, -1)
+    # A skipped image's voxel centre lies within radius + a voxel diagonal of the centre's.
+    margin = np.sqrt(3.0) * grid.h
+    marked, outside = _mark_pairs(
+        np.ascontiguousarray(poses.o, f8), np.ascontiguousarray(poses.R, f8),
+        np.ascontiguousarray(points.p, f8), a.coarse, a.fine, b.coarse, b.fine, a.centre,
+        poses.spread, poses.turn, np.ascontiguousarray(poses.twist, f8),
+        np.ascontiguousarray(poses.twist_dev, f8), status, b.centre, points.spread,
+        points.line, points.line_max, points.line_dev,
+        TWIST_SLACK, depth, grid.origin.astype(f8), grid.h, margin, hit)
+    return int(marked), int(outside)
+
+
+def mark_pairs_reference(grid: Grid, hit: np.ndarray, o1: np.ndarray, R1: np.ndarray,
+                         p: np.ndarray) -> int:
+    """NumPy version of :func:`mark_pairs` without skipping (small inputs only)."""
+    x = (o1[:, None, :] + np.einsum("aij,bj->abi", R1, p)).reshape(-1, 3)
+    idx = grid.index(x)
+    inside = np.all((idx >= 0) & (idx < np.array(grid.shape)), axis=1)
+    i = idx[inside]
+    hit[i[:, 0], i[:, 1], i[:, 2]] = True
+    return int((~inside).sum())
+
+
+# -- solids and volumes -----------------------------------------------------------------------
+
+
+def coarsen(hit: np.ndarray, k: int) -> np.ndarray:
+    """Hits on the nested grid of voxel k h: a coarse voxel is hit when any child is."""
+    nx, ny, nz = (s // k for s in hit.shape)
+    return hit[: nx * k, : ny * k, : nz * k].reshape(nx, k, ny, k, nz, k).any(axis=(1, 3, 5))
+
+
+def fill(hit: np.ndarray) -> np.ndarray:
+    """The solid bounded by the hit voxels: every voxel that no face-connected path of empty
+    voxels joins to the grid's border."""
+    empty = ~hit
+    labels, _ = ndimage.label(empty)
+    border = np.unique(np.concatenate([
+        labels[0].ravel(), labels[-1].ravel(), labels[:, 0].ravel(), labels[:, -1].ravel(),
+        labels[:, :, 0].ravel(), labels[:, :, -1].ravel()]))
+    outside = np.isin(labels, border[border > 0])
+    return ~outside
+
+
+def depth(solid: np.ndarray, h: float) -> np.ndarray:
+    """Distance [m] from each voxel centre to the nearest centre outside ``solid`` (0 outside)."""
+    return ndimage.distance_transform_edt(solid).astype(np.float32) * h
+
+
+@dataclass(frozen=True)
+class Volume:
+    """A volume measured on nested grids and extrapolated.
+
+    voxel_m : (L,) voxel sizes h, 2h, ...; voxel_m3 : (L,) solid volumes at those sizes
+    value_m3 : Richardson extrapolation from the two finest; error_m3 : estimated error
+    """
+
+    voxel_m: tuple[float, ...]
+    voxel_m3: tuple[float, ...]
+    value_m3: float
+    error_m3: float
+
+    def as_dict(self) -> dict:
+        return {"value_m3": self.value_m3, "error_m3": self.error_m3,
+                "voxel_m": list(self.voxel_m), "voxel_volumes_m3": list(self.voxel_m3),
+                "method": RICHARDSON_NOTE}
+
+
+RICHARDSON_NOTE = (
+    "voxel volumes V(h) on nested grids h, 2h, 4h are biased by about +0.75 x area x h; "
+    "V = 2 V(h) - V(2h) removes the linear term; the error is |V - V'| with "
+    "V' = 2 V(2h) - V(4h), the same extrapolation one level coarser (its residual error is "
+    "about four times V's when the remainder is quadratic), plus any sampling error")
+
+
+def richardson(h: float, volumes: list[float], sampling_error: float = 0.0) -> Volume:
+    """Volume from solid volumes on nested grids of voxel h, 2h, 4h (finest first)."""
+    sizes = tuple(h * 2**k for k in range(len(volumes)))
+    fine = 2.0 * volumes[0] - volumes[1]
+    coarse = 2.0 * volumes[1] - volumes[2] if len(volumes) > 2 else volumes[0]
+    return Volume(sizes, tuple(float(v) for v in volumes), float(fine),
+                  float(abs(fine - coarse) + sampling_error))
+
+
+def solid_volumes(hit: np.ndarray, h: float, levels: int = 3) -> tuple[list[np.ndarray], list]:
+    """The filled solids and their volumes on the nested grids h, 2h, ... (``levels`` of them)."""
+    solids, volumes = [], []
+    for k in range(levels):
+        s = fill(coarsen(hit, 2**k) if k else hit)
+        solids.append(s)
+        volumes.append(float(s.sum()) * (h * 2**k) ** 3)
+    return solids, volumes
