@@ -73,9 +73,10 @@ class _Mechanism:
     residuals: Callable
 
 
-def _use_compiled(n: int) -> bool:
-    """The compiled path for large batches, unless WSCLI_KERNEL=numpy asks for NumPy."""
-    return (n >= compiled.MIN_BATCH and compiled.available()
+def _use_compiled(n: int, bulk: bool = False) -> bool:
+    """The compiled path for large batches (or any batch when ``bulk``: the caller is a long
+    computation that has paid for the JIT anyway), unless WSCLI_KERNEL=numpy asks for NumPy."""
+    return ((bulk or n >= compiled.MIN_BATCH) and compiled.available()
             and os.environ.get("WSCLI_KERNEL", "auto") != "numpy")
 
 
@@ -115,17 +116,27 @@ class Simulator:
 
     # -- forward kinematics ------------------------------------------------------------
 
-    def outer_fk(self, theta: np.ndarray) -> Poses:
-        """{n11} in {n10} on the home branch. theta : (N, 3) actuated angles [rad]."""
-        return self._mechanism_fk(self._outer, theta)
+    def outer_fk(self, theta: np.ndarray, bulk: bool = False) -> Poses:
+        """{n11} in {n10} on the home branch. theta : (N, 3) actuated angles [rad].
 
-    def inner_fk(self, r: np.ndarray) -> Poses:
-        """{n21} in {n20} on the home branch. r : (N, 3) leg lengths [m]."""
-        return self._mechanism_fk(self._inner, r)
+        bulk : use the compiled kernel whatever the batch size (see :func:`_use_compiled`)."""
+        return self._mechanism_fk(self._outer, theta, bulk)
 
-    def _mechanism_fk(self, mech: _Mechanism, q: np.ndarray) -> Poses:
+    def inner_fk(self, r: np.ndarray, bulk: bool = False) -> Poses:
+        """{n21} in {n20} on the home branch. r : (N, 3) leg lengths [m]; bulk as outer_fk."""
+        return self._mechanism_fk(self._inner, r, bulk)
+
+    def bulk_outer_fk(self, theta: np.ndarray) -> Poses:
+        """:meth:`outer_fk` on the compiled path whatever the batch size."""
+        return self.outer_fk(theta, bulk=True)
+
+    def bulk_inner_fk(self, r: np.ndarray) -> Poses:
+        """:meth:`inner_fk` on the compiled path whatever the batch size."""
+        return self.inner_fk(r, bulk=True)
+
+    def _mechanism_fk(self, mech: _Mechanism, q: np.ndarray, bulk: bool = False) -> Poses:
         q = np.atleast_2d(np.asarray(q, dtype=float))
-        if _use_compiled(len(q)):
+        if _use_compiled(len(q), bulk):
             o, R, res, ok, retry = compiled.fast_fk(mech.atlas, mech.kind, mech.params,
                                                     mech.radius, mech.platform, mech.link, q.T,
                                                     HARD_CORNERS)
@@ -144,14 +155,14 @@ class Simulator:
         res = np.abs(mech.residuals(self.machine, q, o, R)).max(axis=1)
         return _flag(o, R, res, ok)
 
-    def fk(self, q: np.ndarray) -> TerminalPoses:
+    def fk(self, q: np.ndarray, bulk: bool = False) -> TerminalPoses:
         """Terminal pose by superposition: R = R1 R2, o2 = o1 + R1 o2_local (Eq. 4a, 5b).
 
-        q : (N, 6) actuator sets (theta_1..3 [rad], r_1..3 [m])
+        q : (N, 6) actuator sets (theta_1..3 [rad], r_1..3 [m]); bulk as :meth:`outer_fk`
         """
         q = np.atleast_2d(np.asarray(q, dtype=float))
-        outer, inner = self.outer_fk(q[:, :3]), self.inner_fk(q[:, 3:])
-        if _use_compiled(len(q)):
+        outer, inner = self.outer_fk(q[:, :3], bulk), self.inner_fk(q[:, 3:], bulk)
+        if _use_compiled(len(q), bulk):
             o2, R = compiled.compose(outer.o, outer.R, inner.o, inner.R)
         else:
             o2 = outer.o + np.einsum("nij,nj->ni", outer.R, inner.o)

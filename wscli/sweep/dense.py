@@ -248,19 +248,19 @@ def compute(sim: Simulator, h: float, density: Density = Density(), interior: in
     m = sim.machine
     (tlo, thi), (rlo, rhi) = m.theta_limits, m.r_limits
     progress("inner samples")
-    inner = sample_mechanism(sim.inner_fk, rlo, rhi, density.point_spacing * h, 0.0, False,
+    inner = sample_mechanism(sim.bulk_inner_fk, rlo, rhi, density.point_spacing * h, 0.0, False,
                              density.edge_factor)
     lever = float(np.linalg.norm(inner.o, axis=1).max())
     progress("outer samples")
-    outer = sample_mechanism(sim.outer_fk, tlo, thi, density.pose_spacing * h, lever, True,
+    outer = sample_mechanism(sim.bulk_outer_fk, tlo, thi, density.pose_spacing * h, lever, True,
                              density.pose_edge_factor)
-    inner_regular = regular(sim.inner_fk, rlo, rhi)
+    inner_regular = regular(sim.bulk_inner_fk, rlo, rhi)
     if not inner_regular:
         # r -> p folds inside the r box: its critical points can bound the workspace too, so
         # the inside of the r box is sampled as well (no normals there: nothing is skipped).
-        inner = with_interior(sim.inner_fk, inner, rlo, rhi)
-    twist, status = body_twists(sim.outer_fk, outer, tlo, thi)
-    line = normal_lines(sim.inner_fk, inner, rlo, rhi)
+        inner = with_interior(sim.bulk_inner_fk, inner, rlo, rhi)
+    twist, status = body_twists(sim.bulk_outer_fk, outer, tlo, thi)
+    line = normal_lines(sim.bulk_inner_fk, inner, rlo, rhi)
 
     def sets(level: int) -> tuple[V.PoseSet, V.PointSet]:
         a = outer.level >= level
@@ -301,7 +301,7 @@ def compute(sim: Simulator, h: float, density: Density = Density(), interior: in
     rng = np.random.default_rng(seed)
     q = np.column_stack([rng.uniform(tlo, thi, (interior, 3)),
                          rng.uniform(rlo, rhi, (interior, 3))])
-    fk = sim.fk(q)
+    fk = sim.fk(q, bulk=True)
     o2 = fk.o2[fk.assembled]
     shell_solid = V.fill(hit)
     inside = grid.contains(shell_solid, o2)
@@ -309,17 +309,14 @@ def compute(sim: Simulator, h: float, density: Density = Density(), interior: in
 
     progress("volumes")
     solids, volumes = V.solid_volumes(hit, h)
-    _, half_volumes = V.solid_volumes(hits[1], h)
-    half = V.richardson(h, half_volumes)
-    full = V.richardson(h, volumes)
-    sampling = abs(full.value_m3 - half.value_m3)
-    volume = V.richardson(h, volumes, sampling_error=sampling)
+    density_levels = [V.richardson(h, volumes)]
+    for lvl in (1, 2):
+        density_levels.append(V.richardson(h, V.solid_volumes(hits[lvl], h)[1]))
+    volume = V.with_sampling(*density_levels)
     stats.update({
         "inner_map_regular": inner_regular,
         "interior_check": {"samples": interior, "assembled": int(fk.assembled.sum()),
                            "outside_shell": int((~inside).sum())},
-        "sampling_error_m3": sampling,
-        "half_density_volume_m3": half.value_m3,
     })
     return Dense(grid, hit, solids[0], solids, volume, outer, inner, stats)
 

@@ -57,7 +57,7 @@ def points(sim: Simulator, theta_step: float, r_step: float) -> PaperPoints:
     upper = np.r_[np.full(3, m.theta_limits[1]), np.full(3, m.r_limits[1])]
     step = np.r_[np.full(3, theta_step), np.full(3, r_step)]
     q, faces = S.two_faces(lower, upper, step)
-    fk = sim.fk(q)
+    fk = sim.fk(q, bulk=True)
     residual = np.fmax(fk.outer.residual, fk.inner.residual)
     return PaperPoints(q, fk.o2, fk.assembled, residual, faces,
                        S.face_triangles(faces, fk.assembled))

@@ -72,8 +72,8 @@ def assembled_fraction(sim: Simulator) -> dict:
     """Share of each actuator box (a lattice) that assembles on the home branch."""
     m = sim.machine
     out = {"lattice_per_axis": ASSEMBLY_LATTICE}
-    for name, fk, (lo, hi) in (("outer", sim.outer_fk, m.theta_limits),
-                               ("inner", sim.inner_fk, m.r_limits)):
+    for name, fk, (lo, hi) in (("outer", sim.bulk_outer_fk, m.theta_limits),
+                               ("inner", sim.bulk_inner_fk, m.r_limits)):
         g = np.linspace(lo, hi, ASSEMBLY_LATTICE)
         q = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
         out[name] = float(fk(q).assembled.mean())
@@ -251,8 +251,8 @@ def sub_workspaces(sim: Simulator, seed: int) -> dict:
     """The outer platform centre o1 over the theta box; o2 in {n20} over the r box."""
     m = sim.machine
     out = {}
-    for name, fk, (lo, hi) in (("outer_o1", sim.outer_fk, m.theta_limits),
-                               ("inner_o2_local", sim.inner_fk, m.r_limits)):
+    for name, fk, (lo, hi) in (("outer_o1", sim.bulk_outer_fk, m.theta_limits),
+                               ("inner_o2_local", sim.bulk_inner_fk, m.r_limits)):
         bw = D.box_workspace(fk, lo, hi, seed=seed)
         pts = bw.samples.o
         out[name] = {"volume": _volume_dict(bw.volume), "volume_m3": bw.volume.value_m3,
@@ -281,8 +281,10 @@ def notes(report: dict) -> list[str]:
         out.append(
             f"Dense volume {v['value_m3']:.4g} m^3 +- {v['error_m3']:.2g} "
             f"({100 * v['relative_error']:.2f} %): Richardson extrapolation over voxel sizes "
-            f"{', '.join(f'{x:g}' for x in v['voxel_m'])} m, plus the change from half to full "
-            f"sampling density ({dense['sampling_error_m3']:.2g} m^3).")
+            f"{', '.join(f'{x:g}' for x in v['voxel_m'])} m (voxel error "
+            f"{v['voxel_error_m3']:.2g} m^3), corrected for what the boundary sampling may still "
+            f"miss, judged from quarter, half and full density (sampling error "
+            f"{v['sampling_error_m3']:.2g} m^3).")
         ic = dense["interior_check"]
         out.append(f"{ic['outside_shell']} of {ic['assembled']} random assembled 6-D samples "
                    f"fell outside the boundary-sampled solid (0 means no missed boundary was "

@@ -300,7 +300,7 @@ class Nesting:
         return out
 
 
-def nest(keys: np.ndarray, cell: float, tag: np.ndarray, ratio: int = 4) -> Nesting:
+def nest(keys: np.ndarray, cell: float, tag: np.ndarray, ratio: int = 3) -> Nesting:
     """Group samples by the cells of ``keys`` (N, 3) of edge ``cell`` (fine) and ``ratio`` cell
     (coarse), never mixing samples with different ``tag`` (N,) integers."""
     fine = np.floor(keys / cell).astype(np.int64)
@@ -458,34 +458,63 @@ class Volume:
     """A volume measured on nested grids and extrapolated.
 
     voxel_m : (L,) voxel sizes h, 2h, ...; voxel_m3 : (L,) solid volumes at those sizes
-    value_m3 : Richardson extrapolation from the two finest; error_m3 : estimated error
+    value_m3 : the estimate; error_m3 : its estimated error (voxel part plus sampling part)
+    voxel_error_m3, sampling_error_m3 : the two parts; sampling : how the second was formed
     """
 
     voxel_m: tuple[float, ...]
     voxel_m3: tuple[float, ...]
     value_m3: float
     error_m3: float
+    voxel_error_m3: float
+    sampling_error_m3: float = 0.0
+    sampling: dict | None = None
 
     def as_dict(self) -> dict:
         return {"value_m3": self.value_m3, "error_m3": self.error_m3,
+                "voxel_error_m3": self.voxel_error_m3,
+                "sampling_error_m3": self.sampling_error_m3,
                 "voxel_m": list(self.voxel_m), "voxel_volumes_m3": list(self.voxel_m3),
-                "method": RICHARDSON_NOTE}
+                "sampling": self.sampling, "method": RICHARDSON_NOTE}
 
 
 RICHARDSON_NOTE = (
-    "voxel volumes V(h) on nested grids h, 2h, 4h are biased by about +0.75 x area x h; "
-    "V = 2 V(h) - V(2h) removes the linear term; the error is |V - V'| with "
-    "V' = 2 V(2h) - V(4h), the same extrapolation one level coarser (its residual error is "
-    "about four times V's when the remainder is quadratic), plus any sampling error")
+    "Voxel volumes V(h) on nested grids h, 2h, 4h are biased by about +0.75 x area x h. "
+    "R = 2 V(h) - V(2h) removes the linear term; with R' = 2 V(2h) - V(4h) the remaining "
+    "quadratic term makes R - R' three times R's own error, so the voxel error is |R - R'| / 3. "
+    "Where samples, not the voxels, limit the result (dense method), the same is done at a "
+    "half and a quarter of the sampling density: sampling can only miss volume, so the "
+    "extrapolated deficit d = D r / (1 - r) (D the change from half to full density, r the "
+    "ratio of successive changes, at least 0.5) brackets the truth in [R, R + d]; the value "
+    "is the middle, R + d / 2, and the sampling error d / 2.")
 
 
-def richardson(h: float, volumes: list[float], sampling_error: float = 0.0) -> Volume:
+def richardson(h: float, volumes: list[float]) -> Volume:
     """Volume from solid volumes on nested grids of voxel h, 2h, 4h (finest first)."""
     sizes = tuple(h * 2**k for k in range(len(volumes)))
     fine = 2.0 * volumes[0] - volumes[1]
-    coarse = 2.0 * volumes[1] - volumes[2] if len(volumes) > 2 else volumes[0]
-    return Volume(sizes, tuple(float(v) for v in volumes), float(fine),
-                  float(abs(fine - coarse) + sampling_error))
+    coarse = 2.0 * volumes[1] - volumes[2]
+    err = abs(fine - coarse) / 3.0
+    return Volume(sizes, tuple(float(v) for v in volumes), float(fine), float(err), float(err))
+
+
+#: Bounds on the ratio of successive changes with sampling density: at least first order
+#: (0.5) even where the three levels suggest faster convergence; at most 0.9.
+SAMPLING_RATIO = (0.5, 0.9)
+
+
+def with_sampling(full: Volume, half: Volume, quarter: Volume) -> Volume:
+    """``full`` corrected for what the sampling may still miss (see RICHARDSON_NOTE)."""
+    change = full.value_m3 - half.value_m3
+    before = half.value_m3 - quarter.value_m3
+    r = change / before if before > 0 and change > 0 else SAMPLING_RATIO[0]
+    r = float(np.clip(r, *SAMPLING_RATIO))
+    deficit = abs(change) * r / (1.0 - r)
+    info = {"full_m3": full.value_m3, "half_m3": half.value_m3, "quarter_m3": quarter.value_m3,
+            "ratio": r, "deficit_m3": deficit}
+    return Volume(full.voxel_m, full.voxel_m3, full.value_m3 + 0.5 * deficit,
+                  full.voxel_error_m3 + 0.5 * deficit, full.voxel_error_m3, 0.5 * deficit,
+                  info)
 
 
 def solid_volumes(hit: np.ndarray, h: float, levels: int = 3) -> tuple[list[np.ndarray], list]:
