@@ -227,15 +227,14 @@ def normal_lines(fk: Callable, m: Mapping, lo: float, hi: float) -> np.ndarray:
 class Dense:
     """The dense workspace on one voxel grid.
 
-    grid, hit (the marked voxels), solid (filled, finest grid); volume : extrapolated
-    volume_half : the same from half the sampling density; outer, inner : the samples
+    grid, hit (the marked voxels), solid (filled, finest grid); volume : extrapolated, with
+    its error; outer, inner : the samples
     stats : counts for the report
     """
 
     grid: V.Grid
     hit: np.ndarray
     solid: np.ndarray
-    solids: list[np.ndarray]
     volume: V.Volume
     outer: Mapping
     inner: Mapping
@@ -308,7 +307,7 @@ def compute(sim: Simulator, h: float, density: Density = Density(), interior: in
     V.mark_points(grid, hit, o2)
 
     progress("volumes")
-    solids, volumes = V.solid_volumes(hit, h)
+    solid, volumes = V.solid_volumes(hit, h)
     density_levels = [V.richardson(h, volumes)]
     for lvl in (1, 2):
         density_levels.append(V.richardson(h, V.solid_volumes(hits[lvl], h)[1]))
@@ -318,7 +317,7 @@ def compute(sim: Simulator, h: float, density: Density = Density(), interior: in
         "interior_check": {"samples": interior, "assembled": int(fk.assembled.sum()),
                            "outside_shell": int((~inside).sum())},
     })
-    return Dense(grid, hit, solids[0], solids, volume, outer, inner, stats)
+    return Dense(grid, hit, solid, volume, outer, inner, stats)
 
 
 def image_points(d: Dense, count: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -372,11 +371,11 @@ def box_workspace(fk: Callable, lo: float, hi: float, interior: int = 20_000, se
     o = inside.o[inside.assembled]
     outside = int((~grid.contains(V.fill(hit), o)).sum())
     V.mark_points(grid, hit, o)
-    solids, volumes = V.solid_volumes(hit, h)
+    solid, volumes = V.solid_volumes(hit, h)
     stats = {"voxel_m": h, "lattice_per_axis": samples.n, "samples": len(samples.q),
              "interior_lattice_per_axis": None if is_regular else min(samples.n,
                                                                       INTERIOR_LATTICE),
              "fold_samples": int(samples.on_fold.sum()), "map_regular": is_regular,
              "interior_check": {"samples": interior, "assembled": int(inside.assembled.sum()),
                                 "outside_shell": outside}}
-    return BoxWorkspace(grid, solids[0], V.richardson(h, volumes), samples, stats)
+    return BoxWorkspace(grid, solid, V.richardson(h, volumes), samples, stats)

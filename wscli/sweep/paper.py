@@ -67,13 +67,13 @@ def points(sim: Simulator, theta_step: float, r_step: float) -> PaperPoints:
 class Envelope:
     """The region the paper's surfaces enclose, on a voxel grid.
 
-    shell : voxels the triangles pass through; solids : filled, on grids h, 2h, 4h
+    shell : voxels the triangles pass through; solid : filled (finest grid)
     volume; enclosed_fraction : share of the finest solid not on the shell itself
     surface_points : (M, 3) points on the triangles, one per shell voxel
     """
 
     shell: np.ndarray
-    solids: list[np.ndarray]
+    solid: np.ndarray
     volume: V.Volume
     enclosed_fraction: float
     surface_points: np.ndarray
@@ -90,8 +90,8 @@ def envelope(pp: PaperPoints, grid: V.Grid) -> Envelope:
     shell = np.zeros(grid.shape, dtype=bool)
     outside, surface = V.mark_triangles(grid, shell, np.nan_to_num(pp.o2), pp.triangles,
                                         keep_points=True)
-    solids, volumes = V.solid_volumes(shell, grid.h)
+    solid, volumes = V.solid_volumes(shell, grid.h)
     volume = V.richardson(grid.h, volumes)
-    filled = solids[0].sum()
+    filled = solid.sum()
     enclosed = float((filled - shell.sum()) / filled) if filled else 0.0
-    return Envelope(shell, solids, volume, enclosed, surface, outside)
+    return Envelope(shell, solid, volume, enclosed, surface, outside)

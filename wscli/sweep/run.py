@@ -175,7 +175,7 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
             tell("envelope")
             env = P.envelope(pp, grid)
             result.envelope = env
-            emesh = M.from_solid(env.solids[0], grid, "paper envelope mesh")
+            emesh = M.from_solid(env.solid, grid, "paper envelope mesh")
             files["paper_envelope.stl"] = M.encode(emesh, "stl")
             files["paper_points.ply"] = M.points_ply(good)
         closes = env.enclosed_fraction >= P.ENCLOSES
@@ -189,7 +189,7 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
             "surfaces_close": bool(closes),
             "enclosed_fraction": env.enclosed_fraction,
             "outside_grid": env.outside_grid,
-            "mesh": _mesh_entry(emesh, env.solids[0], grid),
+            "mesh": _mesh_entry(emesh, env.solid, grid),
         }
         if report["bbox_min"] is None:
             report["bbox_min"] = report["paper"]["mesh"]["bbox_min"]
@@ -199,7 +199,7 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
     if method == "both":
         with stages.stage("comparison"):
             report["paper_missed_fraction"] = float(
-                (dn.solid & ~env.solids[0]).sum() / dn.solid.sum())
+                (dn.solid & ~env.solid).sum() / dn.solid.sum())
             report["paper"]["comparison"] = compare(wmesh, env, dn, grid)
 
     with stages.stage("sub-workspaces"):
@@ -237,7 +237,7 @@ def compare(wmesh, env: P.Envelope, dn: D.Dense, grid: V.Grid) -> dict:
     dist, _ = cKDTree(env.surface_points).query(wmesh.vertices, workers=-1)
     return {
         "paper_envelope_outside_dense_fraction": float(
-            (env.solids[0] & ~dn.solid).sum() / max(env.solids[0].sum(), 1)),
+            (env.solid & ~dn.solid).sum() / max(env.solid.sum(), 1)),
         "distance_dense_boundary_to_paper_surfaces_m": {
             "median": float(np.median(dist)), "p90": float(np.percentile(dist, 90)),
             "max": float(dist.max()),

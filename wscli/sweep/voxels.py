@@ -14,6 +14,7 @@ the NumPy version they are tested against.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import product
 
 import numba
 import numpy as np
@@ -229,8 +230,7 @@ def pair_bounds(o1: np.ndarray, R1: np.ndarray, p: np.ndarray) -> tuple[np.ndarr
     return lo.min(axis=0), hi.max(axis=0)
 
 
-@_pnjit
-def _mark_triangles(v, tris, spacing, origin, h, hit, where):
+def _triangles(v, tris, spacing, origin, h, hit, where):
     nx, ny, nz = hit.shape
     store = where.shape[0] > 0
     outside = np.zeros(tris.shape[0], dtype=np.int64)
@@ -259,6 +259,12 @@ def _mark_triangles(v, tris, spacing, origin, h, hit, where):
     return outside.sum()
 
 
+# Parallel for marking; serial when a point is kept per voxel, so that which triangle's point
+# a voxel keeps (the last one written) does not depend on thread timing.
+_mark_triangles = _pnjit(_triangles)
+_mark_triangles_serial = _njit(_triangles)
+
+
 def mark_triangles(grid: Grid, hit: np.ndarray, vertices: np.ndarray, triangles: np.ndarray,
                    keep_points: bool = False) -> tuple[int, np.ndarray | None]:
     """Mark every voxel a triangle passes through, by sampling each triangle on a barycentric
@@ -268,7 +274,8 @@ def mark_triangles(grid: Grid, hit: np.ndarray, vertices: np.ndarray, triangles:
     triangles per marked voxel as (M, 3) [m], else None).
     """
     where = np.zeros(grid.shape + (3,) if keep_points else (0, 0, 0, 3))
-    out = int(_mark_triangles(np.ascontiguousarray(vertices, dtype=np.float64),
+    kernel = _mark_triangles_serial if keep_points else _mark_triangles
+    out = int(kernel(np.ascontiguousarray(vertices, dtype=np.float64),
                               np.ascontiguousarray(triangles, dtype=np.int64), 0.5 * grid.h,
                               grid.origin.astype(np.float64), grid.h, hit, where))
     return out, (where[hit] if keep_points else None)
@@ -480,13 +487,18 @@ class Volume:
 
 RICHARDSON_NOTE = (
     "Voxel volumes V(h) on nested grids h, 2h, 4h are biased by about +0.75 x area x h. "
-    "R = 2 V(h) - V(2h) removes the linear term; with R' = 2 V(2h) - V(4h) the remaining "
-    "quadratic term makes R - R' three times R's own error, so the voxel error is |R - R'| / 3. "
+    "R = 2 V(h) - V(2h) removes the linear term; V(2h) and V(4h) are means over 8 alignments "
+    "of the coarse grid on the fine one (this averages out aliasing). With R' = 2 V(2h) - "
+    "V(4h), the voxel error is 2 |R - R'|: on a ball, a box and a torus (tests) the actual "
+    "error of R stayed below 1.5 |R - R'|. "
     "Where samples, not the voxels, limit the result (dense method), the same is done at a "
     "half and a quarter of the sampling density: sampling can only miss volume, so the "
     "extrapolated deficit d = D r / (1 - r) (D the change from half to full density, r the "
     "ratio of successive changes, at least 0.5) brackets the truth in [R, R + d]; the value "
     "is the middle, R + d / 2, and the sampling error d / 2.")
+
+#: Voxel error = this factor x |R - R'| (calibrated on shapes of known volume, see tests).
+RICHARDSON_SAFETY = 2.0
 
 
 def richardson(h: float, volumes: list[float]) -> Volume:
@@ -494,7 +506,7 @@ def richardson(h: float, volumes: list[float]) -> Volume:
     sizes = tuple(h * 2**k for k in range(len(volumes)))
     fine = 2.0 * volumes[0] - volumes[1]
     coarse = 2.0 * volumes[1] - volumes[2]
-    err = abs(fine - coarse) / 3.0
+    err = RICHARDSON_SAFETY * abs(fine - coarse)
     return Volume(sizes, tuple(float(v) for v in volumes), float(fine), float(err), float(err))
 
 
@@ -517,11 +529,24 @@ def with_sampling(full: Volume, half: Volume, quarter: Volume) -> Volume:
                   info)
 
 
-def solid_volumes(hit: np.ndarray, h: float, levels: int = 3) -> tuple[list[np.ndarray], list]:
-    """The filled solids and their volumes on the nested grids h, 2h, ... (``levels`` of them)."""
-    solids, volumes = [], []
-    for k in range(levels):
-        s = fill(coarsen(hit, 2**k) if k else hit)
-        solids.append(s)
-        volumes.append(float(s.sum()) * (h * 2**k) ** 3)
-    return solids, volumes
+#: Alignments of the coarse grids on the fine one, in fine voxels, over which the coarse
+#: volumes are averaged: all 8 for 2h, the 8 even ones for 4h.
+ALIGNMENTS = {2: tuple(product((0, 1), repeat=3)), 4: tuple(product((0, 2), repeat=3))}
+
+
+def _coarse_volume(hit: np.ndarray, h: float, k: int) -> float:
+    """Mean filled volume on grids of voxel k h over the alignments of :data:`ALIGNMENTS`."""
+    total = 0.0
+    for off in ALIGNMENTS[k]:
+        sub = hit[off[0]:, off[1]:, off[2]:]
+        sub = np.pad(sub, [(0, (-n) % k) for n in sub.shape])
+        total += float(fill(coarsen(sub, k)).sum())
+    return total / len(ALIGNMENTS[k]) * (h * k) ** 3
+
+
+def solid_volumes(hit: np.ndarray, h: float) -> tuple[np.ndarray, list[float]]:
+    """The filled solid on the fine grid, and the volumes V(h), V(2h), V(4h) (the coarse ones
+    averaged over grid alignments)."""
+    solid = fill(hit)
+    return solid, [float(solid.sum()) * h**3, _coarse_volume(hit, h, 2),
+                   _coarse_volume(hit, h, 4)]

@@ -1,0 +1,226 @@
+"""``wscli sweep`` end to end on both bundled designs, at coarse voxels so the suite stays fast."""
+
+import json
+
+import numpy as np
+import pytest
+from conftest import CONFIGS, DESIGNS
+from scipy.spatial import cKDTree
+from typer.testing import CliRunner
+
+from wscli import mesh as M
+from wscli import results
+from wscli.cli import app
+from wscli.config import load_design
+from wscli.errors import UsageError
+from wscli.sweep import dense as D
+from wscli.sweep import samples as S
+from wscli.sweep.run import TOP_KEYS, sweep
+
+H = 0.04  # voxel edge for these tests [m]
+
+
+@pytest.fixture(scope="module")
+def swept():
+    return {name: sweep(load_design(CONFIGS / f"{name}.yaml"), "both", H) for name in DESIGNS}
+
+
+@pytest.fixture(scope="module", params=DESIGNS)
+def res(request, swept):
+    return request.param, swept[request.param]
+
+
+def test_report_has_the_keys_scripts_rely_on(res):
+    name, r = res
+    assert set(TOP_KEYS) <= set(r.report)
+    rep = json.loads(json.dumps(r.report, allow_nan=False))  # plain JSON, no NaN
+    assert rep["name"] == name
+    assert rep["volume_m3"] > 0 and 0 < rep["volume_error_m3"] < 0.1 * rep["volume_m3"]
+    assert len(rep["bbox_min"]) == len(rep["bbox_max"]) == len(rep["centroid"]) == 3
+    assert set(rep["timings_s"]) >= {"kinematics", "dense workspace", "paper procedure"}
+    assert rep["config"]["name"] == name and rep["version"]
+
+
+def test_meshes_are_closed_and_agree_with_their_voxels(res):
+    _, r = res
+    for entry in (r.report["mesh"], r.report["paper"]["mesh"]):
+        assert entry["watertight"] and entry["winding_consistent"] and entry["volume_m3"] > 0
+        assert entry["agrees_with_voxels"]
+    # The extrapolated volume sits below the raw voxel count (the boundary layer removed).
+    assert r.report["volume_m3"] < r.report["mesh"]["voxel_volume_m3"]
+
+
+def test_dense_samples_come_from_poses_with_tiny_residuals(res, sims):
+    name, r = res
+    o2, q = D.image_points(r.dense, 20_000, seed=3)
+    fk = sims[name].fk(q)
+    assert fk.assembled.all()
+    assert np.nanmax(np.fmax(fk.outer.residual, fk.inner.residual)) < 1e-9
+    assert np.abs(fk.o2 - o2).max() < 1e-9
+    # and every sample lies in the solid it built
+    assert r.dense.grid.contains(r.dense.solid, o2).all()
+
+
+def test_symmetric_design_gives_a_symmetric_workspace(res):
+    _, r = res
+    lo, hi, c = (np.array(r.report[k]) for k in ("bbox_min", "bbox_max", "centroid"))
+    assert abs(lo[0] + hi[0]) <= H  # mirror x -> -x
+    assert np.all(np.abs(c[:2]) <= H)  # centroid on the z axis
+
+
+def test_no_random_interior_sample_falls_outside(res):
+    _, r = res
+    ic = r.report["dense"]["interior_check"]
+    assert ic["assembled"] > 0.5 * ic["samples"] and ic["outside_shell"] == 0
+
+
+def test_paper_procedure_counts(res, sims):
+    name, r = res
+    p = r.report["paper"]
+    assert p["two_faces"] == 240
+    # 7 theta values and 11 r values per axis: 3 x 49 + 9 x 77 + 3 x 121 points per corner set.
+    assert p["points"] == 16 * (3 * 49 + 9 * 77 + 3 * 121)
+    direct = sims[name].fk(r.paper.q)
+    assert p["not_assembled"] == int((~direct.assembled).sum())
+    assert p["max_residual_m"] < 1e-9
+
+
+def test_paper_design_assembles_everywhere_and_the_paper_method_is_close(swept):
+    rep = swept["paper"].report
+    assert rep["assembled_fraction"]["outer"] == 1.0 and rep["paper"]["not_assembled"] == 0
+    assert rep["paper_missed_fraction"] < 0.05
+    d = rep["paper"]["comparison"]["distance_dense_boundary_to_paper_surfaces_m"]
+    assert d["within_two_voxels"] > 0.95
+
+
+def test_long_links_loses_part_of_the_box_and_its_fold_bounds_the_workspace(swept):
+    r = swept["long-links"]
+    rep = r.report
+    af = rep["assembled_fraction"]
+    assert 0.4 < af["outer"] < 0.8 and af["outer_corners_not_assembled"]
+    assert rep["paper"]["not_assembled"] > 0
+    assert rep["paper_missed_fraction"] > 0.3  # the paper's 2-faces miss the fold's images
+    outer = r.dense.outer
+    assert rep["dense"]["outer_samples"]["fold_samples"] == outer.on_fold.sum() > 100
+    # The images of the fold reach the boundary: many mesh vertices lie next to them.
+    rng = np.random.default_rng(0)
+    a = rng.choice(np.flatnonzero(outer.on_fold), 3000)
+    b = rng.integers(0, len(r.dense.inner.q), 3000)
+    fold_images = (outer.o[a][:, None] + np.einsum("aij,bj->abi", outer.R[a],
+                                                     r.dense.inner.o[b[:200]])).reshape(-1, 3)
+    mesh = M.from_solid(r.dense.solid, r.dense.grid)
+    d, _ = cKDTree(fold_images).query(mesh.vertices)
+    assert np.mean(d < 2 * H) > 0.05
+
+
+def test_volume_converges_within_its_error_estimate(swept):
+    design = load_design(CONFIGS / "paper.yaml")
+    coarse = sweep(design, "dense", 0.05).report
+    fine = swept["paper"].report
+    change = abs(coarse["volume_m3"] - fine["volume_m3"])
+    assert change <= coarse["volume_error_m3"]
+    assert fine["volume_error_m3"] < coarse["volume_error_m3"]
+
+
+def test_same_config_same_numbers():
+    design = load_design(CONFIGS / "paper.yaml")
+    a, b = (sweep(design, "both", 0.06).report for _ in range(2))
+    for rep in (a, b):
+        rep.pop("timings_s")
+    assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+
+
+def test_box_face_lattice_and_two_faces():
+    q, faces = S.two_faces(np.zeros(6), np.ones(6), np.full(6, 0.5))
+    assert len(faces) == 240 and len(q) == 240 * 9
+    for f in faces[:20]:
+        block = q[f.start:f.start + 9]
+        fixed = [k for k in range(6) if k not in f.swept]
+        assert np.all(block[:, fixed] == np.array(f.fixed, dtype=float))
+
+
+# -- files, export and the command line --------------------------------------------------
+
+runner = CliRunner()
+
+
+def test_cli_sweep_writes_a_complete_folder(tmp_path):
+    out = tmp_path / "run"
+    r = runner.invoke(app, ["sweep", str(CONFIGS / "paper.yaml"), "--voxel", "0.06",
+                            "--quiet", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    names = {p.name for p in out.iterdir()}
+    assert names == {"report.json", "workspace.stl", "workspace.ply", "workspace_points.ply",
+                     "paper_envelope.stl", "paper_points.ply"}
+    rep = json.loads((out / "report.json").read_text())
+    assert list(rep)[:len(TOP_KEYS)] == list(TOP_KEYS)
+    assert "dense workspace volume" in r.stdout
+    stl = M.load(out / "workspace.stl")
+    assert stl.is_watertight and abs(stl.volume - rep["mesh"]["volume_m3"]) < 1e-6 * stl.volume
+    # A re-run replaces the folder's files; no staging folder is left behind.
+    r = runner.invoke(app, ["sweep", str(CONFIGS / "paper.yaml"), "--voxel", "0.06",
+                            "--method", "paper", "--quiet", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert {p.name for p in out.iterdir()} == {"report.json", "paper_envelope.stl",
+                                               "paper_points.ply"}
+    assert json.loads((out / "report.json").read_text())["volume_m3"] is None
+    assert [p.name for p in tmp_path.iterdir()] == ["run"]
+
+
+@pytest.mark.parametrize("fmt,ascii_", [("stl", False), ("stl", True), ("ply", False),
+                                        ("ply", True), ("obj", False), ("glb", False)])
+def test_export_reloads_to_the_same_volume(tmp_path, swept, fmt, ascii_):
+    src = tmp_path / "workspace.stl"
+    src.write_bytes(swept["paper"].files["workspace.stl"])
+    dst = tmp_path / f"copy.{fmt}"
+    args = ["export", str(src), "--format", fmt, "--out", str(dst)] + (["--ascii"] if ascii_
+                                                                       else [])
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0, r.output
+    a, b = M.load(src), M.load(dst)
+    assert b.is_watertight and b.is_winding_consistent
+    assert abs(a.volume - b.volume) <= 1e-6 * a.volume
+
+
+def test_export_refuses_bad_values(tmp_path):
+    r = runner.invoke(app, ["export", str(tmp_path / "missing.stl")])
+    assert r.exit_code == 2 and "no such file" in r.output
+    (tmp_path / "m.stl").write_text("not a mesh")
+    r = runner.invoke(app, ["export", str(tmp_path / "m.stl"), "--format", "fbx"])
+    assert r.exit_code == 2 and "--format" in r.output
+
+
+def test_sweep_refuses_a_foreign_folder_and_bad_values(tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    r = runner.invoke(app, ["sweep", "--out", str(tmp_path), "--quiet"])
+    assert r.exit_code == 2 and "holds no wscli result" in r.output
+    assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
+    for args in (["--method", "fast"], ["--voxel", "-1"], ["--voxel", "0"]):
+        r = runner.invoke(app, ["sweep", "--quiet", "--out", str(tmp_path / "x"), *args])
+        assert r.exit_code == 2 and r.output.count("\n") == 1, r.output
+
+
+def test_a_failed_write_keeps_the_previous_result(tmp_path, monkeypatch):
+    out = tmp_path / "res"
+    results.write_folder(out, {"a.txt": b"old"}, {"name": "old"})
+    calls = []
+
+    def failing(path, data):
+        calls.append(path)
+        if len(calls) == 2:
+            raise OSError("disk full")
+        path.write_bytes(data)
+
+    monkeypatch.setattr(results, "_write", failing)
+    with pytest.raises(OSError):
+        results.write_folder(out, {"a.txt": b"new", "b.txt": b"new"}, {"name": "new"})
+    assert (out / "a.txt").read_bytes() == b"old"
+    assert json.loads((out / "report.json").read_text()) == {"name": "old"}
+    assert [p.name for p in tmp_path.iterdir()] == ["res"]
+
+
+def test_check_target_messages(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(UsageError, match="not a folder"):
+        results.check_target(f)

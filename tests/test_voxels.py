@@ -1,0 +1,201 @@
+"""The voxel-to-mesh pipeline on shapes of known volume, and the marking kernels against NumPy."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from wscli import mesh as M
+from wscli.sweep import samples as S
+from wscli.sweep import voxels as V
+
+
+def _sphere(rng, n, radius):
+    v = rng.normal(size=(n, 3))
+    return radius * v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def _box(rng, n, half):
+    half = np.asarray(half)
+    p = rng.uniform(-1, 1, (n, 3)) * half
+    k = rng.integers(0, 3, n)
+    p[np.arange(n), k] = rng.choice([-1.0, 1.0], n) * half[k]
+    return p
+
+
+def _torus(rng, n, big, small):
+    u, v = rng.uniform(0, 2 * np.pi, (2, n))
+    ring = big + small * np.cos(v)
+    return np.column_stack([ring * np.cos(u), ring * np.sin(u), small * np.sin(v)])
+
+
+# Surface points dense enough that every voxel the surface crosses is hit (spacing << h / 2),
+# and the exact volume of each shape. The box is turned off the grid axes.
+SHAPES = {
+    "ball": (lambda rng: _sphere(rng, 2_000_000, 0.5), 4.0 / 3.0 * np.pi * 0.5**3),
+    "box": (lambda rng: Rotation.from_euler("xyz", [0.3, 0.5, 0.7]).apply(
+        _box(rng, 2_000_000, [0.4, 0.3, 0.2])), 8 * 0.4 * 0.3 * 0.2),
+    "torus": (lambda rng: _torus(rng, 3_000_000, 0.5, 0.2), 2 * np.pi**2 * 0.5 * 0.2**2),
+}
+
+
+@pytest.fixture(scope="module", params=[(s, h) for s in SHAPES for h in (0.02, 0.01)],
+                ids=lambda p: f"{p[0]}-{p[1]}")
+def shape(request):
+    name, h = request.param
+    make, exact = SHAPES[name]
+    pts = make(np.random.default_rng(7))
+    grid = V.Grid.around(pts.min(axis=0), pts.max(axis=0), h, 3 * h)
+    hit = np.zeros(grid.shape, dtype=bool)
+    assert V.mark_points(grid, hit, pts) == 0
+    solid, volumes = V.solid_volumes(hit, h)
+    return name, exact, grid, pts, solid, V.richardson(h, volumes)
+
+
+def test_volume_within_the_stated_error(shape):
+    name, exact, _, _, _, vol = shape
+    assert abs(vol.value_m3 - exact) <= vol.error_m3, (name, vol.value_m3, exact, vol.error_m3)
+    # The calibration claimed in RICHARDSON_NOTE: the actual error stays below 1.5 |R - R'|.
+    assert abs(vol.value_m3 - exact) <= 0.75 * vol.error_m3
+    # ... and the estimate is useful at these resolutions (4h is a third of the thinnest part).
+    assert vol.error_m3 < 0.15 * exact
+
+
+def test_raw_voxel_volume_is_biased_high_by_the_boundary_layer(shape):
+    _, exact, grid, _, solid, vol = shape
+    raw = solid.sum() * grid.h**3
+    assert raw > exact and vol.voxel_m3[1] > raw  # coarser grids: more bias
+
+
+def test_mesh_is_closed_outward_and_agrees_with_the_voxels(shape):
+    name, exact, grid, pts, solid, _ = shape
+    mesh = M.from_solid(solid, grid, name)
+    assert mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0
+    voxel = solid.sum() * grid.h**3
+    assert abs(mesh.volume - voxel) <= 0.25 * mesh.area * grid.h
+    # Outward normals: each face normal points away from the nearest point of the centre set
+    # (the centre for the ball and box, the core circle for the torus).
+    c = mesh.triangles_center
+    if name == "torus":
+        ring = c.copy()
+        ring[:, 2] = 0
+        ring = 0.5 * ring / np.linalg.norm(ring, axis=1, keepdims=True)
+        away = c - ring
+    else:
+        away = c
+    # (Staircase faces near an edge of the box can lean past 90 degrees from the true normal.)
+    assert np.mean(np.einsum("ij,ij->i", mesh.face_normals, away) > 0) > 0.95
+    # The mesh sits on the shape: every vertex within a voxel of a surface point.
+    from scipy.spatial import cKDTree
+    d, _ = cKDTree(pts[::10]).query(mesh.vertices)
+    assert d.max() < 1.5 * grid.h
+
+
+def test_fill_keeps_a_cavity_only_when_the_shell_is_closed():
+    h = 0.05
+    rng = np.random.default_rng(1)
+    pts = _sphere(rng, 200_000, 0.5)
+    grid = V.Grid.around(-np.ones(3) * 0.5, np.ones(3) * 0.5, h, 2 * h)
+    hit = np.zeros(grid.shape, dtype=bool)
+    V.mark_points(grid, hit, pts)
+    closed = V.fill(hit).sum()
+    hit_open = hit & ~(grid.centres(np.indices(grid.shape).reshape(3, -1).T)[:, 2] > 0.35
+                       ).reshape(grid.shape)
+    assert V.fill(hit_open).sum() < 0.5 * closed  # a hole in the shell lets the outside in
+
+
+def _random_pairs(rng, a, b):
+    o1 = rng.normal(0, 0.05, (a, 3))
+    R1 = Rotation.random(a, random_state=3).as_matrix()
+    p = rng.uniform(-0.5, 0.5, (b, 3))
+    return o1, R1, p
+
+
+def test_mark_pairs_equals_numpy_without_skipping():
+    rng = np.random.default_rng(2)
+    o1, R1, p = _random_pairs(rng, 300, 2000)
+    grid = V.Grid.around(-np.ones(3), np.ones(3), 0.03, 0.0)
+    ref = np.zeros(grid.shape, dtype=bool)
+    out_ref = V.mark_pairs_reference(grid, ref, o1, R1, p)
+    zeros6 = np.zeros((300, 3, 6))
+    poses = V.PoseSet.build(rng.uniform(size=(300, 3)), 0.1, o1, R1, zeros6,
+                            np.zeros((300, 3), np.int8))
+    points = V.PointSet.build(rng.uniform(size=(2000, 3)), 0.1, p, np.full((2000, 2, 6), np.nan))
+    hit = np.zeros(grid.shape, dtype=bool)
+    marked, out = V.mark_pairs(grid, hit, poses, points, twists=False)
+    assert marked == 300 * 2000 and out == out_ref
+    assert np.array_equal(hit, ref)
+
+
+def test_depth_skipping_does_not_change_the_solid():
+    rng = np.random.default_rng(4)
+    o1, R1, p = _random_pairs(rng, 400, 3000)
+    p *= 0.4 / np.linalg.norm(p, axis=1, keepdims=True).clip(0.2)  # a thick shell of points
+    grid = V.Grid.around(-np.ones(3), np.ones(3), 0.04, 0.0)
+    zeros6 = np.zeros((400, 3, 6))
+    poses = V.PoseSet.build(o1 * 10, 0.2, o1, R1, zeros6, np.zeros((400, 3), np.int8))
+    points = V.PointSet.build(p, 0.1, p, np.full((3000, 2, 6), np.nan))
+    full = np.zeros(grid.shape, dtype=bool)
+    V.mark_pairs(grid, full, poses, points, twists=False)
+    known = V.fill(full)
+    again = full.copy()
+    again[...] = False
+    # Seed with a sparse subset, then skip against the full solid's depth: same solid.
+    part = np.zeros(grid.shape, dtype=bool)
+    V.mark_points(grid, part, o1[:50, None, :].repeat(50, 1).reshape(-1, 3)
+                  + np.einsum("aij,bj->abi", R1[:50], p[:50]).reshape(-1, 3))
+    skipped = known.copy()
+    marked, _ = V.mark_pairs(grid, skipped, poses, points, V.depth(known, grid.h), twists=False)
+    assert marked < 400 * 3000
+    assert np.array_equal(V.fill(skipped), known)
+
+
+def test_nest_groups_are_nested_and_cover_every_sample():
+    rng = np.random.default_rng(5)
+    keys = rng.uniform(0, 1, (5000, 3))
+    tag = rng.integers(0, 3, 5000)
+    g = V.nest(keys, 0.05, tag, ratio=3)
+    assert np.array_equal(np.sort(g.order), np.arange(5000))
+    coarse_of_sample, fine_of_sample = g.owner
+    n_c = len(g.coarse) - 1
+    for c in range(n_c):
+        fines = np.arange(g.coarse[c], g.coarse[c + 1])
+        members = np.concatenate([np.arange(g.fine[f], g.fine[f + 1]) for f in fines])
+        assert np.all(coarse_of_sample[members] == c)
+        assert len(np.unique(tag[g.order][members])) == 1  # tags never mix
+    assert np.all(fine_of_sample >= n_c)
+
+
+def test_mark_triangles_hits_every_voxel_a_plane_crosses():
+    h = 0.05
+    grid = V.Grid(np.zeros(3), h, (20, 20, 20))
+    v = np.array([[0.0, 0.0, 0.52], [0.999, 0.0, 0.52], [0.999, 0.999, 0.52], [0.0, 0.999, 0.52]])
+    hit = np.zeros(grid.shape, dtype=bool)
+    out, pts = V.mark_triangles(grid, hit, v, np.array([[0, 1, 2], [0, 2, 3]]), True)
+    assert out == 0
+    assert hit[:, :, 10].all() and hit.sum() == 400
+    assert np.allclose(pts[:, 2], 0.52)
+
+
+def test_box_surface_levels_nest():
+    n, ef = 9, 2
+    q, level = S.box_surface(0.0, 1.0, n, edge_factor=ef)
+    assert len(np.unique(q, axis=0)) == len(q)
+    assert np.any((q == 0) | (q == 1), axis=1).all()
+    on_edge = np.count_nonzero((q == 0) | (q == 1), axis=1) >= 2
+    for k in range(3):
+        # Faces: the inside of an ((n - 1) / 2**k + 1)-point lattice on each of 6 faces.
+        m = (n - 1) // 2**k + 1
+        assert np.sum((level >= k) & ~on_edge) == 6 * (m - 2) ** 2
+        # Edges: ef times denser at every level; corners shared.
+        e = (n - 1) * ef // 2**k + 1
+        assert np.sum((level >= k) & on_edge) == 12 * (e - 2) + 8
+
+
+def test_fold_points_lie_on_the_edge_of_the_feasible_set():
+    def inside(q):
+        return np.linalg.norm(q - 0.5, axis=1) < 0.3
+
+    q, level = S.fold_points(inside, 0.0, 1.0, 17)
+    assert len(q) > 100
+    assert np.abs(np.linalg.norm(q - 0.5, axis=1) - 0.3).max() < 1e-8
+    assert inside(q).all()  # the last feasible point of each bisection
