@@ -324,10 +324,14 @@ def _summary(rep: dict, target: Path, paths: list[Path]) -> None:
                f"inner {af['inner']:.1%}")
     if rep["volume_m3"] is not None:
         d, mesh = rep["dense"], rep["mesh"]
+        v = d["volume"]
         typer.echo(f"  dense workspace volume: {rep['volume_m3']:.4f} +- "
-                   f"{rep['volume_error_m3']:.4f} m^3 ({d['volume']['relative_error']:.2%}); "
-                   f"mesh {mesh['volume_m3']:.4f} m^3 at voxel {d['voxel_m']:g} m, "
-                   f"{mesh['faces']} faces, watertight {mesh['watertight']}")
+                   f"{rep['volume_error_m3']:.4f} m^3 ({v['relative_error']:.2%}; voxel part "
+                   f"{v['voxel_error_m3']:.4f}, sampling part {v['sampling_error_m3']:.4f})")
+        typer.echo(f"  dense mesh at voxel {d['voxel_m']:g} m: {mesh['faces']} faces, "
+                   f"watertight {mesh['watertight']}, area {mesh['area_m2']:.3f} m^2, encloses "
+                   f"{mesh['volume_m3']:.4f} m^3 (the voxel solid, before removing its "
+                   f"boundary-layer bias)")
         typer.echo(f"  bounding box {_fmt(rep['bbox_min'])} .. {_fmt(rep['bbox_max'])} m, "
                    f"centroid {_fmt(rep['centroid'])} m")
         ic = d["interior_check"]
@@ -344,7 +348,9 @@ def _summary(rep: dict, target: Path, paths: list[Path]) -> None:
                    f"volume; dense boundary to paper surfaces: median {c['median']:.3f} m, "
                    f"90% {c['p90']:.3f} m, max {c['max']:.3f} m")
     for name, sub in rep["sub_workspaces"].items():
-        typer.echo(f"  sub-workspace {name}: {sub['volume_m3']:.4g} m^3 ({sub['frame']})")
+        flag = "" if sub["reliable"] else "  NOT RELIABLE (see notes in report.json)"
+        typer.echo(f"  sub-workspace {name}: {sub['volume_m3']:.4g} +- "
+                   f"{sub['volume']['error_m3']:.2g} m^3 ({sub['frame']}){flag}")
     typer.echo("  time: " + ", ".join(f"{k} {v:.1f} s" for k, v in rep["timings_s"].items()))
     typer.echo("  files: " + ", ".join(p.name for p in paths))
 

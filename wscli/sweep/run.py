@@ -255,8 +255,13 @@ def sub_workspaces(sim: Simulator, seed: int) -> dict:
                                ("inner_o2_local", sim.bulk_inner_fk, m.r_limits)):
         bw = D.box_workspace(fk, lo, hi, seed=seed)
         pts = bw.samples.o
+        missed = bw.stats["interior_check"]["outside_shell"]
         out[name] = {"volume": _volume_dict(bw.volume), "volume_m3": bw.volume.value_m3,
                      "bbox_min": _vec(pts.min(axis=0)), "bbox_max": _vec(pts.max(axis=0)),
+                     # Random interior samples outside the boundary-sampled solid mean its
+                     # boundary was not captured (interior critical points, a leak): the volume
+                     # is then not to be trusted.
+                     "reliable": missed == 0 and bw.volume.value_m3 > bw.volume.error_m3,
                      **bw.stats}
     out["outer_o1"]["frame"] = "o1 in the base frame {n10}, over the theta box"
     out["inner_o2_local"]["frame"] = "o2 in the inner base frame {n20}, over the r box"
@@ -297,6 +302,14 @@ def notes(report: dict) -> list[str]:
         if not paper["surfaces_close"]:
             out.append("The paper's surfaces do not enclose a region at this resolution: its "
                        "envelope volume is ill-defined; use the distance measure instead.")
+    for name, sub in report.get("sub_workspaces", {}).items():
+        if not sub["reliable"]:
+            ic = sub["interior_check"]
+            out.append(f"Sub-workspace {name}: not reliable ({ic['outside_shell']} of "
+                       f"{ic['assembled']} random samples fell outside its boundary-sampled "
+                       f"solid, or its error exceeds its volume); its map has interior critical "
+                       f"points that the interior lattice of "
+                       f"{sub['interior_lattice_per_axis']} points per axis does not resolve.")
     if report.get("paper_missed_fraction") is not None:
         out.append(f"{100 * report['paper_missed_fraction']:.2f} % of the dense workspace "
                    f"volume lies outside the paper-method envelope.")

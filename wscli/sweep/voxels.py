@@ -230,39 +230,51 @@ def pair_bounds(o1: np.ndarray, R1: np.ndarray, p: np.ndarray) -> tuple[np.ndarr
     return lo.min(axis=0), hi.max(axis=0)
 
 
-def _triangles(v, tris, spacing, origin, h, hit, where):
+@_njit
+def _raster(v, tris, t, spacing, origin, h, hit, where):
+    """Mark the voxels of triangle t's barycentric lattice; returns points outside the grid."""
     nx, ny, nz = hit.shape
-    store = where.shape[0] > 0
+    outside = 0
+    a, b, c = v[tris[t, 0]], v[tris[t, 1]], v[tris[t, 2]]
+    longest = max(np.sqrt(((b - a) ** 2).sum()), np.sqrt(((c - a) ** 2).sum()),
+                  np.sqrt(((c - b) ** 2).sum()))
+    m = max(1, int(np.ceil(longest / spacing)))
+    for i in range(m + 1):
+        for j in range(m + 1 - i):
+            u, w = i / m, j / m
+            x = a[0] + u * (b[0] - a[0]) + w * (c[0] - a[0])
+            y = a[1] + u * (b[1] - a[1]) + w * (c[1] - a[1])
+            z = a[2] + u * (b[2] - a[2]) + w * (c[2] - a[2])
+            ii = int(np.floor((x - origin[0]) / h))
+            jj = int(np.floor((y - origin[1]) / h))
+            kk = int(np.floor((z - origin[2]) / h))
+            if 0 <= ii < nx and 0 <= jj < ny and 0 <= kk < nz:
+                hit[ii, jj, kk] = True
+                if where.shape[0] > 0:
+                    where[ii, jj, kk, 0] = x
+                    where[ii, jj, kk, 1] = y
+                    where[ii, jj, kk, 2] = z
+            else:
+                outside += 1
+    return outside
+
+
+@_pnjit
+def _mark_triangles(v, tris, spacing, origin, h, hit, where):
     outside = np.zeros(tris.shape[0], dtype=np.int64)
     for t in numba.prange(tris.shape[0]):
-        a, b, c = v[tris[t, 0]], v[tris[t, 1]], v[tris[t, 2]]
-        longest = max(np.sqrt(((b - a) ** 2).sum()), np.sqrt(((c - a) ** 2).sum()),
-                      np.sqrt(((c - b) ** 2).sum()))
-        m = max(1, int(np.ceil(longest / spacing)))
-        for i in range(m + 1):
-            for j in range(m + 1 - i):
-                u, w = i / m, j / m
-                x = a[0] + u * (b[0] - a[0]) + w * (c[0] - a[0])
-                y = a[1] + u * (b[1] - a[1]) + w * (c[1] - a[1])
-                z = a[2] + u * (b[2] - a[2]) + w * (c[2] - a[2])
-                ii = int(np.floor((x - origin[0]) / h))
-                jj = int(np.floor((y - origin[1]) / h))
-                kk = int(np.floor((z - origin[2]) / h))
-                if 0 <= ii < nx and 0 <= jj < ny and 0 <= kk < nz:
-                    hit[ii, jj, kk] = True
-                    if store:
-                        where[ii, jj, kk, 0] = x
-                        where[ii, jj, kk, 1] = y
-                        where[ii, jj, kk, 2] = z
-                else:
-                    outside[t] += 1
+        outside[t] = _raster(v, tris, t, spacing, origin, h, hit, where)
     return outside.sum()
 
 
-# Parallel for marking; serial when a point is kept per voxel, so that which triangle's point
-# a voxel keeps (the last one written) does not depend on thread timing.
-_mark_triangles = _pnjit(_triangles)
-_mark_triangles_serial = _njit(_triangles)
+@_njit
+def _mark_triangles_serial(v, tris, spacing, origin, h, hit, where):
+    """As :func:`_mark_triangles` in triangle order, so that the point a voxel keeps (the last
+    one written) does not depend on thread timing."""
+    outside = 0
+    for t in range(tris.shape[0]):
+        outside += _raster(v, tris, t, spacing, origin, h, hit, where)
+    return outside
 
 
 def mark_triangles(grid: Grid, hit: np.ndarray, vertices: np.ndarray, triangles: np.ndarray,
@@ -492,10 +504,11 @@ RICHARDSON_NOTE = (
     "V(4h), the voxel error is 2 |R - R'|: on a ball, a box and a torus (tests) the actual "
     "error of R stayed below 1.5 |R - R'|. "
     "Where samples, not the voxels, limit the result (dense method), the same is done at a "
-    "half and a quarter of the sampling density: sampling can only miss volume, so the "
-    "extrapolated deficit d = D r / (1 - r) (D the change from half to full density, r the "
-    "ratio of successive changes, at least 0.5) brackets the truth in [R, R + d]; the value "
-    "is the middle, R + d / 2, and the sampling error d / 2.")
+    "half and a quarter of the sampling density: sampling can only miss volume, and with "
+    "first-order convergence what the full density still misses is about the change D from "
+    "half to full density, so the truth lies in [R, R + D]; the value is the middle, R + D / 2, "
+    "and the sampling error D / 2 (the quarter density gives the observed ratio of successive "
+    "changes, reported as a check of that assumption).")
 
 #: Voxel error = this factor x |R - R'| (calibrated on shapes of known volume, see tests).
 RICHARDSON_SAFETY = 2.0
@@ -510,20 +523,18 @@ def richardson(h: float, volumes: list[float]) -> Volume:
     return Volume(sizes, tuple(float(v) for v in volumes), float(fine), float(err), float(err))
 
 
-#: Bounds on the ratio of successive changes with sampling density: at least first order
-#: (0.5) even where the three levels suggest faster convergence; at most 0.9.
-SAMPLING_RATIO = (0.5, 0.9)
-
-
 def with_sampling(full: Volume, half: Volume, quarter: Volume) -> Volume:
-    """``full`` corrected for what the sampling may still miss (see RICHARDSON_NOTE)."""
+    """``full`` corrected for what the sampling may still miss (see RICHARDSON_NOTE).
+
+    The deficit assumes first-order convergence in the sampling density (each halving of the
+    spacing gains half as much as the one before), so it equals the last change. The observed
+    ratio of successive changes is reported, not used: it is noisy (0.43 at 2 cm and 0.9 at
+    1 cm voxels on the paper design, whose two results agree within their errors)."""
     change = full.value_m3 - half.value_m3
     before = half.value_m3 - quarter.value_m3
-    r = change / before if before > 0 and change > 0 else SAMPLING_RATIO[0]
-    r = float(np.clip(r, *SAMPLING_RATIO))
-    deficit = abs(change) * r / (1.0 - r)
+    deficit = abs(change)
     info = {"full_m3": full.value_m3, "half_m3": half.value_m3, "quarter_m3": quarter.value_m3,
-            "ratio": r, "deficit_m3": deficit}
+            "observed_ratio": change / before if before else None, "deficit_m3": deficit}
     return Volume(full.voxel_m, full.voxel_m3, full.value_m3 + 0.5 * deficit,
                   full.voxel_error_m3 + 0.5 * deficit, full.voxel_error_m3, 0.5 * deficit,
                   info)
