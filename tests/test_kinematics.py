@@ -2,13 +2,12 @@
 
 import numpy as np
 import pytest
-from conftest import machine, random_actuators
+from conftest import random_actuators
 
 from wscli.kinematics.mechanisms import (
     inner_constraint_residuals,
     outer_constraint_residuals,
 )
-from wscli.kinematics.simulator import Simulator
 from wscli.kinematics.triangle import (
     all_modes,
     cyclic_det,
@@ -152,14 +151,15 @@ def test_all_modes_are_exactly_the_roots_newton_finds(sim, which):
         assert gap.min(axis=0).max() < 1e-6  # every listed mode is found by Newton
 
 
-def test_no_jump_across_the_fold():
+@pytest.mark.parametrize("corner", [(0, 0, 1), (1, 0, 0), (0, 1, 0), (1, 1, 0), (0, 1, 1)])
+def test_no_jump_across_the_fold(sims, corner):
     """Long-links: walk from home straight into the part of the box beyond the fold. Every
     pose returned is on the home branch (det sign of home, tiny residual) and varies
     continuously; past the fold the samples are flagged, not given another mode's pose."""
-    sim = Simulator(machine("long-links"))
+    sim = sims["long-links"]
     m = sim.machine
     lo, hi = m.theta_limits
-    end = np.array([lo, lo, hi])  # a tilting corner, cut off by the fold
+    end = np.where(np.array(corner) == 1, hi, lo)  # tilting corners, cut off by the fold
     t = np.linspace(0.0, 1.0, 4001)[:, None]
     theta = m.home_theta + t * (end - m.home_theta)
     res = sim.outer_fk(theta)

@@ -19,10 +19,10 @@ import typer
 
 from wscli import __version__
 from wscli.config import load_design
-from wscli.errors import EXIT_NO_RESULT, ConfigError, UsageError, WscliError
+from wscli.errors import EXIT_INTERRUPTED, EXIT_NO_RESULT, ConfigError, UsageError, WscliError
 from wscli.geometry import Machine
 from wscli.kinematics.branch import HomeNotAssembled
-from wscli.kinematics.ik import IKContinuum, solve_ik
+from wscli.kinematics.ik import IKContinuum, IKUnsupported, solve_ik
 from wscli.kinematics.simulator import Simulator
 from wscli.rotations import euler_xyx_from_matrix, matrix_from_euler_xyx
 from wscli.tolerances import TOL
@@ -66,6 +66,9 @@ def _guarded(command):
         except WscliError as exc:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(exc.exit_code) from None
+        except KeyboardInterrupt:
+            typer.echo("error: interrupted; no result file was replaced", err=True)
+            raise typer.Exit(EXIT_INTERRUPTED) from None
         except (typer.Exit, typer.Abort):
             raise
         except Exception as exc:  # an unexpected failure: still one line unless debugging
@@ -219,6 +222,9 @@ def ik(
         sols = solve_ik(sim, o2, R)
     except IKContinuum as exc:
         sols, reason = [], str(exc)
+    except IKUnsupported as exc:  # a property of the design file: bad input for this command
+        raise ConfigError(str(config) if config else "<bundled paper.yaml>", "geometry.E2",
+                          str(exc)) from None
     usable = [s for s in sols if s.home_branch and s.within_limits]
     if reason is None and not sols:
         reason = "no solution: no set of leg positions reaches this pose"
@@ -279,7 +285,7 @@ def sweep(
     Example: wscli sweep configs/long-links.yaml --voxel 0.015 --out outputs/ll
     """
     from wscli import results
-    from wscli.sweep.run import METHODS
+    from wscli.sweep.run import METHODS, VoxelTooSmall
     from wscli.sweep.run import sweep as run_sweep
 
     if method not in METHODS:
@@ -290,11 +296,15 @@ def sweep(
     target = out if out is not None else Path("outputs") / design.name
     results.check_target(target)
     with _progress(quiet) as tell:
+        source = str(config) if config else "<bundled paper.yaml>"
         try:
             res = run_sweep(design, method, voxel, tell)
         except HomeNotAssembled as exc:
-            raise ConfigError(str(config) if config else "<bundled paper.yaml>", "home",
-                              f"does not assemble: {exc}") from None
+            raise ConfigError(source, "home", f"does not assemble: {exc}") from None
+        except VoxelTooSmall as exc:
+            if voxel is not None:
+                raise UsageError(f"--voxel: {exc}") from None
+            raise ConfigError(source, "sweep.voxel", str(exc)) from None
         tell("writing files")
         paths = results.write_folder(target, res.files, res.report)
     _summary(res.report, target, paths)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 EXIT_NO_RESULT = 1  # unreachable pose, configuration that does not assemble, numerical failure
 EXIT_BAD_INPUT = 2  # bad config file or command-line value
+EXIT_INTERRUPTED = 130  # Ctrl-C (SIGINT): the shell's convention, 128 + 2
 
 
 class WscliError(Exception):

@@ -9,9 +9,12 @@ always complete.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
+import signal
+import time
 from pathlib import Path
 
 from wscli.errors import UsageError
@@ -29,7 +32,10 @@ def check_target(out: Path) -> None:
             raise UsageError(f"--out {out}: folder is not empty and holds no wscli result "
                              f"({REPORT}); choose another folder")
     parent = out.parent if out.parent != Path("") else Path(".")
-    parent.mkdir(parents=True, exist_ok=True)
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out {out}: cannot create {parent}: {exc.strerror}") from None
     if not os.access(parent, os.W_OK):
         raise UsageError(f"--out {out}: cannot write into {parent}")
 
@@ -54,13 +60,34 @@ def write_folder(out: Path, files: dict[str, bytes], report: dict) -> list[Path]
         for name, data in files.items():
             _write(stage / name, data)
         _write(stage / REPORT, (json.dumps(report, indent=2, allow_nan=False) + "\n").encode())
-        if out.exists():
-            os.replace(out, old)
-        os.replace(stage, out)
+        with _no_interrupt():
+            if out.exists():
+                os.replace(out, old)
+            os.replace(stage, out)
+            shutil.rmtree(old, ignore_errors=True)
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         if old.exists() and not out.exists():
             os.replace(old, out)  # put the previous result back
         raise
-    shutil.rmtree(old, ignore_errors=True)
     return [out / name for name in [*files, REPORT]]
+
+
+@contextlib.contextmanager
+def _no_interrupt():
+    """Hold Ctrl-C (SIGINT) back while the folders are swapped, so that an interrupt cannot
+    fall between the two renames; one that arrived meanwhile is dropped: the new result is
+    complete by then. (Outside the main thread, or without pthread_sigmask: no-op.)"""
+    try:
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    except (AttributeError, ValueError, OSError):
+        yield
+        return
+    try:
+        yield
+    finally:
+        try:
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+            time.sleep(0)  # let a pending KeyboardInterrupt surface here
+        except KeyboardInterrupt:
+            pass

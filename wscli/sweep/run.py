@@ -7,6 +7,7 @@ of the two methods, files. Everything goes into one report dictionary (``report.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -18,10 +19,12 @@ from scipy.spatial import cKDTree
 from wscli import __version__
 from wscli import mesh as M
 from wscli.config import Design
+from wscli.errors import WscliError
 from wscli.geometry import Machine
 from wscli.kinematics.simulator import Simulator
 from wscli.sweep import dense as D
 from wscli.sweep import paper as P
+from wscli.sweep import samples as S
 from wscli.sweep import voxels as V
 
 METHODS = ("both", "paper", "dense")
@@ -107,6 +110,56 @@ def _mesh_entry(mesh, solid: np.ndarray, grid: V.Grid) -> dict:
     return d
 
 
+class VoxelTooSmall(WscliError):
+    """The voxel size would need more memory than the machine has."""
+
+    exit_code = 2
+
+
+#: Bytes per voxel of the dense grid at the peak of a sweep: hit masks (3), labels of the
+#: fill (4), its mask (1), the distance transform with its feature indices (8 + 12), its
+#: float32 copy (4), one point per shell voxel of the paper surfaces (12), with some slack.
+BYTES_PER_VOXEL = 48
+#: Share of the available memory a sweep may plan to use.
+MEMORY_SHARE = 0.8
+
+
+def available_memory() -> int:
+    """Bytes of memory available to a new allocation (MemAvailable on Linux)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+
+def check_memory(sim: Simulator, h: float, available: int | None = None) -> dict:
+    """Estimate the voxel grid's memory before allocating it; raise VoxelTooSmall if it would
+    not fit, naming the estimate and the smallest voxel that fits."""
+    m = sim.machine
+    qt, _ = S.box_surface(*m.theta_limits, 9)
+    qr, _ = S.box_surface(*m.r_limits, 9)
+    outer, inner = sim.bulk_outer_fk(qt), sim.bulk_inner_fk(qr)
+    lo, hi = V.pair_bounds(outer.o[outer.assembled], outer.R[outer.assembled],
+                           inner.o[inner.assembled])
+    extent = (hi - lo) * 1.1  # the coarse lattice under-reaches the true bounds a little
+    voxels = float(np.prod(np.ceil(extent / h) + 8))
+    need = voxels * BYTES_PER_VOXEL
+    have = available if available is not None else available_memory()
+    if need > MEMORY_SHARE * have:
+        smallest = float(np.cbrt(np.prod(extent) * BYTES_PER_VOXEL / (MEMORY_SHARE * have)))
+        raise VoxelTooSmall(
+            f"{h:g} m needs about {need / 2**30:.1f} GiB for the voxel grid of a "
+            f"{extent[0]:.2f} x {extent[1]:.2f} x {extent[2]:.2f} m workspace "
+            f"(available {have / 2**30:.1f} GiB); the smallest voxel that fits is about "
+            f"{1.05 * smallest:.3g} m")
+    # (The available memory is not reported: it changes from run to run, the report must not.)
+    return {"voxel_grid_bytes": int(need)}
+
+
 def sweep(design: Design, method: str = "both", voxel: float | None = None,
           progress: Callable[[str], None] = lambda _: None) -> Result:
     """Run the sweep of one design and return the report and the files to write."""
@@ -122,6 +175,7 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
 
     with stages.stage("kinematics"):
         sim = Simulator(Machine.from_design(design))
+        memory = check_memory(sim, h)
         report["assembled_fraction"] = assembled_fraction(sim)
 
     grid = None
@@ -208,6 +262,7 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
     report["timings_s"] = stages.timings
     report["config"] = design.model_dump(mode="json")
     report["method"] = method
+    report["memory_estimate"] = memory
     report["version"] = __version__
     report["notes"] = notes(report)
     result.report = _finite(report)

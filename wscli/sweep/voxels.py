@@ -285,7 +285,7 @@ def mark_triangles(grid: Grid, hit: np.ndarray, vertices: np.ndarray, triangles:
     Returns (lattice points outside the grid, and with ``keep_points`` one point on the
     triangles per marked voxel as (M, 3) [m], else None).
     """
-    where = np.zeros(grid.shape + (3,) if keep_points else (0, 0, 0, 3))
+    where = np.zeros(grid.shape + (3,) if keep_points else (0, 0, 0, 3), dtype=np.float32)
     kernel = _mark_triangles_serial if keep_points else _mark_triangles
     out = int(kernel(np.ascontiguousarray(vertices, dtype=np.float64),
                               np.ascontiguousarray(triangles, dtype=np.int64), 0.5 * grid.h,

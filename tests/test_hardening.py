@@ -1,0 +1,278 @@
+"""Bad input gets one clear line and exit code 2; results survive interruption.
+
+(FK up to and past the fold: tests/test_kinematics.py::test_no_jump_across_the_fold.)"""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import CONFIGS
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from wscli.cli import app
+from wscli.config import load_design
+from wscli.sweep.run import VoxelTooSmall, check_memory
+
+runner = CliRunner()
+BASE = yaml.safe_load((CONFIGS / "paper.yaml").read_text())
+
+LENGTHS = [("geometry", k) for k in ("E1", "e1", "E2", "e2", "d1", "d2")]
+SWEEP_POSITIVE = [("sweep", k) for k in ("theta_step_deg", "r_step", "voxel",
+                                         "point_spacing_voxels", "pose_spacing_voxels")]
+SWEEP_COUNTS = [("sweep", k) for k in ("interior_samples", "point_cloud", "seed")]
+REQUIRED = [("name",), ("geometry",), ("limits",), ("home",), *LENGTHS,
+            ("limits", "theta_deg"), ("limits", "r"), ("home", "theta_deg"), ("home", "r")]
+NOT_A_NUMBER = st.sampled_from(["abc", None, [1.0, 2.0], {"a": 1}, "1,2"])
+NON_FINITE = st.sampled_from([math.nan, math.inf, -math.inf])
+
+
+def _copy():
+    return json.loads(json.dumps(BASE))
+
+
+def _set(data, path, value):
+    node = data
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = value
+
+
+@st.composite
+def malformed(draw):
+    """(document, dotted field the error must name). Every document is invalid."""
+    data = _copy()
+    kind = draw(st.sampled_from(["missing", "unknown", "type", "nonfinite", "nonpositive",
+                                 "order", "theta_range", "home_outside", "home_length",
+                                 "name", "mounting", "sweep_count", "sweep_spacing"]))
+    if kind == "missing":
+        path = draw(st.sampled_from(REQUIRED))
+        node = data
+        for key in path[:-1]:
+            node = node[key]
+        del node[path[-1]]
+        return data, ".".join(path)
+    if kind == "unknown":
+        section = draw(st.sampled_from([None, "geometry", "limits", "home", "sweep"]))
+        key = draw(st.text("abcdefghijklmnopqrstuvwxyz_", min_size=3, max_size=12)
+                   .filter(lambda k: k not in BASE and k not in BASE["geometry"]
+                           and k not in BASE["limits"] and k not in BASE["home"]
+                           and k not in BASE["sweep"] and k not in ("mounting", "sweep")
+                           and k not in ("voxel", "seed", "point_cloud", "interior_samples",
+                                         "point_spacing_voxels", "pose_spacing_voxels")))
+        if section is None:
+            data[key] = 1.0
+            return data, key
+        data[section][key] = 1.0
+        return data, f"{section}.{key}"
+    if kind == "type":
+        path = draw(st.sampled_from(LENGTHS + SWEEP_POSITIVE))
+        _set(data, path, draw(NOT_A_NUMBER))
+        return data, ".".join(path)
+    if kind == "nonfinite":
+        path = draw(st.sampled_from(LENGTHS + SWEEP_POSITIVE))
+        _set(data, path, draw(NON_FINITE))
+        return data, ".".join(path)
+    if kind == "nonpositive":
+        path = draw(st.sampled_from(LENGTHS + SWEEP_POSITIVE))
+        _set(data, path, -draw(st.floats(0, 1e3)))
+        return data, ".".join(path)
+    if kind == "order":
+        which = draw(st.sampled_from(["theta_deg", "r"]))
+        lo, hi = data["limits"][which]
+        data["limits"][which] = draw(st.sampled_from([[hi, lo], [lo, lo]]))
+        return data, f"limits.{which}"
+    if kind == "theta_range":
+        data["limits"]["theta_deg"] = draw(st.sampled_from([[-10.0, 120.0], [95.0, 185.0],
+                                                            [0.0, 90.0]]))
+        return data, "limits.theta_deg"
+    if kind == "home_outside":
+        which = draw(st.sampled_from(["theta_deg", "r"]))
+        j = draw(st.integers(0, 2))
+        lo, hi = data["limits"][which]
+        data["home"][which][j] = draw(st.sampled_from([lo - 1.0, hi + 1.0]))
+        return data, f"home.{which}.{j}"
+    if kind == "home_length":
+        which = draw(st.sampled_from(["theta_deg", "r"]))
+        data["home"][which] = data["home"][which][: draw(st.integers(0, 2))] + (
+            [] if draw(st.booleans()) else data["home"][which] * 2)
+        return data, f"home.{which}"
+    if kind == "name":
+        data["name"] = draw(st.sampled_from(["", "-x", "a b", "a/b", "ü"]))
+        return data, "name"
+    if kind == "mounting":
+        data["mounting"] = draw(st.sampled_from(["sideways", "", 3]))
+        return data, "mounting"
+    if kind == "sweep_count":
+        path = draw(st.sampled_from(SWEEP_COUNTS))
+        _set(data, path, -draw(st.integers(1, 10**6)))
+        return data, ".".join(path)
+    path = draw(st.sampled_from([("sweep", "point_spacing_voxels"),
+                                 ("sweep", "pose_spacing_voxels")]))
+    _set(data, path, draw(st.floats(8.5, 1e6)))
+    return data, ".".join(path)
+
+
+@settings(max_examples=1200, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(malformed())
+def test_every_malformed_config_gets_one_line_naming_file_and_field(case):
+    data, field = case
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bad design.yaml"
+        path.write_text(yaml.safe_dump(data, allow_unicode=True))
+        r = runner.invoke(app, ["check", str(path)])
+    assert r.exit_code == 2, (field, r.output)
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.output, r.output
+    assert r.stderr.startswith(f"error: {path}: {field}: "), (field, r.stderr)
+    assert len(r.stderr.split(": ", 3)[-1].strip()) > 3  # says what is wrong
+
+
+@pytest.mark.parametrize("text,field", [("a: [1, 2", "line 1"), ("- 1\n- 2\n", "(top level)"),
+                                        ("42", "(top level)"), ("", "(top level)")])
+def test_files_that_are_not_design_mappings(tmp_path, text, field):
+    path = tmp_path / "x.yaml"
+    path.write_text(text)
+    r = runner.invoke(app, ["check", str(path)])
+    assert r.exit_code == 2 and r.stderr.startswith(f"error: {path}: {field}: ")
+    assert r.stderr.count("\n") == 1
+
+
+def test_missing_and_unreadable_files(tmp_path):
+    for path, what in ((tmp_path / "nope.yaml", "no such file"), (tmp_path, "is a directory")):
+        r = runner.invoke(app, ["sweep", str(path), "--quiet", "--out", str(tmp_path / "o")])
+        assert r.exit_code == 2 and what in r.stderr and r.stderr.count("\n") == 1
+    binary = tmp_path / "bin.yaml"
+    binary.write_bytes(b"\xff\xfe\x00\x81")
+    r = runner.invoke(app, ["check", str(binary)])
+    assert r.exit_code == 2 and "cannot be read" in r.stderr
+
+
+def test_legs_too_short_to_reach_the_platform(tmp_path):
+    data = _copy()
+    data["geometry"]["d1"], data["geometry"]["d2"] = 0.05, 0.05
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(data))
+    for cmd in ("check", "sweep"):
+        r = runner.invoke(app, [cmd, str(path), "--quiet", "--out", str(tmp_path / "o")]
+                          if cmd == "sweep" else [cmd, str(path)])
+        assert r.exit_code == 2 and r.stderr.startswith(f"error: {path}: home: does not")
+    assert not (tmp_path / "o").exists()
+
+
+def test_ik_refuses_a_design_it_cannot_solve(tmp_path):
+    data = _copy()
+    data["geometry"]["E2"] = 0.4  # != e1: the shared-joint reduction does not apply
+    path = tmp_path / "e2.yaml"
+    path.write_text(yaml.safe_dump(data))
+    r = runner.invoke(app, ["ik", str(path), "--position", "0,0,0.4", "--euler-xyx-deg",
+                            "5,5,0"])
+    assert r.exit_code == 2 and "E2" in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_a_voxel_that_would_not_fit_is_refused_with_the_estimate(tmp_path, sims):
+    with pytest.raises(VoxelTooSmall, match=r"needs about .* GiB .* smallest voxel .* fits"):
+        check_memory(sims["paper"], 0.005, available=2**30)
+    check_memory(sims["paper"], 0.05, available=2**30)  # fits
+    r = runner.invoke(app, ["sweep", "--voxel", "0.0005", "--quiet", "--out",
+                            str(tmp_path / "o")])
+    assert r.exit_code == 2 and r.stderr.startswith("error: --voxel: 0.0005 m needs about")
+    data = _copy()
+    data["sweep"]["voxel"] = 0.0005
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(data))
+    r = runner.invoke(app, ["sweep", str(path), "--quiet", "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2 and r.stderr.startswith(f"error: {path}: sweep.voxel: 0.0005 m")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("args", [
+    ["sweep", "--method", "fast"], ["sweep", "--voxel", "nan"], ["sweep", "--voxel", "abc"],
+    ["fk", "--theta-deg", "1,2,3,4", "--r", "1,1,1"], ["fk", "--theta-deg", "", "--r", "1,1,1"],
+    ["ik", "--position", "0,0,x", "--euler-xyx-deg", "0,0,0"],
+    ["export", "missing.stl"], ["export", "missing.stl", "--format", "fbx"],
+])
+def test_bad_command_line_values(args, tmp_path):
+    r = runner.invoke(app, [*args, "--out", str(tmp_path / "o")] if args[0] == "sweep" else args)
+    assert r.exit_code == 2, r.output
+    assert "Traceback" not in r.output
+    assert r.stderr.strip(), r.output
+
+
+def test_out_that_cannot_be_created(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    r = runner.invoke(app, ["sweep", "--quiet", "--out", str(blocker / "sub")])
+    assert r.exit_code == 2 and "cannot create" in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_every_command_has_help_with_an_example():
+    for cmd in ("check", "fk", "ik", "sweep", "export"):
+        r = runner.invoke(app, [cmd, "--help"])
+        assert r.exit_code == 0 and "Example: wscli" in r.stdout
+    r = runner.invoke(app, ["--help"])
+    assert r.exit_code == 0 and "Example: wscli" in r.stdout
+
+
+def test_fk_and_ik_without_a_result_answer_clearly_in_json():
+    r = runner.invoke(app, ["fk", str(CONFIGS / "long-links.yaml"), "--theta-deg", "95,95,125",
+                            "--r", "1.2,1.2,1.2", "--json"])
+    assert r.exit_code == 1
+    out = json.loads(r.stdout)
+    assert out["assembled"] is False and "home branch" in out["reason"]
+    r = runner.invoke(app, ["ik", "--position", "0.9,0,0.2", "--euler-xyx-deg", "0,30,0",
+                            "--json"])
+    assert r.exit_code == 1
+    out = json.loads(r.stdout)
+    assert "no solution" in out["reason"]
+
+
+# -- nothing lost ---------------------------------------------------------------------------
+
+
+def _sweep_cmd(out: Path, voxel: str) -> list[str]:
+    return [sys.executable, "-m", "wscli", "sweep", str(CONFIGS / "paper.yaml"), "--quiet",
+            "--voxel", voxel, "--out", str(out)]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+def test_an_interrupted_run_leaves_the_previous_result(tmp_path, sig):
+    out = tmp_path / "res"
+    first = subprocess.run(_sweep_cmd(out, "0.06"), capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    # A slower run into the same folder, stopped part way (for several stop times).
+    for delay in (1.0, 3.0, 6.0):
+        proc = subprocess.Popen(_sweep_cmd(out, "0.03"), stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True,
+                                env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        time.sleep(delay)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=120)
+        if proc.returncode == 0:  # it finished first: its result replaced the old one whole
+            before = {p.name: p.read_bytes() for p in out.iterdir()}
+            assert json.loads(before["report.json"])["dense"]["voxel_m"] == 0.03
+            continue
+        if sig == signal.SIGINT:
+            assert proc.returncode == 130 and "interrupted" in err
+            assert "Traceback" not in err
+        assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+        # Interrupted: the staging folder is removed; killed: at most a hidden leftover.
+        visible = [p.name for p in tmp_path.iterdir() if not p.name.startswith(".")]
+        assert visible == ["res"]
+        if sig == signal.SIGINT:
+            assert [p.name for p in tmp_path.iterdir()] == ["res"]
+
+
+def test_design_files_still_load():
+    for name in ("paper", "long-links"):
+        assert load_design(CONFIGS / f"{name}.yaml").name == name
