@@ -12,6 +12,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from conftest import CONFIGS
@@ -276,3 +277,60 @@ def test_an_interrupted_run_leaves_the_previous_result(tmp_path, sig):
 def test_design_files_still_load():
     for name in ("paper", "long-links"):
         assert load_design(CONFIGS / f"{name}.yaml").name == name
+
+
+def test_fk_through_a_stretched_leg_stays_on_the_branch():
+    """Leg 1 of the paper design stretches straight near theta_1 = 82 deg (a type I
+    singularity, see test_jacobians). Walking theta_1 through it with the limits widened, FK
+    returns a pose at every sample, each within the constraint tolerance, continuous from
+    sample to sample, and equal to a fine continuation from home."""
+    import dataclasses
+
+    from conftest import machine
+
+    from wscli.kinematics.mechanisms import outer_pose
+    from wscli.kinematics.simulator import Simulator
+    from wscli.kinematics.triangle import points, track
+
+    m = dataclasses.replace(machine("paper"), theta_limits=(np.deg2rad(5.0), np.deg2rad(175.0)))
+    sim = Simulator(m)
+    th1 = np.deg2rad(np.linspace(95.0, 75.0, 2001))
+    theta = np.column_stack([th1, np.full_like(th1, m.home_theta[1]),
+                             np.full_like(th1, m.home_theta[2])])
+    fk = sim.outer_fk(theta)
+    assert fk.assembled.all() and np.max(fk.residual) < 1e-10
+    step = np.linalg.norm(np.diff(fk.o, axis=0), axis=1)
+    assert step.max() < 5 * np.median(step) + 1e-12  # no jump anywhere along the walk
+    atlas = sim.outer_atlas
+    n = len(th1)
+    c, s, ok = track(sim.outer_family, np.repeat(atlas.home_q, n, axis=1),
+                     (np.repeat(atlas.home_cs[0], n, axis=1), np.repeat(atlas.home_cs[1], n,
+                                                                        axis=1)),
+                     theta.T, atlas.sign, steps=400)
+    assert ok.all()
+    o, R = outer_pose(*points(c, s, sim.outer_family.circles(theta.T)), m.e1)
+    np.testing.assert_allclose(o, fk.o, atol=1e-9)
+    np.testing.assert_allclose(R, fk.R, atol=1e-9)
+
+
+def test_mesh_steps_refuse_broken_input(tmp_path):
+    import trimesh
+
+    from wscli import mesh as M
+    from wscli.sweep.voxels import Grid
+
+    grid = Grid(np.zeros(3), 0.1, (4, 4, 4))
+    with pytest.raises(M.MeshError, match="empty"):
+        M.from_solid(np.zeros(grid.shape, dtype=bool), grid, "test solid")
+    open_mesh = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+    with pytest.raises(M.MeshError, match="not watertight"):
+        M.check(open_mesh, "one triangle")
+    inside_out = trimesh.creation.box()
+    inside_out.invert()
+    with pytest.raises(M.MeshError, match="not positive"):
+        M.check(inside_out, "inverted box")
+    path = tmp_path / "open.stl"
+    path.write_bytes(M.encode(open_mesh, "stl"))
+    r = runner.invoke(app, ["export", str(path), "--format", "ply"])
+    assert r.exit_code == 1 and "not watertight" in r.stderr and r.stderr.count("\n") == 1
+    assert not (tmp_path / "open.ply").exists()
