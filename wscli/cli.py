@@ -295,7 +295,7 @@ def sweep(
     design = load_design(config)
     target = out if out is not None else Path("outputs") / design.name
     results.check_target(target)
-    with _progress(quiet) as tell:
+    with _progress(quiet, method) as tell:
         source = str(config) if config else "<bundled paper.yaml>"
         try:
             res = run_sweep(design, method, voxel, tell)
@@ -310,20 +310,45 @@ def sweep(
     _summary(res.report, target, paths)
 
 
+#: The stages ``wscli sweep`` reports, per method, in order (wscli.sweep.run), plus the files.
+_STAGES = {
+    "both": ["kinematics", "dense workspace", "dense mesh", "paper procedure", "comparison",
+             "sub-workspaces", "writing files"],
+    "dense": ["kinematics", "dense workspace", "dense mesh", "sub-workspaces", "writing files"],
+    "paper": ["kinematics", "paper procedure", "sub-workspaces", "writing files"],
+}
+
+
 @contextlib.contextmanager
-def _progress(quiet: bool):
-    """A rich status line on stderr showing the current stage; nothing when quiet."""
+def _progress(quiet: bool, method: str = "both"):
+    """A rich progress bar on stderr over the sweep's stages, with the current step; nothing
+    when quiet. Messages are "stage" or "stage: detail"."""
     if quiet:
         yield lambda _msg: None
         return
     from rich.console import Console
-    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+    )
 
+    stages = _STAGES[method]
     console = Console(stderr=True)
-    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
-                  console=console, transient=True) as bar:
-        task = bar.add_task("starting", total=None)
-        yield lambda msg: bar.update(task, description=msg)
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), console=console, transient=True) as bar:
+        task = bar.add_task("starting", total=len(stages))
+
+        def tell(msg: str) -> None:
+            stage = msg.split(":", 1)[0]
+            done = stages.index(stage) if stage in stages else None
+            bar.update(task, description=msg, **({"completed": done} if done is not None
+                                                 else {}))
+
+        yield tell
+        bar.update(task, completed=len(stages))
 
 
 def _summary(rep: dict, target: Path, paths: list[Path]) -> None:
