@@ -263,8 +263,10 @@ def test_an_interrupted_run_leaves_the_previous_result(tmp_path, sig):
             before = {p.name: p.read_bytes() for p in out.iterdir()}
             assert json.loads(before["report.json"])["dense"]["voxel_m"] == 0.03
             continue
-        if sig == signal.SIGINT:
-            assert proc.returncode == 130 and "interrupted" in err
+        if sig == signal.SIGINT and proc.returncode != -signal.SIGINT:
+            # (-SIGINT: the signal came while the interpreter was still starting, before
+            # Python turns it into KeyboardInterrupt; nothing had been written either.)
+            assert proc.returncode == 130 and "interrupted" in err, (proc.returncode, err)
             assert "Traceback" not in err
         assert {p.name: p.read_bytes() for p in out.iterdir()} == before
         # Interrupted: the staging folder is removed; killed: at most a hidden leftover.

@@ -224,3 +224,29 @@ def test_check_target_messages(tmp_path):
     f.write_text("x")
     with pytest.raises(UsageError, match="not a folder"):
         results.check_target(f)
+
+
+def test_inner_sub_workspace_volume_within_its_error_of_the_exact_integral(sims):
+    """The inner map r -> p is regular on the r box (its Jacobian determinant keeps one sign),
+    so the volume of its image is the integral of |det dp/dr| over the box: Gauss-Legendre
+    quadrature of finite-difference Jacobians gives it to many digits."""
+    sim = sims["paper"]
+    lo, hi = sim.machine.r_limits
+    x, w = np.polynomial.legendre.leggauss(12)
+    g, wg = lo + (hi - lo) * (x + 1) / 2, w * (hi - lo) / 2
+    q = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+    weight = np.einsum("i,j,k->ijk", wg, wg, wg).ravel()
+    eps = 1e-6
+    cols = []
+    for k in range(3):
+        a, b = q.copy(), q.copy()
+        a[:, k] += eps
+        b[:, k] -= eps
+        cols.append((sim.inner_fk(a).o - sim.inner_fk(b).o) / (2 * eps))
+    det = np.linalg.det(np.stack(cols, axis=-1))
+    assert np.all(det < 0) or np.all(det > 0)
+    exact = float((np.abs(det) * weight).sum())
+    bw = D.box_workspace(sim.bulk_inner_fk, lo, hi)
+    assert bw.stats["map_regular"]
+    assert abs(bw.volume.value_m3 - exact) <= bw.volume.error_m3, (bw.volume, exact)
+    assert bw.volume.error_m3 < 0.1 * exact

@@ -406,6 +406,7 @@ def export(
     Example: wscli export outputs/paper/workspace.stl --format glb
     """
     from wscli import mesh as M
+    from wscli.results import atomic_write
 
     if fmt not in M.FORMATS:
         raise UsageError(f"--format: expected one of {', '.join(M.FORMATS)}, got {fmt!r}")
@@ -419,7 +420,7 @@ def export(
     target = out if out is not None else mesh_file.with_suffix(suffix)
     if target.resolve() == mesh_file.resolve():
         target = mesh_file.with_name(mesh_file.stem + (".ascii" if ascii_ else ".copy") + suffix)
-    M.atomic_write(target, M.encode(mesh, fmt, ascii_))
+    atomic_write(target, M.encode(mesh, fmt, ascii_))
     back = M.load(target)
     M.check(back, str(target))
     typer.echo(f"{target}: {len(back.faces)} faces, volume {back.volume:.6f} m^3 "

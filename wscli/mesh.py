@@ -6,8 +6,6 @@ watertight, consistently wound and of positive volume (outward normals) before i
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -67,21 +65,6 @@ def describe(mesh: trimesh.Trimesh) -> dict:
         "bbox_max": [float(v) for v in mesh.bounds[1]],
         "centroid": [float(v) for v in mesh.center_mass],
     }
-
-
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write bytes to a temporary file in the same folder, then rename it into place."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def encode(mesh: trimesh.Trimesh, fmt: str, ascii: bool = False) -> bytes:

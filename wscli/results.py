@@ -1,4 +1,4 @@
-"""Result folders: written whole or not at all.
+"""Result files and folders: written whole or not at all.
 
 All files go into a hidden staging folder next to the target, each fsynced, ``report.json``
 last. Only then does the staging folder replace the target (two renames: the previous
@@ -14,6 +14,7 @@ import json
 import os
 import shutil
 import signal
+import tempfile
 import time
 from pathlib import Path
 
@@ -38,6 +39,21 @@ def check_target(out: Path) -> None:
         raise UsageError(f"--out {out}: cannot create {parent}: {exc.strerror}") from None
     if not os.access(parent, os.W_OK):
         raise UsageError(f"--out {out}: cannot write into {parent}")
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write bytes to a temporary file in the same folder, then rename it into place."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def _write(path: Path, data: bytes) -> None:

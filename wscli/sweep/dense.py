@@ -10,10 +10,10 @@ samples are pairs (a boundary outer pose, a boundary inner point), their images 
 and the solid is the filled shell (:mod:`wscli.sweep.voxels`).
 
 The pairs are marked in three nested passes (a quarter, half, then all of the samples along
-every lattice direction). Each pass skips group pairs whose images all fall inside the solid
-the previous pass already filled, which leaves the marking to the few pairs near the boundary.
-The half-density pass also gives the sampling error: the volume change from half to full
-density bounds what a denser sampling could still add.
+every lattice direction). The later passes skip group pairs that are provably interior: a
+feasible outer motion pushes every image outward (body twists against the outward normal
+lines of the inner surface), or every image falls inside the solid the previous pass already
+filled. The three densities also give the sampling error (:func:`voxels.with_sampling`).
 """
 
 from __future__ import annotations
@@ -35,7 +35,8 @@ _PILOT_STEP = 1e-4
 _PILOT_PERCENTILE = 95.0
 #: Safety factor on the pilot Lipschitz estimates.
 _PILOT_SAFETY = 1.25
-#: Edge of a fine sample group, in lattice steps; coarse groups are 4 times larger.
+#: Edge of a fine sample group, in lattice steps; coarse groups are 3 times larger
+#: (:func:`wscli.sweep.voxels.nest`).
 _GROUP_STEPS = 3
 
 
@@ -87,8 +88,7 @@ def pilot_lipschitz(fk: Callable, lo: float, hi: float, lever: float, n: int = 9
 
     The image of a pose is a point at distance up to ``lever`` from o: |do| + |dR| lever.
     """
-    g = np.linspace(lo, hi, n)
-    q = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+    q = S.lattice(lo, hi, n)
     base = fk(q)
     ok = base.assembled
     eps = _PILOT_STEP * (hi - lo)
@@ -126,12 +126,11 @@ def with_interior(fk: Callable, m: Mapping, lo: float, hi: float) -> Mapping:
     """The samples plus the interior points of a lattice of the box (at most
     :data:`INTERIOR_LATTICE` per axis) that assemble."""
     n = min(m.n, INTERIOR_LATTICE)
-    i = np.arange(1, n - 1)
-    idx = np.stack(np.meshgrid(i, i, i, indexing="ij"), axis=-1).reshape(-1, 3)
+    idx = S.lattice_indices(n, start=1)
     q = lo + (hi - lo) * idx / (n - 1)
     poses = fk(q)
     ok = poses.assembled
-    level = np.where(np.all(idx % 4 == 0, axis=1), 2, np.where(np.all(idx % 2 == 0, axis=1), 1, 0))
+    level = S.levels(idx)
     R = None if m.R is None else np.concatenate([m.R, poses.R[ok]])
     return Mapping(np.concatenate([m.q, q[ok]]), np.concatenate([m.level, level[ok]]),
                    np.concatenate([m.on_fold, np.zeros(int(ok.sum()), dtype=bool)]),
@@ -140,8 +139,7 @@ def with_interior(fk: Callable, m: Mapping, lo: float, hi: float) -> Mapping:
 
 def regular(fk: Callable, lo: float, hi: float, n: int = 9) -> bool:
     """Whether the Jacobian determinant of q -> o keeps one sign over a lattice of the box."""
-    g = np.linspace(lo, hi, n)
-    q = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+    q = S.lattice(lo, hi, n)
     eps = _PILOT_STEP * (hi - lo)
     base = fk(q)
     cols = []
@@ -354,8 +352,7 @@ _SUB_VOXELS_MAX = 4e6
 def box_workspace(fk: Callable, lo: float, hi: float, interior: int = 20_000, seed: int = 0,
                   edge_factor: int = 4) -> BoxWorkspace:
     """The region the origin of one mechanism's platform reaches over its actuator box."""
-    g = np.linspace(lo, hi, 17)
-    pilot = fk(np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3))
+    pilot = fk(S.lattice(lo, hi, 17))
     pts = pilot.o[pilot.assembled]
     extent = pts.max(axis=0) - pts.min(axis=0)
     h = float(max(extent.min() / _SUB_VOXELS_ACROSS, np.cbrt(np.prod(extent) / _SUB_VOXELS_MAX)))
@@ -364,18 +361,23 @@ def box_workspace(fk: Callable, lo: float, hi: float, interior: int = 20_000, se
     if not is_regular:
         samples = with_interior(fk, samples, lo, hi)
     grid = V.Grid.around(samples.o.min(axis=0), samples.o.max(axis=0), h, 2.0 * h)
-    hit = np.zeros(grid.shape, dtype=bool)
-    V.mark_points(grid, hit, samples.o)
+    # Half and full sampling density, for the sampling part of the error (a quarter of the
+    # density leaves gaps in the shell at this spacing, so it says nothing here).
+    half_hit = np.zeros(grid.shape, dtype=bool)
+    V.mark_points(grid, half_hit, samples.o[samples.level >= 1])
+    hit = half_hit.copy()
+    V.mark_points(grid, hit, samples.o[samples.level == 0])
     rng = np.random.default_rng(seed)
     inside = fk(rng.uniform(lo, hi, (interior, 3)))
     o = inside.o[inside.assembled]
     outside = int((~grid.contains(V.fill(hit), o)).sum())
-    V.mark_points(grid, hit, o)
     solid, volumes = V.solid_volumes(hit, h)
+    half = V.richardson(h, V.solid_volumes(half_hit, h)[1])
+    volume = V.with_sampling(V.richardson(h, volumes), half)
     stats = {"voxel_m": h, "lattice_per_axis": samples.n, "samples": len(samples.q),
              "interior_lattice_per_axis": None if is_regular else min(samples.n,
                                                                       INTERIOR_LATTICE),
              "fold_samples": int(samples.on_fold.sum()), "map_regular": is_regular,
              "interior_check": {"samples": interior, "assembled": int(inside.assembled.sum()),
                                 "outside_shell": outside}}
-    return BoxWorkspace(grid, solid, V.richardson(h, volumes), samples, stats)
+    return BoxWorkspace(grid, solid, volume, samples, stats)

@@ -63,10 +63,6 @@ class Stages:
             self.timings[name] = round(time.perf_counter() - start, 3)
 
 
-def _f(v) -> float | None:
-    return None if v is None else float(v)
-
-
 def _vec(v) -> list[float]:
     return [float(x) for x in v]
 
@@ -77,9 +73,7 @@ def assembled_fraction(sim: Simulator) -> dict:
     out = {"lattice_per_axis": ASSEMBLY_LATTICE}
     for name, fk, (lo, hi) in (("outer", sim.bulk_outer_fk, m.theta_limits),
                                ("inner", sim.bulk_inner_fk, m.r_limits)):
-        g = np.linspace(lo, hi, ASSEMBLY_LATTICE)
-        q = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
-        out[name] = float(fk(q).assembled.mean())
+        out[name] = float(fk(S.lattice(lo, hi, ASSEMBLY_LATTICE)).assembled.mean())
         corners = np.array([[lo if (c >> k) & 1 == 0 else hi for k in range(3)]
                             for c in range(8)])
         ok = fk(corners).assembled

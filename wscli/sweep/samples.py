@@ -43,7 +43,18 @@ def lattice_size(span: float, step: float) -> int:
     return 4 * k + 1
 
 
-def _levels(idx: np.ndarray) -> np.ndarray:
+def lattice_indices(n: int, start: int = 0) -> np.ndarray:
+    """(M, 3) integer indices of the cube lattice start .. n - 1 - start on each axis."""
+    i = np.arange(start, n - start)
+    return np.stack(np.meshgrid(i, i, i, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+def lattice(lo: float, hi: float, n: int) -> np.ndarray:
+    """(n**3, 3) points of the n x n x n lattice of the cube [lo, hi]^3, ends included."""
+    return lo + (hi - lo) * lattice_indices(n) / (n - 1)
+
+
+def levels(idx: np.ndarray) -> np.ndarray:
     """(N,) nesting level of integer lattice indices (N, d): 2 if all are multiples of 4, 1 if
     all are even, else 0."""
     return np.where(np.all(idx % 4 == 0, axis=1), 2, np.where(np.all(idx % 2 == 0, axis=1), 1, 0))
@@ -65,7 +76,7 @@ def box_surface(lo: float, hi: float, n: int, edge_factor: int = 1
             idx = np.empty((u.size, 3), dtype=np.int64)
             idx[:, axis], idx[:, others[0]], idx[:, others[1]] = side, u, v
             q.append(lo + (hi - lo) * idx / (n - 1))
-            level.append(_levels(idx))
+            level.append(levels(idx))
     m = (n - 1) * edge_factor + 1
     t = np.arange(m)
     for axis in range(3):
@@ -75,7 +86,7 @@ def box_surface(lo: float, hi: float, n: int, edge_factor: int = 1
             e[:, axis] = t
             e[:, others[0]], e[:, others[1]] = a * (m - 1), b * (m - 1)
             q.append(lo + (hi - lo) * e / (m - 1))
-            level.append(_levels(e[:, [axis]]))
+            level.append(levels(e[:, [axis]]))
     q, level = np.concatenate(q), np.concatenate(level)
     # Corners appear on three edges: keep one copy of each point.
     _, first = np.unique(np.round((q - lo) / (hi - lo) * (m - 1)).astype(np.int64), axis=0,
@@ -92,12 +103,9 @@ def fold_points(assembles: Callable[[np.ndarray], np.ndarray], lo: float, hi: fl
     A line is split at every change of feasibility between neighbours; each change is bisected
     to its last feasible point.
     """
-    i = np.arange(n)
-    grid = np.stack(np.meshgrid(i, i, i, indexing="ij"), axis=-1).reshape(-1, 3)
-    values = lo + (hi - lo) * grid / (n - 1)
-    ok = assembles(values).reshape(n, n, n)
+    ok = assembles(lattice(lo, hi, n)).reshape(n, n, n)
     step = (hi - lo) / (n - 1)
-    good, bad, levels = [], [], []
+    good, bad, line_levels = [], [], []
     for axis in range(3):
         a = np.moveaxis(ok, axis, -1)
         change = np.argwhere(a[..., 1:] != a[..., :-1])  # (C, 3): two transverse, one along
@@ -108,14 +116,14 @@ def fold_points(assembles: Callable[[np.ndarray], np.ndarray], lo: float, hi: fl
         good_first = a[tuple(change.T)][:, None]
         good.append(np.where(good_first, first, second))
         bad.append(np.where(good_first, second, first))
-        levels.append(_levels(change[:, :2]))
+        line_levels.append(levels(change[:, :2]))
     good, bad = np.concatenate(good), np.concatenate(bad)
     # All lines at once: each bisection step is one batch of forward kinematics.
     for _ in range(FOLD_BISECTIONS):
         mid = 0.5 * (good + bad)
         inside = assembles(mid)[:, None]
         good, bad = np.where(inside, mid, good), np.where(inside, bad, mid)
-    return good, np.concatenate(levels)
+    return good, np.concatenate(line_levels)
 
 
 def boundary(assembles: Callable[[np.ndarray], np.ndarray], lo: float, hi: float, n: int,
@@ -135,9 +143,7 @@ def boundary(assembles: Callable[[np.ndarray], np.ndarray], lo: float, hi: float
 def _cut(assembles, lo, hi, n: int = 17) -> bool:
     """Whether a coarse interior lattice finds points off the home branch (a fold can cut the
     inside of the box even where all of its surface assembles)."""
-    g = np.linspace(lo, hi, n)
-    q = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
-    return not assembles(q).all()
+    return not assembles(lattice(lo, hi, n)).all()
 
 
 # -- the paper's procedure -------------------------------------------------------------------

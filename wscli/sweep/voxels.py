@@ -523,7 +523,7 @@ def richardson(h: float, volumes: list[float]) -> Volume:
     return Volume(sizes, tuple(float(v) for v in volumes), float(fine), float(err), float(err))
 
 
-def with_sampling(full: Volume, half: Volume, quarter: Volume) -> Volume:
+def with_sampling(full: Volume, half: Volume, quarter: Volume | None = None) -> Volume:
     """``full`` corrected for what the sampling may still miss (see RICHARDSON_NOTE).
 
     The deficit assumes first-order convergence in the sampling density (each halving of the
@@ -531,10 +531,12 @@ def with_sampling(full: Volume, half: Volume, quarter: Volume) -> Volume:
     ratio of successive changes is reported, not used: it is noisy (0.43 at 2 cm and 0.9 at
     1 cm voxels on the paper design, whose two results agree within their errors)."""
     change = full.value_m3 - half.value_m3
-    before = half.value_m3 - quarter.value_m3
     deficit = abs(change)
-    info = {"full_m3": full.value_m3, "half_m3": half.value_m3, "quarter_m3": quarter.value_m3,
-            "observed_ratio": change / before if before else None, "deficit_m3": deficit}
+    info = {"full_m3": full.value_m3, "half_m3": half.value_m3, "deficit_m3": deficit}
+    if quarter is not None:
+        before = half.value_m3 - quarter.value_m3
+        info.update(quarter_m3=quarter.value_m3,
+                    observed_ratio=change / before if before else None)
     return Volume(full.voxel_m, full.voxel_m3, full.value_m3 + 0.5 * deficit,
                   full.voxel_error_m3 + 0.5 * deficit, full.voxel_error_m3, 0.5 * deficit,
                   info)
