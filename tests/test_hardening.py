@@ -4,7 +4,6 @@
 
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -247,33 +246,42 @@ def _sweep_cmd(out: Path, voxel: str) -> list[str]:
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
 def test_an_interrupted_run_leaves_the_previous_result(tmp_path, sig):
+    """Stop real runs part way. Afterwards the folder holds either the previous result, byte
+    for byte, or the new run's complete result (the signal came after it had been written,
+    or while a library swallowed it): never a mixture, never a partial file."""
     out = tmp_path / "res"
     first = subprocess.run(_sweep_cmd(out, "0.06"), capture_output=True, text=True)
     assert first.returncode == 0, first.stderr
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    # A slower run into the same folder, stopped part way (for several stop times).
-    for delay in (1.0, 3.0, 6.0):
+    interrupted = 0
+    for delay in (1.0, 2.5, 4.0, 6.0):
         proc = subprocess.Popen(_sweep_cmd(out, "0.03"), stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True,
-                                env={**os.environ, "PYTHONUNBUFFERED": "1"})
+                                stderr=subprocess.PIPE, text=True)
         time.sleep(delay)
         proc.send_signal(sig)
         _, err = proc.communicate(timeout=120)
-        if proc.returncode == 0:  # it finished first: its result replaced the old one whole
-            before = {p.name: p.read_bytes() for p in out.iterdir()}
-            assert json.loads(before["report.json"])["dense"]["voxel_m"] == 0.03
-            continue
-        if sig == signal.SIGINT and proc.returncode != -signal.SIGINT:
-            # (-SIGINT: the signal came while the interpreter was still starting, before
-            # Python turns it into KeyboardInterrupt; nothing had been written either.)
-            assert proc.returncode == 130 and "interrupted" in err, (proc.returncode, err)
-            assert "Traceback" not in err
-        assert {p.name: p.read_bytes() for p in out.iterdir()} == before
-        # Interrupted: the staging folder is removed; killed: at most a hidden leftover.
+        now = {p.name: p.read_bytes() for p in out.iterdir()}
+        assert "Traceback" not in err
+        if sig == signal.SIGINT and proc.returncode not in (0, -signal.SIGINT):
+            assert proc.returncode == 130 and err.startswith("error: interrupted"), err
+        if now != before:  # replaced: then by the new run's whole result
+            assert set(now) == set(before)
+            rep = json.loads(now["report.json"])
+            assert rep["dense"]["voxel_m"] == 0.03
+            stl = tmp_path / "check.stl"
+            stl.write_bytes(now["workspace.stl"])
+            from wscli import mesh as M
+            assert abs(M.load(stl).volume - rep["mesh"]["volume_m3"]) < 1e-6 * rep["mesh"][
+                "volume_m3"]
+            stl.unlink()
+            before = now
+        elif proc.returncode != 0:
+            interrupted += 1
         visible = [p.name for p in tmp_path.iterdir() if not p.name.startswith(".")]
         assert visible == ["res"]
-        if sig == signal.SIGINT:
-            assert [p.name for p in tmp_path.iterdir()] == ["res"]
+        if sig == signal.SIGINT and proc.returncode == 130:
+            assert [p.name for p in tmp_path.iterdir()] == ["res"]  # staging removed
+    assert interrupted >= 1  # the test did stop a run before it could write
 
 
 def test_design_files_still_load():

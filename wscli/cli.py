@@ -67,7 +67,8 @@ def _guarded(command):
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(exc.exit_code) from None
         except KeyboardInterrupt:
-            typer.echo("error: interrupted; no result file was replaced", err=True)
+            typer.echo("error: interrupted (a result folder is replaced only once a run has "
+                       "written all of it)", err=True)
             raise typer.Exit(EXIT_INTERRUPTED) from None
         except (typer.Exit, typer.Abort):
             raise
