@@ -250,3 +250,23 @@ def test_inner_sub_workspace_volume_within_its_error_of_the_exact_integral(sims)
     assert bw.stats["map_regular"]
     assert abs(bw.volume.value_m3 - exact) <= bw.volume.error_m3, (bw.volume, exact)
     assert bw.volume.error_m3 < 0.1 * exact
+
+
+def test_the_two_methods_agree_where_the_paper_procedure_finds_the_boundary(swept):
+    """Paper design: the paper envelope lies inside the dense workspace (up to the chords of
+    its coarse triangles), so its volume is the dense volume less the missed share, within the
+    two stated errors."""
+    rep = swept["paper"].report
+    p = rep["paper"]
+    assert p["comparison"]["paper_envelope_outside_dense_fraction"] < 0.02
+    expected = rep["volume_m3"] * (1.0 - rep["paper_missed_fraction"])
+    assert abs(p["volume_m3"] - expected) <= p["volume_error_m3"] + rep["volume_error_m3"]
+    assert p["surfaces_close"]
+
+
+def test_stage_names_are_the_stages_the_sweep_times(swept):
+    from wscli.sweep.run import stage_names
+
+    assert stage_names("both")[:-1] == list(swept["paper"].report["timings_s"])
+    assert stage_names("paper") == ["kinematics", "paper procedure", "sub-workspaces",
+                                    "writing files"]

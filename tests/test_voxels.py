@@ -127,26 +127,29 @@ def test_mark_pairs_equals_numpy_without_skipping():
 
 
 def test_depth_skipping_does_not_change_the_solid():
+    """As in the dense sweep: a sparse pass fills a solid, then a full pass skips the group
+    pairs whose images all fall inside it. The filled result equals marking every pair."""
     rng = np.random.default_rng(4)
     o1, R1, p = _random_pairs(rng, 400, 3000)
     p *= 0.4 / np.linalg.norm(p, axis=1, keepdims=True).clip(0.2)  # a thick shell of points
     grid = V.Grid.around(-np.ones(3), np.ones(3), 0.04, 0.0)
-    zeros6 = np.zeros((400, 3, 6))
-    poses = V.PoseSet.build(o1 * 10, 0.2, o1, R1, zeros6, np.zeros((400, 3), np.int8))
-    points = V.PointSet.build(p, 0.1, p, np.full((3000, 2, 6), np.nan))
+
+    def sets(a, b):
+        zeros6 = np.zeros((len(a), 3, 6))
+        return (V.PoseSet.build(o1[a] * 10, 0.2, o1[a], R1[a], zeros6,
+                                np.zeros((len(a), 3), np.int8)),
+                V.PointSet.build(p[b], 0.1, p[b], np.full((len(b), 2, 6), np.nan)))
+
+    everything = sets(np.arange(400), np.arange(3000))
     full = np.zeros(grid.shape, dtype=bool)
-    V.mark_pairs(grid, full, poses, points, twists=False)
-    known = V.fill(full)
-    again = full.copy()
-    again[...] = False
-    # Seed with a sparse subset, then skip against the full solid's depth: same solid.
-    part = np.zeros(grid.shape, dtype=bool)
-    V.mark_points(grid, part, o1[:50, None, :].repeat(50, 1).reshape(-1, 3)
-                  + np.einsum("aij,bj->abi", R1[:50], p[:50]).reshape(-1, 3))
-    skipped = known.copy()
-    marked, _ = V.mark_pairs(grid, skipped, poses, points, V.depth(known, grid.h), twists=False)
-    assert marked < 400 * 3000
-    assert np.array_equal(V.fill(skipped), known)
+    V.mark_pairs(grid, full, *everything, twists=False)
+    seed = np.zeros(grid.shape, dtype=bool)
+    V.mark_pairs(grid, seed, *sets(np.arange(0, 400, 4), np.arange(0, 3000, 4)), twists=False)
+    assert V.fill(seed).sum() < V.fill(full).sum()  # the sparse pass alone falls short
+    marked, _ = V.mark_pairs(grid, seed, *everything, V.depth(V.fill(seed), grid.h),
+                             twists=False)
+    assert 0 < marked < 0.9 * 400 * 3000  # something was skipped, something was not
+    assert np.array_equal(V.fill(seed), V.fill(full))
 
 
 def test_nest_groups_are_nested_and_cover_every_sample():

@@ -82,13 +82,17 @@ def _guarded(command):
     return wrapper
 
 
+def _source(config: Path | None) -> str:
+    """How error messages name the design file."""
+    return str(config) if config else "<bundled paper.yaml>"
+
+
 def _simulator(config: Path | None) -> Simulator:
     design = load_design(config)
     try:
         return Simulator(Machine.from_design(design))
     except HomeNotAssembled as exc:
-        raise ConfigError(str(config) if config else "<bundled paper.yaml>", "home",
-                          f"does not assemble: {exc}") from None
+        raise ConfigError(_source(config), "home", f"does not assemble: {exc}") from None
 
 
 def _numbers(text: str, option: str, count: int = 3) -> np.ndarray:
@@ -224,8 +228,7 @@ def ik(
     except IKContinuum as exc:
         sols, reason = [], str(exc)
     except IKUnsupported as exc:  # a property of the design file: bad input for this command
-        raise ConfigError(str(config) if config else "<bundled paper.yaml>", "geometry.E2",
-                          str(exc)) from None
+        raise ConfigError(_source(config), "geometry.E2", str(exc)) from None
     usable = [s for s in sols if s.home_branch and s.within_limits]
     if reason is None and not sols:
         reason = "no solution: no set of leg positions reaches this pose"
@@ -286,7 +289,7 @@ def sweep(
     Example: wscli sweep configs/long-links.yaml --voxel 0.015 --out outputs/ll
     """
     from wscli import results
-    from wscli.sweep.run import METHODS, VoxelTooSmall
+    from wscli.sweep.run import METHODS, VoxelTooSmall, stage_names
     from wscli.sweep.run import sweep as run_sweep
 
     if method not in METHODS:
@@ -296,8 +299,8 @@ def sweep(
     design = load_design(config)
     target = out if out is not None else Path("outputs") / design.name
     results.check_target(target)
-    with _progress(quiet, method) as tell:
-        source = str(config) if config else "<bundled paper.yaml>"
+    with _progress(quiet, stage_names(method)) as tell:
+        source = _source(config)
         try:
             res = run_sweep(design, method, voxel, tell)
         except HomeNotAssembled as exc:
@@ -311,19 +314,10 @@ def sweep(
     _summary(res.report, target, paths)
 
 
-#: The stages ``wscli sweep`` reports, per method, in order (wscli.sweep.run), plus the files.
-_STAGES = {
-    "both": ["kinematics", "dense workspace", "dense mesh", "paper procedure", "comparison",
-             "sub-workspaces", "writing files"],
-    "dense": ["kinematics", "dense workspace", "dense mesh", "sub-workspaces", "writing files"],
-    "paper": ["kinematics", "paper procedure", "sub-workspaces", "writing files"],
-}
-
-
 @contextlib.contextmanager
-def _progress(quiet: bool, method: str = "both"):
-    """A rich progress bar on stderr over the sweep's stages, with the current step; nothing
-    when quiet. Messages are "stage" or "stage: detail"."""
+def _progress(quiet: bool, stages: list[str]):
+    """A rich progress bar on stderr over ``stages``, with the current step; nothing when
+    quiet. Messages are "stage" or "stage: detail"."""
     if quiet:
         yield lambda _msg: None
         return
@@ -336,7 +330,6 @@ def _progress(quiet: bool, method: str = "both"):
         TimeElapsedColumn,
     )
 
-    stages = _STAGES[method]
     console = Console(stderr=True)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console, transient=True) as bar:

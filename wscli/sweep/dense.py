@@ -225,13 +225,12 @@ def normal_lines(fk: Callable, m: Mapping, lo: float, hi: float) -> np.ndarray:
 class Dense:
     """The dense workspace on one voxel grid.
 
-    grid, hit (the marked voxels), solid (filled, finest grid); volume : extrapolated, with
-    its error; outer, inner : the samples
+    grid; solid (filled, finest grid); volume : extrapolated, with its error; outer, inner :
+    the samples
     stats : counts for the report
     """
 
     grid: V.Grid
-    hit: np.ndarray
     solid: np.ndarray
     volume: V.Volume
     outer: Mapping
@@ -285,8 +284,8 @@ def compute(sim: Simulator, h: float, density: Density = Density(), interior: in
             outside += out
             stats["pairs"][f"density_1/{2**lvl}"] = {"pairs": len(poses.o) * len(points.p),
                                                     "marked": done}
-            hits[lvl] = hit.copy() if lvl else hit
-            if lvl:
+            if lvl:  # the sparser passes' hits give the sampling error; their solid, depth
+                hits[lvl] = hit.copy()
                 known = V.depth(V.fill(hit), h)
         if outside == 0:
             break
@@ -315,7 +314,7 @@ def compute(sim: Simulator, h: float, density: Density = Density(), interior: in
         "interior_check": {"samples": interior, "assembled": int(fk.assembled.sum()),
                            "outside_shell": int((~inside).sum())},
     })
-    return Dense(grid, hit, solid, volume, outer, inner, stats)
+    return Dense(grid, solid, volume, outer, inner, stats)
 
 
 def image_points(d: Dense, count: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:

@@ -154,6 +154,15 @@ def check_memory(sim: Simulator, h: float, available: int | None = None) -> dict
     return {"voxel_grid_bytes": int(need)}
 
 
+def stage_names(method: str) -> list[str]:
+    """The stages :func:`sweep` reports for a method, in order, then the CLI's file writing."""
+    dense = method in ("both", "dense")
+    paper = method in ("both", "paper")
+    return (["kinematics"] + ["dense workspace", "dense mesh"] * dense
+            + ["paper procedure"] * paper + ["comparison"] * (dense and paper)
+            + ["sub-workspaces", "writing files"])
+
+
 def sweep(design: Design, method: str = "both", voxel: float | None = None,
           progress: Callable[[str], None] = lambda _: None) -> Result:
     """Run the sweep of one design and return the report and the files to write."""
@@ -354,11 +363,13 @@ def notes(report: dict) -> list[str]:
     for name, sub in report.get("sub_workspaces", {}).items():
         if not sub["reliable"]:
             ic = sub["interior_check"]
-            out.append(f"Sub-workspace {name}: not reliable ({ic['outside_shell']} of "
-                       f"{ic['assembled']} random samples fell outside its boundary-sampled "
-                       f"solid, or its error exceeds its volume); its map has interior critical "
-                       f"points that the interior lattice of "
-                       f"{sub['interior_lattice_per_axis']} points per axis does not resolve.")
+            why = (f"{ic['outside_shell']} of {ic['assembled']} random samples fell outside "
+                   f"its boundary-sampled solid" if ic["outside_shell"]
+                   else "its error estimate exceeds its volume")
+            if sub["interior_lattice_per_axis"]:
+                why += (f"; its map has interior critical points that the interior lattice of "
+                        f"{sub['interior_lattice_per_axis']} points per axis does not resolve")
+            out.append(f"Sub-workspace {name}: not reliable ({why}).")
     if report.get("paper_missed_fraction") is not None:
         out.append(f"{100 * report['paper_missed_fraction']:.2f} % of the dense workspace "
                    f"volume lies outside the paper-method envelope.")
