@@ -32,3 +32,8 @@ sweep:
   theta_step_deg: 5.0   # paper Section 7
   r_step: 0.05          # paper Section 7
   voxel: 0.02           # dense workspace voxel edge [m] (ours; --voxel overrides)
+
+maps:
+  # Terminal orientation of the task-space singularity maps, XYX angles (Eq. 3c). Not the
+  # level chair: with E2 = e1 it can only sit on the z axis, which has no area to map.
+  euler_xyx_deg: [0.0, 10.0, 0.0]

@@ -98,6 +98,21 @@ class Sweep(_Section):
     seed: Annotated[int, Field(ge=0)] = 0
 
 
+class Maps(_Section):
+    """Singularity maps of ``wscli sweep`` (see wscli.analysis.maps)."""
+
+    # Terminal orientation of the task-space maps, XYX angles (Eq. 3c). Not the level chair:
+    # on designs with E2 = e1 it reaches only the z axis (no area to map).
+    euler_xyx_deg: tuple[Finite, Finite, Finite] = (0.0, 10.0, 0.0)
+    # Length L that makes the Jacobian dimensionless (omega L is a speed) [m]; None: e2.
+    characteristic_length: Annotated[Finite, Field(gt=0.0)] | None = None
+    resolution: Annotated[int, Field(ge=9, le=401)] = 61  # points per axis of each slice
+    heights: Annotated[int, Field(ge=1, le=12)] = 5  # horizontal slices
+    volume_resolution: Annotated[int, Field(ge=5, le=101)] = 25  # 3-D grid, global index
+    actuator_resolution: Annotated[int, Field(ge=9, le=401)] = 121  # theta_1 x theta_2 grid
+    actuator_slices: Annotated[int, Field(ge=1, le=9)] = 3  # theta_3 values
+
+
 class Design(_Section):
     """A whole design file."""
 
@@ -107,6 +122,7 @@ class Design(_Section):
     home: Home
     mounting: Literal["below", "above"] = "below"
     sweep: Sweep = Sweep()
+    maps: Maps = Maps()
 
     @model_validator(mode="after")
     def _home_within_limits(self) -> Design:

@@ -107,3 +107,22 @@ def _no_interrupt():
             time.sleep(0)  # let a pending KeyboardInterrupt surface here
         except KeyboardInterrupt:
             pass
+
+
+def npz_bytes(arrays: dict) -> bytes:
+    """Named arrays as compressed .npz bytes; boolean 3-D solids are bit-packed as
+    '<name>_bits' and '<name>_shape' (read back by wscli.render.load_npz)."""
+    import io
+
+    import numpy as np
+
+    flat = {}
+    for name, a in arrays.items():
+        a = np.asarray(a)
+        if a.dtype == bool and a.ndim == 3:
+            flat[f"{name}_bits"], flat[f"{name}_shape"] = np.packbits(a.ravel()), np.array(a.shape)
+        else:
+            flat[name] = a
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **flat)
+    return buf.getvalue()

@@ -342,3 +342,62 @@ def compose(o1, R1, o2l, R2):
     R = np.empty_like(R1)
     _compose(o1, R1, o2l, R2, o2, R)
     return o2, R
+
+
+if numba is not None:
+
+    @njit
+    def _ik_closing(k, t1, side, s2, s3):
+        """t_2, t_3 and the closing residual of ik._batch_g for one pose and one t_1."""
+        b = k[0] + t1 * k[1]
+        t2 = b + s2 * np.sqrt(max(b * b - (k[2] + 2.0 * t1 * k[3] + t1 * t1) + side * side, 0.0))
+        b = k[4] + t1 * k[5]
+        t3 = b + s3 * np.sqrt(max(b * b - (k[6] + 2.0 * t1 * k[7] + t1 * t1) + side * side, 0.0))
+        d2 = (k[8] + t2 * t2 + t3 * t3 + 2.0 * t2 * k[9] - 2.0 * t3 * k[11]
+              - 2.0 * t2 * t3 * k[10])
+        return t2, t3, d2 - side * side
+
+    @pnjit
+    def _ik_roots(coef, mid, half, side, phi, bisections, out_t, count):
+        for n in prange(coef.shape[0]):
+            k = coef[n]
+            c = 0
+            for branch in range(4):
+                s2 = 1.0 - 2.0 * (branch // 2)
+                s3 = 1.0 - 2.0 * (branch % 2)
+                g_prev = _ik_closing(k, mid[n] + half[n] * np.cos(phi[0]), side, s2, s3)[2]
+                for j in range(1, phi.shape[0]):
+                    g = _ik_closing(k, mid[n] + half[n] * np.cos(phi[j]), side, s2, s3)[2]
+                    if np.sign(g_prev) != np.sign(g):
+                        a, b, ga = phi[j - 1], phi[j], g_prev
+                        for _ in range(bisections):
+                            m = 0.5 * (a + b)
+                            gm = _ik_closing(k, mid[n] + half[n] * np.cos(m), side, s2, s3)[2]
+                            if np.sign(gm) == np.sign(ga):
+                                a, ga = m, gm
+                            else:
+                                b = m
+                        if c < out_t.shape[1]:
+                            t1 = mid[n] + half[n] * np.cos(0.5 * (a + b))
+                            t2, t3, _ = _ik_closing(k, t1, side, s2, s3)
+                            out_t[n, c, 0], out_t[n, c, 1], out_t[n, c, 2] = t1, t2, t3
+                        c += 1
+                    g_prev = g
+            count[n] = c
+
+
+def ik_roots(coef, mid, half, side: float, phi, bisections: int, max_roots: int = 32):
+    """Compiled root search of ik._batch_candidates for N poses: bracketed roots in t_1 on
+    the four branches, bisected. returns (pose index (K,), line parameters (K, 3)); a pose
+    with more than ``max_roots`` roots is an error (the S-PM has at most 8 per pose)."""
+    N = len(coef)
+    out_t = np.empty((N, max_roots, 3))
+    count = np.zeros(N, dtype=np.int64)
+    _ik_roots(np.ascontiguousarray(coef), np.ascontiguousarray(mid),
+              np.ascontiguousarray(half), float(side), np.ascontiguousarray(phi),
+              int(bisections), out_t, count)
+    if np.any(count > max_roots):
+        raise RuntimeError(f"ik_roots: {int(count.max())} roots for one pose")
+    rows = np.repeat(np.arange(N), count)
+    slot = np.arange(len(rows)) - np.repeat(np.cumsum(count) - count, count)
+    return rows, out_t[rows, slot]

@@ -14,12 +14,14 @@ remaining distance equation is a function of t_1 whose sign changes bracket the 
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
 from wscli.errors import WscliError
 from wscli.geometry import AXES, RADIAL, Z_AXIS
+from wscli.kinematics import compiled
 from wscli.kinematics.mechanisms import (
     SQRT3,
     frame_from_triangle,
@@ -212,3 +214,215 @@ def solve_ik(sim: Simulator, o2: np.ndarray, R: np.ndarray) -> list[IKSolution]:
     solutions.sort(key=lambda s: (not s.home_branch, not s.within_limits,
                                   float(np.max(np.abs(s.q - m.home) / span))))
     return solutions
+
+
+#: Samples in t_1 per branch for :func:`home_ik` (cosine-spaced; :func:`solve_ik` uses
+#: TOL.mode_samples). A root pair closer than the spacing can be missed; maps say so.
+BATCH_SAMPLES = 384
+_BATCH_CHUNK = 4096  # poses per chunk: (chunk, samples) work arrays stay near 12 MB
+_BISECTIONS = 40  # on the cosine parameter; Newton polishes afterwards
+
+
+def use_compiled() -> bool:
+    """The compiled root search unless WSCLI_KERNEL=numpy asks for NumPy (as for FK)."""
+    return compiled.available() and os.environ.get("WSCLI_KERNEL", "auto") != "numpy"
+
+#: :class:`HomeIK` status codes, from worst to best.
+NO_SOLUTION, BEYOND_LIMITS, OTHER_MODE, REACHABLE = 0, 1, 2, 3
+STATUS_NAMES = ("no solution", "beyond actuator limits", "other assembly mode only", "reachable")
+
+
+@dataclass(frozen=True)
+class HomeIK:
+    """Inverse kinematics of N terminal poses on the home branch (:func:`home_ik`).
+
+    q : (N, 6) actuators (NaN unless status == REACHABLE); status : (N,) int, one of
+    NO_SOLUTION (no real solution: beyond the legs' reach or a singular pose), BEYOND_LIMITS
+    (solutions exist, none within the actuator limits), OTHER_MODE (within the limits only on
+    another assembly mode) or REACHABLE; fk : forward kinematics of q (the poses of both
+    mechanisms, for the Jacobians).
+    """
+
+    q: np.ndarray
+    status: np.ndarray
+    fk: object
+
+
+def _batch_lines(o2: np.ndarray, R: np.ndarray, e2: float):
+    """:func:`_lines` for N poses: p0, d (N, 3, 3) and ``ok`` (N,), False where an inner
+    revolute plane is parallel to its outer leg plane (no line; see :func:`_lines`)."""
+    B2 = o2[:, None, :] + e2 * np.einsum("nik,jk->nji", R, RADIAL)
+    w = np.einsum("nik,jk->nji", R, AXES)
+    d = np.cross(AXES[None], w)
+    norm = np.linalg.norm(d, axis=-1)
+    ok = np.all(norm > 1e-9, axis=1)
+    d = d / np.where(norm > 1e-9, norm, 1.0)[..., None]
+    A = np.stack([np.broadcast_to(AXES, w.shape), w, d], axis=2)  # (N, 3 lines, 3 rows, 3)
+    rhs = np.stack([np.zeros(w.shape[:2]), np.sum(w * B2, axis=-1), np.zeros(w.shape[:2])], -1)
+    A[~ok] = np.eye(3)
+    p0 = np.linalg.solve(A, rhs[..., None])[..., 0]
+    return p0, d, ok
+
+
+def _batch_interval(p0, d, j: int, side: float):
+    """:func:`_interval` for N poses: (lo, hi) of t_1, NaN where there is none."""
+    w0 = p0[:, 0] - p0[:, j]
+    dd = np.sum(d[:, j] * d[:, 0], axis=-1)
+    A = dd * dd - 1.0
+    dw = np.sum(d[:, j] * w0, axis=-1)
+    B = 2.0 * dw * dd - 2.0 * np.sum(w0 * d[:, 0], axis=-1)
+    C = dw**2 - np.sum(w0 * w0, axis=-1) + side * side
+    disc = B * B - 4.0 * A * C
+    bad = (A > -1e-12) | (disc < 0.0)
+    A = np.where(bad, -1.0, A)
+    root = np.sqrt(np.maximum(disc, 0.0))
+    a, b = (-B + root) / (2.0 * A), (-B - root) / (2.0 * A)
+    return np.where(bad, np.nan, np.minimum(a, b)), np.where(bad, np.nan, np.maximum(a, b))
+
+
+def _coefficients(p0, d) -> np.ndarray:
+    """Per-pose scalars that make :func:`_batch_g` cheap: with P1 = p0_1 + t_1 d_1, the
+    distances from P1 to line j and from line 2 to line 3 are quadratics in the parameters.
+    p0, d (..., 3, 3) -> (..., 12)."""
+    dot = lambda a, b: np.sum(a * b, axis=-1)  # noqa: E731
+    w2, w3 = p0[..., 0, :] - p0[..., 1, :], p0[..., 0, :] - p0[..., 2, :]
+    c = p0[..., 1, :] - p0[..., 2, :]
+    d1, d2, d3 = d[..., 0, :], d[..., 1, :], d[..., 2, :]
+    return np.stack([dot(w2, d2), dot(d1, d2), dot(w2, w2), dot(w2, d1),
+                     dot(w3, d3), dot(d1, d3), dot(w3, w3), dot(w3, d1),
+                     dot(c, c), dot(c, d2), dot(d2, d3), dot(c, d3)], axis=-1)
+
+
+def _batch_g(t1, k, side, branch, params=True):
+    """Line parameters (..., 3) and the closing distance residual |P2 - P3|^2 - s^2 for t_1
+    (...) of poses with coefficients k (..., 12) from :func:`_coefficients`."""
+    ts = [t1]
+    for base, sign in ((0, 1.0 - 2.0 * (branch // 2)), (4, 1.0 - 2.0 * (branch % 2))):
+        b = k[..., base] + t1 * k[..., base + 1]  # (P1 - p0_j) . d_j
+        ww = k[..., base + 2] + 2.0 * t1 * k[..., base + 3] + t1 * t1  # |P1 - p0_j|^2
+        ts.append(b + sign * np.sqrt(np.maximum(b * b - ww + side * side, 0.0)))
+    t2, t3 = ts[1], ts[2]
+    # |c + t2 d2 - t3 d3|^2 with c = p0_2 - p0_3
+    dist2 = (k[..., 8] + t2 * t2 + t3 * t3 + 2.0 * t2 * k[..., 9] - 2.0 * t3 * k[..., 11]
+             - 2.0 * t2 * t3 * k[..., 10])
+    return (np.stack(ts, axis=-1) if params else None), dist2 - side * side
+
+
+def _batch_candidates(p0, d, side: float, samples: int):
+    """All bracketed roots of N poses: (pose index (K,), line parameters (K, 3))."""
+    lo2, hi2 = _batch_interval(p0, d, 1, side)
+    lo3, hi3 = _batch_interval(p0, d, 2, side)
+    lo, hi = np.fmax(lo2, lo3), np.fmin(hi2, hi3)
+    live = np.flatnonzero(np.isfinite(lo) & np.isfinite(hi) & (lo < hi))
+    mid, half = 0.5 * (lo[live] + hi[live]), 0.5 * (hi[live] - lo[live])
+    phi = np.linspace(0.0, np.pi, samples)
+    coef = _coefficients(p0[live], d[live])
+    if use_compiled():
+        rows, t = compiled.ik_roots(coef, mid, half, side, phi, _BISECTIONS)
+        return live[rows], t
+    rows, found = [], []
+    for branch in range(4):
+        _, g = _batch_g(mid[:, None] + half[:, None] * np.cos(phi), coef[:, None], side,
+                        branch, params=False)
+        n, j = np.nonzero(np.sign(g[:, :-1]) != np.sign(g[:, 1:]))
+        a, b, ga = phi[j], phi[j + 1], g[n, j]
+        ck, mk, hk = coef[n], mid[n], half[n]
+        for _ in range(_BISECTIONS):
+            c = 0.5 * (a + b)
+            gc = _batch_g(mk + hk * np.cos(c), ck, side, branch, params=False)[1]
+            left = np.sign(gc) == np.sign(ga)
+            a, b, ga = np.where(left, c, a), np.where(left, b, c), np.where(left, gc, ga)
+        rows.append(live[n])
+        found.append(_batch_g(mk + hk * np.cos(0.5 * (a + b)), ck, side, branch)[0])
+    return np.concatenate(rows), np.concatenate(found).reshape(-1, 3)
+
+
+def _batch_polish(t, p0, d, side: float, steps: int = 3):
+    """:func:`_polish` with per-candidate lines p0, d (K, 3, 3); the bisected roots are
+    already close, so a few steps reach the constraint tolerance."""
+    pairs = ((0, 1), (1, 2), (2, 0))
+    for _ in range(steps):
+        P = p0 + t[:, :, None] * d
+        F = np.stack([np.sum((P[:, i] - P[:, j]) ** 2, axis=1) - side**2 for i, j in pairs], 1)
+        J = np.zeros((len(t), 3, 3))
+        for k, (i, j) in enumerate(pairs):
+            diff = P[:, i] - P[:, j]
+            J[:, k, i] = 2.0 * np.sum(diff * d[:, i], axis=1)
+            J[:, k, j] = -2.0 * np.sum(diff * d[:, j], axis=1)
+        regular = np.abs(np.linalg.det(J)) > 1e-300
+        step = np.zeros_like(t)
+        step[regular] = np.linalg.solve(J[regular], F[regular, :, None])[..., 0]
+        t = t - step
+    return t
+
+
+def _home_ik_chunk(sim: Simulator, o2, R, samples: int):
+    m = sim.machine
+    N = len(o2)
+    side = SQRT3 * m.e1
+    p0, d, ok = _batch_lines(o2, R, m.e2)
+    status = np.full(N, NO_SOLUTION)
+    q_out = np.full((N, 6), np.nan)
+    idx = np.flatnonzero(ok)
+    if not len(idx):
+        return q_out, status
+    rows, t = _batch_candidates(p0[idx], d[idx], side, samples)
+    rows = idx[rows]
+    t = _batch_polish(t, p0[rows], d[rows], side)
+    P = p0[rows] + t[:, :, None] * d[rows]
+    rho, z = np.einsum("kjx,jx->kj", P, RADIAL), P @ Z_AXIS
+    L = np.hypot(m.E1 - rho, z)
+    cos12 = (m.d1**2 + L**2 - m.d2**2) / (2.0 * m.d1 * L)
+    reach = np.all(np.abs(cos12) <= 1.0, axis=1)
+    theta = np.arctan2(z, m.E1 - rho) + np.arccos(np.clip(cos12, -1.0, 1.0))
+    B2 = o2[rows][:, None, :] + m.e2 * np.einsum("nik,jk->nji", R[rows], RADIAL)
+    r = np.linalg.norm(B2 - P, axis=2)
+    o1, R1 = frame_from_triangle(P, m.e1)
+    R1t = np.swapaxes(R1, 1, 2)
+    o2l = np.einsum("kij,kj->ki", R1t, o2[rows] - o1)
+    res = np.maximum(
+        np.abs(outer_constraint_residuals(m, theta, o1, R1)).max(axis=1),
+        np.abs(inner_constraint_residuals(m, r, o2l, R1t @ R[rows])).max(axis=1))
+    solution = reach & (res <= TOL.constraint_m)
+    rows, q = rows[solution], np.concatenate([theta, r], axis=1)[solution]
+    status[rows] = BEYOND_LIMITS
+    within = np.all((q >= m.lower - TOL.limit_slack) & (q <= m.upper + TOL.limit_slack), 1)
+    rows, q = rows[within], q[within]
+    status[rows] = OTHER_MODE
+    fk = sim.fk(q, bulk=True)
+    home = fk.assembled & (np.linalg.norm(fk.o2 - o2[rows], axis=1) < TOL.same_pose_m) & (
+        np.linalg.norm(fk.R - R[rows], axis=(1, 2)) < TOL.same_pose_rot)
+    # A pose can have several home-branch solutions within the limits (working modes), and
+    # two brackets may find the same one twice: keep the one nearest home, as solve_ik does.
+    rows, q = rows[home], q[home]
+    near = np.max(np.abs(q - m.home) / (m.upper - m.lower), axis=1)
+    order = np.lexsort((near, rows))
+    rows, q = rows[order], q[order]
+    first = np.r_[True, rows[1:] != rows[:-1]][:len(rows)]
+    status[rows[first]] = REACHABLE
+    q_out[rows[first]] = q[first]
+    return q_out, status
+
+
+def home_ik(sim: Simulator, o2: np.ndarray, R: np.ndarray,
+            samples: int = BATCH_SAMPLES) -> HomeIK:
+    """Inverse kinematics of N terminal poses, keeping the home-branch solution within the
+    limits (Eq. 7-15 as :func:`solve_ik`, vectorized over poses).
+
+    o2 : (N, 3) [m]; R : (3, 3) or (N, 3, 3) terminal orientation. Every solution returned
+    satisfies all joint constraints to TOL.constraint_m and its forward kinematics on the home
+    branch gives back the pose.
+    """
+    m = sim.machine
+    if not m.shared_joints:
+        raise IKUnsupported(
+            f"inverse kinematics needs E2 == e1 (shared joints A_2j = B_1j, paper Section 3.1); "
+            f"this design has E2 = {m.E2} m, e1 = {m.e1} m")
+    o2 = np.atleast_2d(np.asarray(o2, dtype=float))
+    R = np.broadcast_to(np.asarray(R, dtype=float), (len(o2), 3, 3))
+    q = np.full((len(o2), 6), np.nan)
+    status = np.zeros(len(o2), dtype=int)
+    for s in range(0, len(o2), _BATCH_CHUNK):
+        q[s:s + _BATCH_CHUNK], status[s:s + _BATCH_CHUNK] = _home_ik_chunk(
+            sim, o2[s:s + _BATCH_CHUNK], R[s:s + _BATCH_CHUNK], samples)
+    return HomeIK(q, status, sim.fk(q, bulk=True))

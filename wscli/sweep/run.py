@@ -16,12 +16,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from wscli import __version__
+from wscli import __version__, render
 from wscli import mesh as M
+from wscli.analysis import maps as MP
+from wscli.analysis import symmetry as SY
 from wscli.config import Design
 from wscli.errors import WscliError
 from wscli.geometry import Machine
 from wscli.kinematics.simulator import Simulator
+from wscli.results import npz_bytes
 from wscli.sweep import dense as D
 from wscli.sweep import paper as P
 from wscli.sweep import samples as S
@@ -160,7 +163,7 @@ def stage_names(method: str) -> list[str]:
     paper = method in ("both", "paper")
     return (["kinematics"] + ["dense workspace", "dense mesh"] * dense
             + ["paper procedure"] * paper + ["comparison"] * (dense and paper)
-            + ["sub-workspaces", "writing files"])
+            + ["sub-workspaces", "symmetry", "singularity maps", "pictures", "writing files"])
 
 
 def sweep(design: Design, method: str = "both", voxel: float | None = None,
@@ -262,14 +265,74 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
     with stages.stage("sub-workspaces"):
         report["sub_workspaces"] = sub_workspaces(sim, cfg.seed)
 
-    report["timings_s"] = stages.timings
+    meshes = {}
+    if result.dense is not None:
+        meshes["workspace"] = wmesh
+    if result.envelope is not None:
+        meshes["paper_envelope"] = emesh
+    with stages.stage("symmetry") as tell:
+        report["symmetry"] = symmetry_report(result, meshes, grid, cfg.seed, tell)
+
+    with stages.stage("singularity maps") as tell:
+        mc = design.maps
+        length = mc.characteristic_length or sim.machine.e2
+        task = MP.task_maps(sim, mc.euler_xyx_deg, length, mc.resolution, mc.heights,
+                            mc.volume_resolution, cfg.seed, tell)
+        act = MP.actuator_maps(sim, mc.actuator_resolution, mc.actuator_slices, length)
+        report["singularity"] = {
+            "task_space": {"degenerate": task.degenerate, **task.summary,
+                           "slices": [{"plane": sl.plane, "at_m": sl.at,
+                                       "reachable_points": int((sl.status == 3).sum()),
+                                       "points": int(sl.status.size)} for sl in task.slices]},
+            "actuator_space": MP.actuator_summary(act),
+            "indicators": dict(MP.INDICATOR_TITLES),
+        }
+        map_arrays = MP.to_arrays(task, act, MP.home_joints(sim))
+        files[render.MAPS] = npz_bytes(map_arrays)
+        grid_arrays = {"origin": grid.origin, "h": np.array(grid.h)}
+        if result.dense is not None:
+            grid_arrays["dense"] = result.dense.solid
+        if result.envelope is not None:
+            grid_arrays["paper"] = result.envelope.solid
+        files[render.GRIDS] = npz_bytes(grid_arrays)
+
     report["config"] = design.model_dump(mode="json")
     report["method"] = method
     report["memory_estimate"] = memory
     report["version"] = __version__
     report["notes"] = notes(report)
+    with stages.stage("pictures"):
+        # The pictures are drawn from exactly what the folder keeps (as wscli render does).
+        files.update(render.pictures(_finite(report), meshes,
+                                     render.load_npz_bytes(files[render.GRIDS]),
+                                     render.load_npz_bytes(files[render.MAPS])))
+    report["timings_s"] = stages.timings
     result.report = _finite(report)
     return result
+
+
+def symmetry_report(result: Result, meshes: dict, grid: V.Grid, seed: int, tell) -> dict:
+    """IoUs with the rotated and mirrored copies, for the dense workspace and the envelope."""
+    out = {
+        "expected_iou": 1.0,
+        "transforms": {"rotate_120": "turned 120 deg about z", "rotate_240": "turned 240 deg "
+                       "about z", "mirror_x": "mirrored x -> -x (the plane through leg 2)"},
+        "note": "The design maps onto itself under these transforms (legs at -30, 90, 210 deg, "
+                "the same limits on every leg), so the true workspace has IoU exactly 1 with "
+                "each copy; what the values miss of 1 is the method's own error (voxel size, "
+                "boundary sampling, marching cubes). Mesh IoU by manifold3d intersection "
+                "(union by |A| + |B| - |A n B|); voxel IoU by moving random points of the "
+                "solid and looking them up in the unmoved grid.",
+    }
+    solids = {"workspace": (result.dense.solid if result.dense is not None else None, "dense"),
+              "paper_envelope": (result.envelope.solid if result.envelope is not None
+                                 else None, "paper")}
+    for name, mesh in meshes.items():
+        tell(name.replace("_", " "))
+        solid, key = solids[name]
+        out[key] = SY.symmetry(mesh, solid, grid, name.replace("_", " "), seed)
+        out[key]["voxel_m"] = grid.h
+    return out
 
 
 def _finite(obj):

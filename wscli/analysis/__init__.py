@@ -1,0 +1,1 @@
+"""Measures of a swept workspace: symmetry and singularity maps (after ``wscli.sweep``)."""

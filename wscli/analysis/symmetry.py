@@ -1,0 +1,106 @@
+"""How symmetric a workspace is: intersection over union with its rotated and mirrored copies.
+
+The design has the symmetry of its legs (at -30, 90 and 210 deg, DESIGN.md s.1): turning it by
+120 or 240 deg about z, or mirroring it in the plane x = 0 (through leg 2), maps the machine
+onto itself, so the true workspace maps onto itself too and every IoU below is exactly 1 for
+it. What the measured values miss of 1 is the method's own error: the voxel size, the boundary
+sampling and marching cubes, none of which share the design's symmetry.
+
+Two independent measures: manifold3d booleans on the meshes (every input and result checked to
+be a valid manifold of positive volume, since manifold3d returns empty or broken results
+without raising), and the voxel solid, by moving random points of it and looking them up in
+the unmoved grid (the samples move, the grid does not, so no resampling error enters).
+"""
+
+from __future__ import annotations
+
+import manifold3d as mf
+import numpy as np
+import trimesh
+
+from wscli.errors import WscliError
+from wscli.sweep.voxels import Grid
+
+
+class BooleanError(WscliError):
+    """A manifold3d input or result failed its check."""
+
+
+#: The transforms measured: name -> (3, 3) matrix acting on points.
+def _turn(deg: float) -> np.ndarray:
+    c, s = np.cos(np.deg2rad(deg)), np.sin(np.deg2rad(deg))
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+TRANSFORMS = {
+    "rotate_120": _turn(120.0),
+    "rotate_240": _turn(240.0),
+    "mirror_x": np.diag([-1.0, 1.0, 1.0]),
+}
+#: Random points per solid voxel for the voxel IoU.
+POINTS_PER_VOXEL = 4
+
+
+#: Edges manifold3d may collapse before the booleans [m]: it merges the many coplanar
+#: triangles of a marching-cubes surface (2.6 to 3.5 fewer faces, so booleans run about twice
+#: as fast) and moves the surface by at most this much, far below float32 vertex precision
+#: at a metre. The volume before and after is compared.
+MERGE_TOLERANCE_M = 1e-7
+
+
+def _manifold(vertices: np.ndarray, faces: np.ndarray, what: str) -> mf.Manifold:
+    mesh = mf.Mesh(vert_properties=np.ascontiguousarray(vertices, dtype=np.float32),
+                   tri_verts=np.ascontiguousarray(faces, dtype=np.uint32))
+    whole = _checked(mf.Manifold(mesh), what)
+    merged = _checked(whole.simplify(MERGE_TOLERANCE_M), f"{what} (coplanar faces merged)")
+    if abs(merged.volume() - whole.volume()) > 1e-6 * whole.volume():
+        raise BooleanError(f"{what}: merging coplanar faces changed the volume from "
+                           f"{whole.volume():.9g} to {merged.volume():.9g} m^3")
+    return merged
+
+
+def _checked(m: mf.Manifold, what: str) -> mf.Manifold:
+    if m.status() != mf.Error.NoError:
+        raise BooleanError(f"{what}: manifold3d reports {m.status().name}")
+    if m.is_empty() or not m.volume() > 0.0:
+        raise BooleanError(f"{what}: empty or non-positive volume ({m.volume():.6g} m^3)")
+    return m
+
+
+def mesh_iou(mesh: trimesh.Trimesh, what: str = "mesh") -> dict[str, float]:
+    """IoU of a closed mesh with each transformed copy, by manifold3d booleans."""
+    a = _manifold(mesh.vertices, mesh.faces, what)
+    out = {}
+    for name, T in TRANSFORMS.items():
+        # manifold3d's transform keeps a mirrored copy's normals outward.
+        b = _checked(a.transform(np.hstack([T, np.zeros((3, 1))])), f"{what} ({name})")
+        inter = _checked(a ^ b, f"{what}: intersection with {name}").volume()
+        # |A u B| = |A| + |B| - |A n B|: the union's boolean would double the time for the
+        # same number (tests check the identity against manifold3d's union).
+        out[name] = float(inter / (a.volume() + b.volume() - inter))
+    return out
+
+
+def voxel_iou(solid: np.ndarray, grid: Grid, seed: int = 0) -> dict[str, float]:
+    """IoU of a voxel solid with each transformed copy: random points, POINTS_PER_VOXEL in
+    each solid voxel, are moved and looked up in the unmoved grid. The share f that lands
+    inside estimates |A n TA| / |A|; with |TA| = |A|, IoU = f / (2 - f)."""
+    rng = np.random.default_rng(seed)
+    idx = np.repeat(np.argwhere(solid), POINTS_PER_VOXEL, axis=0)
+    points = grid.origin + (idx + rng.random(idx.shape)) * grid.h
+    out = {}
+    for name, T in TRANSFORMS.items():
+        f = float(np.mean(grid.contains(solid, points @ T.T)))
+        out[name] = f / (2.0 - f)
+    return out
+
+
+def symmetry(mesh: trimesh.Trimesh, solid: np.ndarray, grid: Grid, what: str,
+             seed: int = 0) -> dict:
+    """Mesh and voxel IoUs, and the centroid's distance from the z axis, of one workspace."""
+    c = mesh.center_mass
+    return {
+        "mesh_iou": mesh_iou(mesh, what),
+        "voxel_iou": voxel_iou(solid, grid, seed),
+        "centroid_offset_from_z_axis_m": float(np.hypot(c[0], c[1])),
+    }

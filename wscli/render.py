@@ -1,0 +1,412 @@
+"""Pictures of a result folder, off-screen (matplotlib Agg; never needs a display).
+
+Every figure is drawn from what the result folder keeps (meshes, ``grids.npz``, ``maps.npz``,
+``report.json``), so ``wscli render`` redraws them without any kinematics. Meshes are
+decimated for drawing only (vertex clustering), never for measuring.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.collections import PolyCollection  # noqa: E402
+from matplotlib.colors import ListedColormap  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
+
+from wscli import mesh as M  # noqa: E402
+from wscli.analysis.maps import INDICATOR_TITLES, INDICATORS  # noqa: E402
+from wscli.kinematics.ik import STATUS_NAMES  # noqa: E402
+from wscli.results import REPORT  # noqa: E402
+
+VIEWS = ("iso", "top", "front", "side")
+DPI = 110
+#: Faces drawn at most per mesh picture (the mesh is clustered down to about this many).
+DRAW_FACES = 24_000
+#: Orthographic views: (right, up, towards the viewer) unit vectors, and the axis names.
+_ORTHO = {
+    "top": (np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, 0, 1.0]), "x", "y"),
+    "front": (np.array([1.0, 0, 0]), np.array([0, 0, 1.0]), np.array([0, -1.0, 0]), "x", "z"),
+    "side": (np.array([0, 1.0, 0]), np.array([0, 0, 1.0]), np.array([1.0, 0, 0]), "y", "z"),
+}
+_LIGHT = np.array([0.35, -0.5, 0.8]) / np.linalg.norm([0.35, -0.5, 0.8])
+_BASE = np.array([0.30, 0.50, 0.78])
+#: Greys for the statuses of points that are not reachable (ik status codes 0, 1, 2).
+_STATUS_GREYS = ("#d9d9d9", "#a6a6a6", "#f2c6a0")
+
+# -- meshes ---------------------------------------------------------------------------------
+
+
+def decimate(vertices: np.ndarray, faces: np.ndarray, target: int = DRAW_FACES):
+    """Vertex clustering down to about ``target`` faces: vertices merge per cubic cell, faces
+    that collapse are dropped. For drawing only. returns (V (n, 3), F (m, 3))."""
+    if len(faces) <= target:
+        return vertices, faces
+    edge = np.mean(np.linalg.norm(vertices[faces[:, 0]] - vertices[faces[:, 1]], axis=1))
+    cell = edge * np.sqrt(len(faces) / target)
+    key = np.floor((vertices - vertices.min(axis=0)) / cell).astype(np.int64)
+    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.ravel()
+    V = np.zeros((len(counts), 3))
+    np.add.at(V, inverse, vertices)
+    V /= counts[:, None]
+    F = inverse[faces]
+    keep = (F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 2] != F[:, 0])
+    return V, F[keep]
+
+
+def _shade(V, F, light=_LIGHT, base=_BASE) -> tuple[np.ndarray, np.ndarray]:
+    """Unit face normals and Lambert-shaded RGB face colours."""
+    n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    lum = 0.35 + 0.65 * np.clip(n @ light, 0.0, 1.0)
+    return n, np.clip(lum[:, None] * base, 0.0, 1.0)
+
+
+def _ortho(ax, V, F, view: str, bounds) -> None:
+    right, up, towards, a, b = _ORTHO[view]
+    n, colours = _shade(V, F, light=0.6 * towards + 0.4 * _LIGHT)
+    front = n @ towards > 0.0  # a closed surface: back faces are hidden anyway
+    depth = (V[F] @ towards).mean(axis=1)
+    order = np.flatnonzero(front)[np.argsort(depth[front])]
+    poly = np.stack([V[F[order]] @ right, V[F[order]] @ up], axis=-1)
+    ax.add_collection(PolyCollection(poly, facecolors=colours[order], edgecolors="none"))
+    lo, hi = bounds
+    ia, ib = "xyz".index(a), "xyz".index(b)
+    pad = 0.05 * np.max(hi - lo)
+    ax.set_xlim(lo[ia] - pad, hi[ia] + pad)
+    ax.set_ylim(lo[ib] - pad, hi[ib] + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"{a} [m]")
+    ax.set_ylabel(f"{b} [m]")
+    ax.set_title(f"{view} (looking along {'-' if towards.sum() > 0 else '+'}"
+                 f"{'xyz'[int(np.argmax(np.abs(towards)))]})")
+    ax.grid(True, lw=0.3, alpha=0.5)
+
+
+def _iso(ax, V, F, bounds) -> None:
+    _, colours = _shade(V, F)
+    ax.add_collection3d(Poly3DCollection(V[F], facecolors=colours, edgecolors="none"))
+    lo, hi = bounds
+    for setter, k in ((ax.set_xlim, 0), (ax.set_ylim, 1), (ax.set_zlim, 2)):
+        setter(lo[k], hi[k])
+    ax.set_box_aspect(hi - lo)  # equal scales on all three axes
+    ax.view_init(elev=25, azim=-60)
+    ax.set_proj_type("ortho")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.set_title("isometric")
+
+
+def workspace_views(mesh, title: str, views=VIEWS, dpi: int = DPI) -> bytes:
+    """The mesh shaded in the chosen views (iso, top, front, side), equal axis scales."""
+    V, F = decimate(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+    bounds = (np.asarray(mesh.bounds[0]), np.asarray(mesh.bounds[1]))
+    cols = 2 if len(views) > 1 else 1
+    rows = int(np.ceil(len(views) / cols))
+    fig = plt.figure(figsize=(6.0 * cols, 5.2 * rows), layout="constrained")
+    for k, view in enumerate(views):
+        if view == "iso":
+            _iso(fig.add_subplot(rows, cols, k + 1, projection="3d"), V, F, bounds)
+        else:
+            _ortho(fig.add_subplot(rows, cols, k + 1), V, F, view, bounds)
+    fig.suptitle(title)
+    if len(F) < len(mesh.faces):
+        fig.text(0.01, 0.005, f"drawn with {len(F)} of {len(mesh.faces)} faces (clustered "
+                 f"for drawing; measures use the full mesh)", fontsize=7, color="0.4")
+    return _png(fig, dpi)
+
+
+def _png(fig, dpi: int) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+# -- cross-sections -----------------------------------------------------------------------
+
+
+def _section(solid, origin, h, axis: int, at: float):
+    """The layer of a voxel solid containing the plane coordinate ``at`` along ``axis``:
+    (u centres, v centres, (nu, nv) layer), or None if the plane misses the grid."""
+    k = int(np.floor((at - origin[axis]) / h))
+    if not 0 <= k < solid.shape[axis]:
+        return None
+    layer = np.take(solid, k, axis=axis)
+    free = [i for i in range(3) if i != axis]
+    u = origin[free[0]] + (np.arange(solid.shape[free[0]]) + 0.5) * h
+    v = origin[free[1]] + (np.arange(solid.shape[free[1]]) + 0.5) * h
+    return u, v, layer
+
+
+def section_planes(report: dict) -> list[tuple[int, float]]:
+    """Three horizontal planes (at 1/4, 1/2, 3/4 of the height) and x = 0, y = 0."""
+    lo, hi = np.asarray(report["bbox_min"]), np.asarray(report["bbox_max"])
+    return [(2, lo[2] + f * (hi[2] - lo[2])) for f in (0.25, 0.5, 0.75)] + [(0, 0.0), (1, 0.0)]
+
+
+def sections(grids: dict, report: dict, dpi: int = DPI) -> bytes:
+    """Cross-sections of the dense solid (filled, outlined) and the paper envelope (dashed)."""
+    planes = section_planes(report)
+    fig, axes = plt.subplots(1, len(planes), figsize=(4.2 * len(planes), 4.6),
+                             layout="constrained")
+    origin, h = grids["origin"], float(grids["h"])
+    for ax, (axis, at) in zip(axes, planes, strict=True):
+        free = [a for a in "xyz" if a != "xyz"[axis]]
+        drawn = []
+        for key, style, label in (("dense", "-", "dense (true workspace)"),
+                                  ("paper", "--", "paper method envelope")):
+            if key not in grids:
+                continue
+            sec = _section(grids[key], origin, h, axis, at)
+            if sec is None or not sec[2].any():
+                continue
+            u, v, layer = sec
+            if key == "dense":
+                ax.contourf(u, v, layer.T.astype(float), levels=[0.5, 1.5], colors=["#9ecae1"])
+            ax.contour(u, v, layer.T.astype(float), levels=[0.5],
+                       colors=["#08519c" if key == "dense" else "#d95f0e"], linestyles=style,
+                       linewidths=1.2)
+            drawn.append(label)
+        ax.set_aspect("equal")
+        ax.set_xlabel(f"{free[0]} [m]")
+        ax.set_ylabel(f"{free[1]} [m]")
+        ax.set_title(f"{'xyz'[axis]} = {at:.3f} m")
+        ax.grid(True, lw=0.3, alpha=0.5)
+        if not drawn:
+            ax.text(0.5, 0.5, "plane misses the workspace", ha="center", transform=ax.transAxes)
+    handles = [Patch(facecolor="#9ecae1", edgecolor="#08519c", label="dense (true workspace)")]
+    if "paper" in grids:
+        handles.append(plt.Line2D([], [], color="#d95f0e", ls="--", label="paper method"))
+    fig.legend(handles=handles, loc="outside lower center", fontsize=8, ncol=2)
+    fig.suptitle(f"{report['name']}: cross-sections of the workspace (voxel {h:g} m)")
+    return _png(fig, dpi)
+
+
+# -- singularity maps ---------------------------------------------------------------------
+
+
+def _extent(u, v) -> tuple[float, float, float, float]:
+    """imshow extent of a regular grid of cell centres u, v."""
+    du = (u[-1] - u[0]) / max(len(u) - 1, 1)
+    dv = (v[-1] - v[0]) / max(len(v) - 1, 1)
+    return (u[0] - du / 2, u[-1] + du / 2, v[0] - dv / 2, v[-1] + dv / 2)
+
+
+def _image(ax, u, v, values, **kw):
+    """values (nu, nv) on cell centres u, v as an image (rows = v), not to the same scale."""
+    return ax.imshow(np.asarray(values, dtype=float).T, origin="lower", extent=_extent(u, v),
+                     aspect="auto", interpolation="nearest", **kw)
+
+
+def _status_image(ax, u, v, status):
+    """Unreachable points in greys by their reason (never as a value of zero)."""
+    _image(ax, u, v, np.where(status < 3, status, np.nan),
+           cmap=ListedColormap(_STATUS_GREYS), vmin=-0.5, vmax=2.5)
+
+
+def singularity_map(maps: dict, indicator: str, report: dict, dpi: int = DPI) -> bytes:
+    """One indicator on every task-space slice, one colour bar, unreachable points in grey."""
+    n = int(maps["slices"])
+    cols = min(n, 4)
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.0 * cols, 3.6 * rows), squeeze=False)
+    # Fixed margins, not constrained layout: it costs seconds with this many axes.
+    fig.subplots_adjust(left=0.06, right=0.86, bottom=0.16, top=0.86, wspace=0.38, hspace=0.5)
+    values = [maps[f"slice{k}_{indicator}"] for k in range(n)]
+    finite = [v[np.isfinite(v)] for v in values]
+    vmax = max([float(f.max()) for f in finite if f.size] or [1.0])
+    mesh = None
+    for k in range(n):
+        ax = axes.flat[k]
+        u, v, status = maps[f"slice{k}_u"], maps[f"slice{k}_v"], maps[f"slice{k}_status"]
+        plane, at = str(maps[f"slice{k}_plane"]), float(maps[f"slice{k}_at"])
+        _status_image(ax, u, v, status)
+        mesh = _image(ax, u, v, values[k], cmap="viridis", vmin=0.0, vmax=vmax)
+        a, b = {"z": ("x", "y"), "x": ("y", "z"), "y": ("x", "z")}[plane]
+        ax.set_xlabel(f"{a} [m]")
+        ax.set_ylabel(f"{b} [m]")
+        ax.set_title(f"{plane} = {at:.3f} m", fontsize=9)
+        ax.tick_params(labelsize=7)
+    for ax in axes.flat[n:]:
+        ax.axis("off")
+    cbar = fig.colorbar(mesh, cax=fig.add_axes((0.89, 0.16, 0.015, 0.7)))
+    cbar.set_label(f"{indicator} (0 = singular)")
+    euler = ", ".join(f"{x:g}" for x in maps["euler_xyx_deg"])
+    fig.suptitle(f"{report['name']}: {INDICATOR_TITLES[indicator]}\nterminal orientation "
+                 f"XYX ({euler}) deg, L = {float(maps['length_m']):.3f} m; "
+                 f"axes not to the same scale", fontsize=10)
+    greys = zip(_STATUS_GREYS, STATUS_NAMES[:3], strict=True)
+    fig.legend(handles=[Patch(color=c, label=s) for c, s in greys], loc="lower center",
+               fontsize=8, ncol=3)
+    return _png(fig, dpi)
+
+
+def degenerate_map(reason: str, report: dict, dpi: int = DPI) -> bytes:
+    """A picture that says why there is no task-space map."""
+    fig = plt.figure(figsize=(8, 3))
+    fig.text(0.5, 0.6, f"{report['name']}: no constant-orientation singularity map",
+             ha="center", fontsize=12)
+    fig.text(0.5, 0.35, _wrap(reason, 90), ha="center", va="center", fontsize=9)
+    return _png(fig, dpi)
+
+
+def _wrap(text: str, width: int) -> str:
+    import textwrap
+    return "\n".join(textwrap.wrap(text, width))
+
+
+def actuator_map(maps: dict, report: dict, dpi: int = DPI) -> bytes:
+    """Slices of the outer theta box: assembled on the home branch, fold closeness, legs."""
+    t, t3 = maps["act_theta_deg"], maps["act_theta3_deg"]
+    k = len(t3)
+    fig, axes = plt.subplots(2, k, figsize=(4.2 * k, 7.6), squeeze=False)
+    fig.subplots_adjust(left=0.07, right=0.84, bottom=0.08, top=0.9, wspace=0.35, hspace=0.35)
+    home = np.asarray(report["config"]["home"]["theta_deg"])
+    for row, (key, label, cmap) in enumerate((("act_fold", "1/kappa of the 3-RRS Phi_x "
+                                               "(0 at the fold)", "magma"),
+                                              ("act_type_1", "type I: RRS leg |sin| "
+                                               "(0 stretched/folded)", "cividis"))):
+        data = maps[key]
+        vmax = float(np.nanmax(data)) if np.isfinite(data).any() else 1.0
+        im = None
+        for j in range(k):
+            ax = axes[row, j]
+            # rows of data[j] are theta_2, columns theta_1: transpose for _image
+            _image(ax, t, t, np.where(maps["act_assembled"][j], np.nan, 0.0).T,
+                   cmap=ListedColormap(["#d9d9d9"]))
+            im = _image(ax, t, t, data[j].T, cmap=cmap, vmin=0.0, vmax=vmax)
+            if not maps["act_assembled"][j].all():
+                ax.contour(t, t, maps["act_assembled"][j].astype(float), levels=[0.5],
+                           colors="k", linewidths=0.8)
+            ax.plot(home[0], home[1], "w+", ms=8, mew=1.5)
+            ax.set_xlabel("theta_1 [deg]")
+            ax.set_ylabel("theta_2 [deg]")
+            ax.set_title(f"theta_3 = {t3[j]:.1f} deg", fontsize=9)
+            ax.set_aspect("equal")
+        bottom = 0.08 + (1 - row) * 0.43
+        fig.colorbar(im, cax=fig.add_axes((0.87, bottom + 0.02, 0.015, 0.35))).set_label(
+            label, fontsize=8)
+    share = float(np.mean(maps["act_assembled"]))
+    fig.suptitle(f"{report['name']}: outer actuator box; grey = does not assemble on the home "
+                 f"branch ({100 * (1 - share):.1f} % of these slices), + = home theta_1, "
+                 f"theta_2", fontsize=10)
+    return _png(fig, dpi)
+
+
+# -- the mechanism ------------------------------------------------------------------------
+
+
+def mechanism(maps: dict, grids: dict, report: dict, dpi: int = DPI) -> bytes:
+    """The mechanism at home (legs, platforms, joints) in front and side view, inside the
+    dense workspace's silhouette and its section through the z axis."""
+    pts = {k[len("home_"):]: maps[k] for k in maps if k.startswith("home_")}
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5.6), layout="constrained")
+    origin, h = grids["origin"], float(grids["h"])
+    solid = grids.get("dense")
+    for ax, (view, depth_axis) in zip(axes, (("front", 1), ("side", 0)), strict=True):
+        a, b = (0, 2) if view == "front" else (1, 2)
+        if solid is not None:
+            sil = solid.any(axis=depth_axis)
+            u = origin[a] + (np.arange(sil.shape[0]) + 0.5) * h
+            v = origin[b] + (np.arange(sil.shape[1]) + 0.5) * h
+            ax.contourf(u, v, sil.T.astype(float), levels=[0.5, 1.5], colors=["#deebf7"])
+            sec = _section(solid, origin, h, depth_axis, 0.0)
+            if sec is not None and sec[2].any():
+                ax.contour(sec[0], sec[1], sec[2].T.astype(float), levels=[0.5],
+                           colors="#6baed6", linewidths=1.0)
+        A1, C1, B1, A2, B2 = (pts[k] for k in ("A1", "C1", "B1", "A2", "B2"))
+        for j in range(3):
+            ax.plot(*np.stack([A1[j], C1[j]])[:, [a, b]].T, color="#333333", lw=3)
+            ax.plot(*np.stack([C1[j], B1[j]])[:, [a, b]].T, color="#636363", lw=2)
+            ax.plot(*np.stack([A2[j], B2[j]])[:, [a, b]].T, color="#e6550d", lw=2)
+        for P, colour, label in ((A1, "#252525", "base {n10}"), (B1, "#636363",
+                                 "outer platform {n11}"), (B2, "#e6550d", "chair {n21}")):
+            ring = np.vstack([P, P[:1]])
+            ax.plot(ring[:, a], ring[:, b], color=colour, lw=1, ls=":")
+            ax.plot(P[:, a], P[:, b], "o", color=colour, ms=5, label=label)
+        ax.plot(C1[:, a], C1[:, b], "s", color="#969696", ms=4, label="elbows C_1j")
+        ax.plot(*pts["o2"][[a, b]], "*", color="#a50f15", ms=11, label="terminal o2")
+        ax.set_aspect("equal")
+        ax.set_xlabel(f"{'xyz'[a]} [m]")
+        ax.set_ylabel("z [m]")
+        ax.set_title(f"{view} view")
+        ax.grid(True, lw=0.3, alpha=0.5)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", fontsize=8, ncol=5)
+    fig.suptitle(f"{report['name']}: the mechanism at its home pose; light blue: the dense "
+                 f"workspace of o2 (silhouette, and its section through the z axis)",
+                 fontsize=10)
+    return _png(fig, dpi)
+
+
+# -- a whole folder -----------------------------------------------------------------------
+
+GRIDS = "grids.npz"
+MAPS = "maps.npz"
+
+
+def load_npz(path: Path) -> dict:
+    """An npz file as a dict; packed boolean solids ('<name>_bits', '<name>_shape') unpacked."""
+    with np.load(path, allow_pickle=False) as z:
+        data = {k: z[k] for k in z.files}
+    for key in [k for k in data if k.endswith("_bits")]:
+        name = key[: -len("_bits")]
+        shape = tuple(int(s) for s in data.pop(f"{name}_shape"))
+        data[name] = np.unpackbits(data.pop(key), count=int(np.prod(shape))).reshape(shape)
+        data[name] = data[name].astype(bool)
+    return data
+
+
+def pictures(report: dict, meshes: dict, grids: dict, maps: dict, views=VIEWS,
+             dpi: int = DPI) -> dict[str, bytes]:
+    """Every picture of one result, by file name."""
+    out = {}
+    dense = report.get("dense")
+    if "workspace" in meshes:
+        v = report["volume_m3"]
+        title = (f"{report['name']}: dense workspace of o2, volume {v:.4f} +- "
+                 f"{report['volume_error_m3']:.4f} m^3" if dense else report["name"])
+        out["workspace_views.png"] = workspace_views(meshes["workspace"], title, views, dpi)
+    if "paper_envelope" in meshes and report.get("paper"):
+        p = report["paper"]
+        out["paper_envelope_views.png"] = workspace_views(
+            meshes["paper_envelope"], f"{report['name']}: paper-method envelope, volume "
+            f"{p['volume_m3']:.4f} +- {p['volume_error_m3']:.4f} m^3", views, dpi)
+    if grids:
+        out["sections.png"] = sections(grids, report, dpi)
+    if maps:
+        if "degenerate" in maps:
+            out["singularity_maps.png"] = degenerate_map(str(maps["degenerate"]), report, dpi)
+        else:
+            for ind in INDICATORS:
+                out[f"singularity_{ind}.png"] = singularity_map(maps, ind, report, dpi)
+        out["actuator_map.png"] = actuator_map(maps, report, dpi)
+        out["mechanism_home.png"] = mechanism(maps, grids, report, dpi)
+    return out
+
+
+def render_folder(run: Path, views=VIEWS, dpi: int = DPI) -> dict[str, bytes]:
+    """The pictures of a result folder, from its files alone."""
+    run = Path(run)
+    report = json.loads((run / REPORT).read_text())
+    meshes = {name: M.load(run / f"{name}.stl") for name in ("workspace", "paper_envelope")
+              if (run / f"{name}.stl").is_file()}
+    grids = load_npz(run / GRIDS) if (run / GRIDS).is_file() else {}
+    maps = load_npz(run / MAPS) if (run / MAPS).is_file() else {}
+    return pictures(report, meshes, grids, maps, views, dpi)
+
+
+def load_npz_bytes(data: bytes) -> dict:
+    """:func:`load_npz` of in-memory bytes."""
+    return load_npz(io.BytesIO(data))
