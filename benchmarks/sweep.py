@@ -5,8 +5,10 @@ Prints one JSON line. Run: python benchmarks/sweep.py [CONFIG ...] [--repeat N]
 Each run is a separate process (``wscli sweep CONFIG --quiet --out TMP``), so its peak
 resident memory is its own. The first run of a design may include numba's compilation when
 the on-disk cache is cold (a fresh install); it is reported as ``first_run_s`` and the
-figures are the best of the following ``--repeat`` runs. Targets (issue 3): under 30 s,
-under 4 GiB, volume error estimate under 1 % of the volume.
+figures are the best of the following ``--repeat`` runs. Targets: the workspace (issue 3)
+under 30 s, under 4 GiB, volume error estimate under 1 % of the volume; the analysis stage
+(issue 4: symmetry, singularity maps, pictures) under 30 s. The workspace time is the wall
+time less the analysis stages.
 """
 
 from __future__ import annotations
@@ -24,7 +26,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = [ROOT / "configs" / "paper.yaml", ROOT / "configs" / "long-links.yaml"]
-TARGETS = {"wall_s": 30.0, "peak_gib": 4.0, "relative_error": 0.01}
+TARGETS = {"workspace_s": 30.0, "peak_gib": 4.0, "relative_error": 0.01, "analysis_s": 30.0}
+#: The stages of issue 4 ("this stage" of its speed target).
+ANALYSIS_STAGES = ("symmetry", "singularity maps", "pictures")
 
 
 def child(config: str, out: str) -> None:
@@ -68,8 +72,11 @@ def main() -> None:
             best = min(runs, key=lambda r: r["wall_s"])
             rep = best["report"]
             rel = rep["volume_error_m3"] / rep["volume_m3"]
+            analysis = sum(rep["timings_s"][k] for k in ANALYSIS_STAGES)
             entry = {
                 "wall_s": round(best["wall_s"], 2),
+                "workspace_s": round(best["wall_s"] - analysis, 2),
+                "analysis_s": round(analysis, 2),
                 "wall_s_runs": [round(r["wall_s"], 2) for r in runs],
                 "first_run_s": round(first["wall_s"], 2),
                 "peak_gib": round(max(r["peak_gib"] for r in [first, *runs]), 3),
@@ -83,7 +90,8 @@ def main() -> None:
                 "pairs_marked": rep["dense"]["pairs"],
             }
             entry["targets_met"] = {
-                "wall_s": entry["wall_s"] < TARGETS["wall_s"],
+                "workspace_s": entry["workspace_s"] < TARGETS["workspace_s"],
+                "analysis_s": entry["analysis_s"] < TARGETS["analysis_s"],
                 "peak_gib": entry["peak_gib"] < TARGETS["peak_gib"],
                 "relative_error": rel < TARGETS["relative_error"],
             }

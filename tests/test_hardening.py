@@ -32,6 +32,18 @@ SWEEP_POSITIVE = [("sweep", k) for k in ("theta_step_deg", "r_step", "voxel",
 SWEEP_COUNTS = [("sweep", k) for k in ("interior_samples", "point_cloud", "seed")]
 REQUIRED = [("name",), ("geometry",), ("limits",), ("home",), *LENGTHS,
             ("limits", "theta_deg"), ("limits", "r"), ("home", "theta_deg"), ("home", "r")]
+#: (field of maps, bad value, dotted field the error must name)
+MAPS_BAD = [("euler_xyx_deg", [0.0, 10.0], "maps.euler_xyx_deg"),
+            ("euler_xyx_deg", [0.0, math.nan, 0.0], "maps.euler_xyx_deg.1"),
+            ("euler_xyx_deg", "level", "maps.euler_xyx_deg"),
+            ("characteristic_length", -0.3, "maps.characteristic_length"),
+            ("characteristic_length", 0.0, "maps.characteristic_length"),
+            ("characteristic_length", math.inf, "maps.characteristic_length"),
+            ("resolution", 3, "maps.resolution"), ("resolution", 10_000, "maps.resolution"),
+            ("resolution", 2.5, "maps.resolution"), ("heights", 0, "maps.heights"),
+            ("volume_resolution", 2, "maps.volume_resolution"),
+            ("actuator_resolution", "many", "maps.actuator_resolution"),
+            ("actuator_slices", 20, "maps.actuator_slices"), ("bogus", 1, "maps.bogus")]
 NOT_A_NUMBER = st.sampled_from(["abc", None, [1.0, 2.0], {"a": 1}, "1,2"])
 NON_FINITE = st.sampled_from([math.nan, math.inf, -math.inf])
 
@@ -53,7 +65,8 @@ def malformed(draw):
     data = _copy()
     kind = draw(st.sampled_from(["missing", "unknown", "type", "nonfinite", "nonpositive",
                                  "order", "theta_range", "home_outside", "home_length",
-                                 "name", "mounting", "sweep_count", "sweep_spacing"]))
+                                 "name", "mounting", "sweep_count", "sweep_spacing",
+                                 "maps"]))
     if kind == "missing":
         path = draw(st.sampled_from(REQUIRED))
         node = data
@@ -112,6 +125,10 @@ def malformed(draw):
     if kind == "mounting":
         data["mounting"] = draw(st.sampled_from(["sideways", "", 3]))
         return data, "mounting"
+    if kind == "maps":
+        field, value, where = draw(st.sampled_from(MAPS_BAD))
+        data["maps"][field] = value
+        return data, where
     if kind == "sweep_count":
         path = draw(st.sampled_from(SWEEP_COUNTS))
         _set(data, path, -draw(st.integers(1, 10**6)))

@@ -4,7 +4,7 @@ on constructed singular configurations."""
 import dataclasses
 
 import numpy as np
-from conftest import machine, random_actuators
+from conftest import fold_pose, machine, random_actuators
 
 from wscli.kinematics.jacobians import (
     inverse_conditioning,
@@ -12,9 +12,8 @@ from wscli.kinematics.jacobians import (
     singularity,
     spm_jacobian,
 )
-from wscli.kinematics.mechanisms import outer_constraint_residuals, outer_pose
+from wscli.kinematics.mechanisms import outer_constraint_residuals
 from wscli.kinematics.simulator import Simulator
-from wscli.kinematics.triangle import newton, points
 from wscli.rotations import vee
 
 H = 1e-6
@@ -103,31 +102,12 @@ def test_inverse_indicator_vanishes_at_a_stretched_leg():
     assert inverse_conditioning(jac.Phi_x, m.e1)[0] > 0.1
 
 
-def test_direct_indicator_vanishes_at_the_fold():
-    """Long-links: walk from home to a tilted corner and bisect onto the fold, each trial a
-    Newton solve from the last solution on the home branch (converged, same det sign); the
-    3-RRS direct indicator goes to zero there and its type I indicator does not."""
-    sim = Simulator(machine("long-links"))
-    m, atlas, family = sim.machine, sim.outer_atlas, sim.outer_family
-    lo, hi = m.theta_limits
-    end = np.array([lo, lo, hi])
-
-    def theta_at(t):
-        return (m.home_theta + t * (end - m.home_theta)).reshape(3, 1)
-
-    a, b = 0.0, 1.0
-    c, s, ok = atlas.solve(theta_at(a))
-    assert ok[0] and not atlas.solve(theta_at(b))[2][0]
-    for _ in range(60):
-        mid = 0.5 * (a + b)
-        cm, sm, conv, det = newton(c, s, family.circles(theta_at(mid)), family.side, 60)
-        if conv[0] and np.sign(det[0]) == atlas.sign:
-            a, c, s = mid, cm, sm
-        else:
-            b = mid
-    rho, z = points(c, s, family.circles(theta_at(a)))
-    o1, R1 = outer_pose(rho, z, m.e1)
-    theta = theta_at(a).T
+def test_direct_indicator_vanishes_at_the_fold(sims):
+    """Long-links at the fold (bisected onto it, see conftest.fold_pose): the 3-RRS direct
+    indicator goes to zero there and its type I indicator does not."""
+    sim = sims["long-links"]
+    m = sim.machine
+    theta, o1, R1 = fold_pose(sim)
     assert np.abs(outer_constraint_residuals(m, theta, o1, R1)).max() < 1e-10
     jac = outer_jacobians(m, theta, o1, R1)
     direct = inverse_conditioning(jac.Phi_x, m.e1)[0]

@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 from conftest import CONFIGS, DESIGNS
+from conftest import SWEEP_VOXEL as H
 from scipy.spatial import cKDTree
 from typer.testing import CliRunner
 
@@ -16,13 +17,6 @@ from wscli.errors import UsageError
 from wscli.sweep import dense as D
 from wscli.sweep import samples as S
 from wscli.sweep.run import TOP_KEYS, sweep
-
-H = 0.04  # voxel edge for these tests [m]
-
-
-@pytest.fixture(scope="module")
-def swept():
-    return {name: sweep(load_design(CONFIGS / f"{name}.yaml"), "both", H) for name in DESIGNS}
 
 
 @pytest.fixture(scope="module", params=DESIGNS)
@@ -144,6 +138,12 @@ def test_box_face_lattice_and_two_faces():
 runner = CliRunner()
 
 
+_MAPS = ["singularity_conditioning.png", "singularity_type_1.png", "singularity_type_2.png",
+         "singularity_coupling.png", "actuator_map.png", "mechanism_home.png", "sections.png"]
+PICTURES_OF = {"both": ["workspace_views.png", "paper_envelope_views.png", *_MAPS],
+               "paper": ["paper_envelope_views.png", *_MAPS]}
+
+
 def test_cli_sweep_writes_a_complete_folder(tmp_path):
     out = tmp_path / "run"
     r = runner.invoke(app, ["sweep", str(CONFIGS / "paper.yaml"), "--voxel", "0.06",
@@ -151,7 +151,8 @@ def test_cli_sweep_writes_a_complete_folder(tmp_path):
     assert r.exit_code == 0, r.output
     names = {p.name for p in out.iterdir()}
     assert names == {"report.json", "workspace.stl", "workspace.ply", "workspace_points.ply",
-                     "paper_envelope.stl", "paper_points.ply"}
+                     "paper_envelope.stl", "paper_points.ply", "grids.npz", "maps.npz",
+                     "report.md", *PICTURES_OF["both"]}
     rep = json.loads((out / "report.json").read_text())
     assert list(rep)[:len(TOP_KEYS)] == list(TOP_KEYS)
     assert "dense workspace volume" in r.stdout
@@ -162,7 +163,8 @@ def test_cli_sweep_writes_a_complete_folder(tmp_path):
                             "--method", "paper", "--quiet", "--out", str(out)])
     assert r.exit_code == 0, r.output
     assert {p.name for p in out.iterdir()} == {"report.json", "paper_envelope.stl",
-                                               "paper_points.ply"}
+                                               "paper_points.ply", "grids.npz", "maps.npz",
+                                               "report.md", *PICTURES_OF["paper"]}
     assert json.loads((out / "report.json").read_text())["volume_m3"] is None
     assert [p.name for p in tmp_path.iterdir()] == ["run"]
 
@@ -269,4 +271,5 @@ def test_stage_names_are_the_stages_the_sweep_times(swept):
 
     assert stage_names("both")[:-1] == list(swept["paper"].report["timings_s"])
     assert stage_names("paper") == ["kinematics", "paper procedure", "sub-workspaces",
+                                    "symmetry", "singularity maps", "pictures",
                                     "writing files"]

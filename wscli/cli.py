@@ -72,6 +72,9 @@ def _guarded(command):
             raise typer.Exit(EXIT_INTERRUPTED) from None
         except (typer.Exit, typer.Abort):
             raise
+        except BrokenPipeError:  # the reader (say, head) stopped reading: not a failure
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            raise typer.Exit(0) from None
         except Exception as exc:  # an unexpected failure: still one line unless debugging
             if os.environ.get("WSCLI_DEBUG"):
                 raise
@@ -380,6 +383,21 @@ def _summary(rep: dict, target: Path, paths: list[Path]) -> None:
         flag = "" if sub["reliable"] else "  NOT RELIABLE (see notes in report.json)"
         typer.echo(f"  sub-workspace {name}: {sub['volume_m3']:.4g} +- "
                    f"{sub['volume']['error_m3']:.2g} m^3 ({sub['frame']}){flag}")
+    for key, sym in rep["symmetry"].items():
+        if isinstance(sym, dict) and "mesh_iou" in sym:
+            ious = [*sym["mesh_iou"].values(), *sym["voxel_iou"].values()]
+            typer.echo(f"  symmetry ({key}): IoU with 120/240-deg turns and x mirror "
+                       f"{min(ious):.4f} .. {max(ious):.4f} (expected 1; the gap is the "
+                       f"method's error), centroid {sym['centroid_offset_from_z_axis_m']:.1e} m "
+                       f"off the z axis")
+    task = rep["singularity"]["task_space"]
+    if task["degenerate"]:
+        typer.echo(f"  singularity maps: none at this orientation: {task['degenerate']}")
+    else:
+        typer.echo(f"  constant orientation XYX {_fmt(task['orientation_euler_xyx_deg'])} deg: "
+                   f"volume about {task['volume_m3']:.2g} m^3, global conditioning index "
+                   f"{task['global_conditioning_index']:.3g}, minimum 1/kappa "
+                   f"{task['conditioning_min']:.3g}")
     typer.echo("  time: " + ", ".join(f"{k} {v:.1f} s" for k, v in rep["timings_s"].items()))
     typer.echo("  files: " + ", ".join(p.name for p in paths))
 
@@ -419,6 +437,67 @@ def export(
     M.check(back, str(target))
     typer.echo(f"{target}: {len(back.faces)} faces, volume {back.volume:.6f} m^3 "
                f"(source {mesh.volume:.6f} m^3), watertight {back.is_watertight}")
+
+
+def _run_dir(run_dir: Path) -> Path:
+    from wscli.results import REPORT
+
+    if not (run_dir / REPORT).is_file():
+        raise UsageError(f"{run_dir}: not a wscli result folder (no {REPORT}); run wscli sweep")
+    return run_dir
+
+
+@app.command()
+@_guarded
+def render(
+    run_dir: Annotated[Path, typer.Argument(help="A result folder of wscli sweep.",
+                                            show_default=False)],
+    views: Annotated[str, typer.Option("--views", help="Mesh views, comma-separated.")] = (
+        "iso,top,front,side"),
+    dpi: Annotated[int, typer.Option("--dpi", help="Resolution of the PNGs (30 to 600).")] = 110,
+) -> None:
+    """Redraw the pictures of a result folder from its files (no kinematics).
+
+    Example: wscli render outputs/paper --views iso,front --dpi 200
+    """
+    from wscli import render as R
+    from wscli.results import atomic_write
+
+    chosen = [v.strip() for v in views.split(",") if v.strip()]
+    bad = [v for v in chosen if v not in R.VIEWS]
+    if not chosen or bad:
+        raise UsageError(f"--views: expected some of {', '.join(R.VIEWS)}, got {views!r}")
+    if not 30 <= dpi <= 600:
+        raise UsageError(f"--dpi: expected 30 to 600, got {dpi}")
+    pictures = R.render_folder(_run_dir(run_dir), chosen, dpi)
+    for name, data in pictures.items():
+        atomic_write(run_dir / name, data)
+    typer.echo(f"{run_dir}/: {len(pictures)} pictures: {', '.join(pictures)}")
+
+
+@app.command()
+@_guarded
+def report(
+    run_dir: Annotated[Path, typer.Argument(help="A result folder of wscli sweep.",
+                                            show_default=False)],
+) -> None:
+    """Write report.md of a result folder: the numbers, tables, pictures and a reading.
+
+    Example: wscli report outputs/paper
+    """
+    import json
+
+    from wscli.report import REPORT_MD, markdown
+    from wscli.results import REPORT, atomic_write
+
+    try:
+        rep = json.loads((_run_dir(run_dir) / REPORT).read_text())
+    except json.JSONDecodeError as exc:
+        raise UsageError(f"{run_dir / REPORT}: not valid JSON ({exc.msg}, line "
+                         f"{exc.lineno})") from None
+    pictures = sorted(p.name for p in run_dir.glob("*.png"))
+    atomic_write(run_dir / REPORT_MD, markdown(rep, pictures).encode())
+    typer.echo(f"{run_dir / REPORT_MD}: {len(pictures)} pictures linked")
 
 
 def main() -> None:

@@ -20,6 +20,7 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from wscli import mesh as M  # noqa: E402
@@ -30,7 +31,7 @@ from wscli.results import REPORT  # noqa: E402
 VIEWS = ("iso", "top", "front", "side")
 DPI = 110
 #: Faces drawn at most per mesh picture (the mesh is clustered down to about this many).
-DRAW_FACES = 24_000
+DRAW_FACES = 16_000
 #: Orthographic views: (right, up, towards the viewer) unit vectors, and the axis names.
 _ORTHO = {
     "top": (np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, 0, 1.0]), "x", "y"),
@@ -78,7 +79,9 @@ def _ortho(ax, V, F, view: str, bounds) -> None:
     depth = (V[F] @ towards).mean(axis=1)
     order = np.flatnonzero(front)[np.argsort(depth[front])]
     poly = np.stack([V[F[order]] @ right, V[F[order]] @ up], axis=-1)
-    ax.add_collection(PolyCollection(poly, facecolors=colours[order], edgecolors="none"))
+    # Edges in the face colour close the hairline seams antialiasing leaves between faces.
+    ax.add_collection(PolyCollection(poly, facecolors=colours[order], edgecolors=colours[order],
+                                     linewidths=0.25))
     lo, hi = bounds
     ia, ib = "xyz".index(a), "xyz".index(b)
     pad = 0.05 * np.max(hi - lo)
@@ -94,7 +97,8 @@ def _ortho(ax, V, F, view: str, bounds) -> None:
 
 def _iso(ax, V, F, bounds) -> None:
     _, colours = _shade(V, F)
-    ax.add_collection3d(Poly3DCollection(V[F], facecolors=colours, edgecolors="none"))
+    ax.add_collection3d(Poly3DCollection(V[F], facecolors=colours, edgecolors=colours,
+                                         linewidths=0.25))
     lo, hi = bounds
     for setter, k in ((ax.set_xlim, 0), (ax.set_ylim, 1), (ax.set_zlim, 2)):
         setter(lo[k], hi[k])
@@ -104,6 +108,8 @@ def _iso(ax, V, F, bounds) -> None:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(5))
     ax.set_title("isometric")
 
 
@@ -158,8 +164,8 @@ def section_planes(report: dict) -> list[tuple[int, float]]:
 def sections(grids: dict, report: dict, dpi: int = DPI) -> bytes:
     """Cross-sections of the dense solid (filled, outlined) and the paper envelope (dashed)."""
     planes = section_planes(report)
-    fig, axes = plt.subplots(1, len(planes), figsize=(4.2 * len(planes), 4.6),
-                             layout="constrained")
+    fig, axes = plt.subplots(1, len(planes), figsize=(4.2 * len(planes), 4.6))
+    fig.subplots_adjust(left=0.04, right=0.99, bottom=0.2, top=0.84, wspace=0.3)
     origin, h = grids["origin"], float(grids["h"])
     for ax, (axis, at) in zip(axes, planes, strict=True):
         free = [a for a in "xyz" if a != "xyz"[axis]]
@@ -188,7 +194,7 @@ def sections(grids: dict, report: dict, dpi: int = DPI) -> bytes:
     handles = [Patch(facecolor="#9ecae1", edgecolor="#08519c", label="dense (true workspace)")]
     if "paper" in grids:
         handles.append(plt.Line2D([], [], color="#d95f0e", ls="--", label="paper method"))
-    fig.legend(handles=handles, loc="outside lower center", fontsize=8, ncol=2)
+    fig.legend(handles=handles, loc="lower center", fontsize=8, ncol=2)
     fig.suptitle(f"{report['name']}: cross-sections of the workspace (voxel {h:g} m)")
     return _png(fig, dpi)
 
@@ -312,8 +318,9 @@ def mechanism(maps: dict, grids: dict, report: dict, dpi: int = DPI) -> bytes:
     dense workspace's silhouette and its section through the z axis."""
     pts = {k[len("home_"):]: maps[k] for k in maps if k.startswith("home_")}
     fig, axes = plt.subplots(1, 2, figsize=(12, 5.6), layout="constrained")
-    origin, h = grids["origin"], float(grids["h"])
     solid = grids.get("dense")
+    if solid is not None:
+        origin, h = grids["origin"], float(grids["h"])
     for ax, (view, depth_axis) in zip(axes, (("front", 1), ("side", 0)), strict=True):
         a, b = (0, 2) if view == "front" else (1, 2)
         if solid is not None:

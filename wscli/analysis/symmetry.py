@@ -59,9 +59,13 @@ def _manifold(vertices: np.ndarray, faces: np.ndarray, what: str) -> mf.Manifold
     return merged
 
 
-def _checked(m: mf.Manifold, what: str) -> mf.Manifold:
+def _checked(m: mf.Manifold, what: str, may_be_empty: bool = False) -> mf.Manifold:
+    """m, if manifold3d reports no error and it has positive volume (or is empty, where an
+    empty result is a true answer: two valid inputs that do not overlap)."""
     if m.status() != mf.Error.NoError:
         raise BooleanError(f"{what}: manifold3d reports {m.status().name}")
+    if may_be_empty and m.is_empty():
+        return m
     if m.is_empty() or not m.volume() > 0.0:
         raise BooleanError(f"{what}: empty or non-positive volume ({m.volume():.6g} m^3)")
     return m
@@ -74,7 +78,10 @@ def mesh_iou(mesh: trimesh.Trimesh, what: str = "mesh") -> dict[str, float]:
     for name, T in TRANSFORMS.items():
         # manifold3d's transform keeps a mirrored copy's normals outward.
         b = _checked(a.transform(np.hstack([T, np.zeros((3, 1))])), f"{what} ({name})")
-        inter = _checked(a ^ b, f"{what}: intersection with {name}").volume()
+        inter = _checked(a ^ b, f"{what}: intersection with {name}", True).volume()
+        if not 0.0 <= inter <= min(a.volume(), b.volume()) * (1 + 1e-9):
+            raise BooleanError(f"{what}: intersection with {name} has volume {inter:.6g} m^3, "
+                               f"outside [0, {min(a.volume(), b.volume()):.6g}]")
         # |A u B| = |A| + |B| - |A n B|: the union's boolean would double the time for the
         # same number (tests check the identity against manifold3d's union).
         out[name] = float(inter / (a.volume() + b.volume() - inter))
@@ -102,5 +109,15 @@ def symmetry(mesh: trimesh.Trimesh, solid: np.ndarray, grid: Grid, what: str,
     return {
         "mesh_iou": mesh_iou(mesh, what),
         "voxel_iou": voxel_iou(solid, grid, seed),
+        # The same at twice the voxel: a shortfall from 1 that about doubles is the voxel's.
+        "voxel_iou_at_2h": voxel_iou(*coarser(solid, grid), seed),
         "centroid_offset_from_z_axis_m": float(np.hypot(c[0], c[1])),
     }
+
+
+def coarser(solid: np.ndarray, grid: Grid) -> tuple[np.ndarray, Grid]:
+    """The solid on the nested grid of voxel 2h: a coarse voxel is solid when at least half
+    of its 8 children are."""
+    nx, ny, nz = (s // 2 for s in solid.shape)
+    children = solid[: 2 * nx, : 2 * ny, : 2 * nz].reshape(nx, 2, ny, 2, nz, 2)
+    return children.mean(axis=(1, 3, 5)) >= 0.5, grid.coarser(2)

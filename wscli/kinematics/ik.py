@@ -239,13 +239,11 @@ class HomeIK:
     q : (N, 6) actuators (NaN unless status == REACHABLE); status : (N,) int, one of
     NO_SOLUTION (no real solution: beyond the legs' reach or a singular pose), BEYOND_LIMITS
     (solutions exist, none within the actuator limits), OTHER_MODE (within the limits only on
-    another assembly mode) or REACHABLE; fk : forward kinematics of q (the poses of both
-    mechanisms, for the Jacobians).
+    another assembly mode) or REACHABLE.
     """
 
     q: np.ndarray
     status: np.ndarray
-    fk: object
 
 
 def _batch_lines(o2: np.ndarray, R: np.ndarray, e2: float):
@@ -425,4 +423,4 @@ def home_ik(sim: Simulator, o2: np.ndarray, R: np.ndarray,
     for s in range(0, len(o2), _BATCH_CHUNK):
         q[s:s + _BATCH_CHUNK], status[s:s + _BATCH_CHUNK] = _home_ik_chunk(
             sim, o2[s:s + _BATCH_CHUNK], R[s:s + _BATCH_CHUNK], samples)
-    return HomeIK(q, status, sim.fk(q, bulk=True))
+    return HomeIK(q, status)

@@ -24,6 +24,7 @@ from wscli.config import Design
 from wscli.errors import WscliError
 from wscli.geometry import Machine
 from wscli.kinematics.simulator import Simulator
+from wscli.report import REPORT_MD, markdown
 from wscli.results import npz_bytes
 from wscli.sweep import dense as D
 from wscli.sweep import paper as P
@@ -264,6 +265,8 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
 
     with stages.stage("sub-workspaces"):
         report["sub_workspaces"] = sub_workspaces(sim, cfg.seed)
+        if result.dense is not None:
+            report["dense"]["extremes"] = extremes(result.dense, sim.machine)
 
     meshes = {}
     if result.dense is not None:
@@ -308,6 +311,7 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
                                      render.load_npz_bytes(files[render.MAPS])))
     report["timings_s"] = stages.timings
     result.report = _finite(report)
+    files[REPORT_MD] = markdown(result.report, [f for f in files if f.endswith(".png")]).encode()
     return result
 
 
@@ -436,4 +440,55 @@ def notes(report: dict) -> list[str]:
     if report.get("paper_missed_fraction") is not None:
         out.append(f"{100 * report['paper_missed_fraction']:.2f} % of the dense workspace "
                    f"volume lies outside the paper-method envelope.")
+    return out
+
+
+#: Directions of the extreme points reported (the support points of the workspace).
+EXTREME_DIRECTIONS = {"highest": (0, 0, 1), "lowest": (0, 0, -1), "+x": (1, 0, 0),
+                      "-x": (-1, 0, 0), "+y": (0, 1, 0), "-y": (0, -1, 0)}
+
+
+def _limit_labels(q: np.ndarray, lo: float, hi: float, on_fold: bool = False) -> list[str]:
+    span = hi - lo
+    labels = ["min" if abs(v - lo) < 1e-9 * span + 1e-12 else
+              "max" if abs(v - hi) < 1e-9 * span + 1e-12 else "inside" for v in q]
+    if on_fold:
+        labels = [x if x != "inside" else "fold" for x in labels]
+    return labels
+
+
+#: Outer poses kept from the coarse pass of :func:`extremes` for the exact one.
+EXTREME_CANDIDATES = 500
+
+
+def extremes(dn: D.Dense, m: Machine) -> dict:
+    """The sampled workspace's extreme point along each of EXTREME_DIRECTIONS and which
+    actuator limits (or the fold) it is reached with: a reading of what bounds the workspace.
+
+    For a direction u the best inner point for an outer pose is a vertex of the inner
+    samples' convex hull. A coarse pass pairs every outer pose with the hull of the coarsest
+    inner samples; the EXTREME_CANDIDATES best poses are then paired with the whole hull."""
+    from scipy.spatial import ConvexHull
+
+    hull = ConvexHull(dn.inner.o).vertices
+    coarse = dn.inner.level == dn.inner.level.max()  # the coarsest nested lattice
+    coarse_hull = np.flatnonzero(coarse)[ConvexHull(dn.inner.o[coarse]).vertices]
+    out = {}
+    for name, u in EXTREME_DIRECTIONS.items():
+        u = np.asarray(u, dtype=float)
+        w = np.einsum("nji,j->ni", dn.outer.R, u)  # R1^T u per outer pose
+        rough = dn.outer.o @ u + np.max(w @ dn.inner.o[coarse_hull].T, axis=1)
+        cand = np.argsort(rough)[-EXTREME_CANDIDATES:]
+        score = dn.outer.o[cand] @ u + np.max(w[cand] @ dn.inner.o[hull].T, axis=1)
+        a = int(cand[np.argmax(score)])
+        b = int(hull[np.argmax(dn.inner.o[hull] @ w[a])])
+        theta, r = dn.outer.q[a], dn.inner.q[b]
+        point = dn.outer.o[a] + dn.outer.R[a] @ dn.inner.o[b]
+        out[name] = {
+            "point": _vec(point),
+            "theta_deg": _vec(np.rad2deg(theta)),
+            "r": _vec(r),
+            "theta_at": _limit_labels(theta, *m.theta_limits, bool(dn.outer.on_fold[a])),
+            "r_at": _limit_labels(r, *m.r_limits),
+        }
     return out

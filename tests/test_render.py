@@ -1,0 +1,172 @@
+"""Pictures, ``wscli render`` and ``wscli report``, and the analysis parts of the sweep report."""
+
+import io
+import re
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+import trimesh
+from conftest import DESIGNS, SWEEP_VOXEL
+from typer.testing import CliRunner
+
+from wscli import render as R
+from wscli import results
+from wscli.analysis import maps as MP
+from wscli.cli import app
+from wscli.report import REPORT_MD
+
+PICTURES = ["workspace_views.png", "paper_envelope_views.png", "sections.png",
+            "singularity_conditioning.png", "singularity_type_1.png", "singularity_type_2.png",
+            "singularity_coupling.png", "actuator_map.png", "mechanism_home.png"]
+
+
+def _image(data: bytes) -> np.ndarray:
+    return mpimg.imread(io.BytesIO(data), format="png")
+
+
+def _not_blank(img: np.ndarray) -> None:
+    rgb = img[..., :3]
+    assert np.mean(np.any(rgb < 0.9, axis=-1)) > 0.05  # more than 5 % of pixels drawn on
+    q = (rgb * 255).astype(np.int64)
+    assert len(np.unique(q[..., 0] * 65536 + q[..., 1] * 256 + q[..., 2])) > 50  # colours
+
+
+@pytest.fixture(scope="module")
+def folders(tmp_path_factory, swept):
+    out = {}
+    for name in DESIGNS:
+        path = tmp_path_factory.mktemp(name) / "run"
+        results.write_folder(path, swept[name].files, swept[name].report)
+        out[name] = path
+    return out
+
+
+@pytest.mark.parametrize("name", DESIGNS)
+def test_sweep_writes_every_picture_readable_and_not_blank(swept, name):
+    files = swept[name].files
+    for pic in PICTURES:
+        img = _image(files[pic])
+        assert img.shape[0] >= 300 and img.shape[1] >= 300
+        _not_blank(img)
+
+
+def test_render_redraws_from_the_folder_at_the_asked_size(folders):
+    run = folders["paper"]
+    result = CliRunner().invoke(app, ["render", str(run), "--views", "top", "--dpi", "60"])
+    assert result.exit_code == 0, result.output
+    one = _image((run / "workspace_views.png").read_bytes())
+    assert one.shape[:2] == (round(5.2 * 60), round(6.0 * 60))  # one view: 6 x 5.2 in
+    _not_blank(one)
+    # Every picture scales with the dpi (the same figure drawn at twice the resolution).
+    lo = R.render_folder(run, ["iso", "front"], 50)
+    hi = R.render_folder(run, ["iso", "front"], 100)
+    assert set(lo) == set(hi) == set(PICTURES)
+    for pic in PICTURES:
+        a, b = _image(lo[pic]).shape, _image(hi[pic]).shape
+        assert abs(b[0] - 2 * a[0]) <= 2 and abs(b[1] - 2 * a[1]) <= 2, pic
+
+
+def test_render_and_report_refuse_what_is_not_a_result(tmp_path, folders):
+    runner = CliRunner()
+    for args in (["render", str(tmp_path)], ["report", str(tmp_path)],
+                 ["render", str(folders["paper"]), "--views", "top,back"],
+                 ["render", str(folders["paper"]), "--dpi", "5"]):
+        result = runner.invoke(app, args)
+        assert result.exit_code == 2, args
+        assert result.output.count("\n") == 1 and result.output.startswith("error: ")
+    (tmp_path / "report.json").write_text("{not json")
+    result = runner.invoke(app, ["report", str(tmp_path)])
+    assert result.exit_code == 2 and "not valid JSON" in result.output
+
+
+@pytest.mark.parametrize("name", DESIGNS)
+def test_report_md_links_existing_pictures_and_states_the_numbers(folders, swept, name):
+    run = folders[name]
+    (run / REPORT_MD).unlink()
+    result = CliRunner().invoke(app, ["report", str(run)])
+    assert result.exit_code == 0, result.output
+    text = (run / REPORT_MD).read_text()
+    assert text == swept[name].files[REPORT_MD].decode()  # the sweep's page, redone
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
+    assert set(links) == set(PICTURES)
+    assert all((run / f).is_file() for f in links)
+    rep = swept[name].report
+    for section in ("## Reading", "## Design", "## Workspace", "## Symmetry", "## Singularity"):
+        assert section in text
+    assert f"{rep['volume_m3']:.4f} +- {rep['volume_error_m3']:.4f}" in text
+    gci = rep["singularity"]["task_space"]["global_conditioning_index"]
+    assert format(gci, ".4g") in text
+
+
+def test_report_reading_names_the_fold_and_the_paper_shortfall(swept):
+    paper = swept["paper"].files[REPORT_MD].decode()
+    ll = swept["long-links"].files[REPORT_MD].decode()
+    assert "whole actuator box assembles" in paper and "finds this design's boundary" in paper
+    assert "A fold cuts the outer actuator box" in ll and "misses part of the workspace" in ll
+
+
+def test_degenerate_orientation_gets_a_picture_that_says_why(sims, swept):
+    sim = sims["paper"]
+    task = MP.task_maps(sim, (0.0, 0.0, 0.0), sim.machine.e2, 21, 2, 11)
+    act = MP.actuator_maps(sim, 21, 1, sim.machine.e2)
+    arrays = R.load_npz_bytes(results.npz_bytes(MP.to_arrays(task, act, MP.home_joints(sim))))
+    pics = R.pictures(swept["paper"].report, {}, {}, arrays, dpi=50)
+    assert "singularity_maps.png" in pics and "singularity_conditioning.png" not in pics
+    _not_blank(_image(pics["actuator_map.png"]))
+
+
+def test_decimation_is_for_drawing_only(swept):
+    mesh = trimesh.load(io.BytesIO(swept["long-links"].files["workspace.stl"]), file_type="stl")
+    V, F = R.decimate(np.asarray(mesh.vertices), np.asarray(mesh.faces), 5000)
+    assert len(F) < 0.5 * len(mesh.faces) and len(F) < 8000
+    assert np.abs(V.min(axis=0) - mesh.bounds[0]).max() < 4 * SWEEP_VOXEL
+    assert np.abs(V.max(axis=0) - mesh.bounds[1]).max() < 4 * SWEEP_VOXEL
+    # The measured mesh is untouched.
+    assert swept["long-links"].report["mesh"]["faces"] == len(mesh.faces)
+
+
+# -- the analysis parts of report.json -----------------------------------------------------
+
+
+@pytest.mark.parametrize("name", DESIGNS)
+def test_symmetry_of_symmetric_designs_is_near_one_and_scales_with_the_voxel(swept, name):
+    sym = swept[name].report["symmetry"]
+    assert sym["expected_iou"] == 1.0
+    for key in ("dense", "paper"):
+        s = sym[key]
+        for t in ("rotate_120", "rotate_240", "mirror_x"):
+            assert 0.85 < s["mesh_iou"][t] <= 1.0 and 0.85 < s["voxel_iou"][t] <= 1.0
+        # |A n TA| = |T^-1 A n A|: the 240-deg IoU equals the 120-deg one exactly.
+        assert s["mesh_iou"]["rotate_240"] == pytest.approx(s["mesh_iou"]["rotate_120"],
+                                                            abs=1e-6)
+        assert s["centroid_offset_from_z_axis_m"] < SWEEP_VOXEL
+    dense = sym["dense"]
+    assert min(dense["voxel_iou_at_2h"].values()) < min(dense["voxel_iou"].values())
+
+
+@pytest.mark.parametrize("name", DESIGNS)
+def test_extreme_points_reach_the_mesh_bounds(swept, name):
+    rep = swept[name].report
+    lo, hi = np.array(rep["bbox_min"]), np.array(rep["bbox_max"])
+    for direction, e in rep["dense"]["extremes"].items():
+        p = np.array(e["point"])
+        assert np.all(p >= lo - SWEEP_VOXEL) and np.all(p <= hi + SWEEP_VOXEL)
+        axis = {"highest": 2, "lowest": 2, "+x": 0, "-x": 0, "+y": 1, "-y": 1}[direction]
+        bound = lo[axis] if direction in ("lowest", "-x", "-y") else hi[axis]
+        assert abs(p[axis] - bound) < 2 * SWEEP_VOXEL, direction
+        assert all(x in ("min", "max", "inside", "fold") for x in e["theta_at"] + e["r_at"])
+
+
+def test_singularity_section_of_the_report(swept):
+    for name in DESIGNS:
+        s = swept[name].report["singularity"]
+        t = s["task_space"]
+        assert t["degenerate"] is None
+        assert 0 < t["conditioning_min"] <= t["global_conditioning_index"] <= 1
+        assert t["status_counts"]["reachable"] == t["grid_points_reachable"] > 0
+        assert len(t["slices"]) == 7 and all(sl["reachable_points"] > 0 for sl in t["slices"])
+    assert swept["paper"].report["singularity"]["actuator_space"][
+        "assembled_fraction_of_slices"] == 1.0
+    assert swept["long-links"].report["singularity"]["actuator_space"][
+        "fold_closeness_min"] < 0.05

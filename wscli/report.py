@@ -1,0 +1,230 @@
+"""``report.md``: a result folder's report.json and pictures as one page a designer reads.
+
+Everything here is formatted from report.json; nothing is computed that the sweep did not
+measure, so every number on the page can be traced to a key of report.json.
+"""
+
+from __future__ import annotations
+
+from wscli.analysis.maps import INDICATOR_TITLES
+
+REPORT_MD = "report.md"
+#: The pictures in the order the page shows them, with a caption each.
+PICTURES = (
+    ("workspace_views.png", "The dense (true) workspace of o2: isometric, top, front, side."),
+    ("paper_envelope_views.png", "The paper-method envelope, drawn the same way."),
+    ("sections.png", "Cross-sections: dense workspace filled, paper-method outline dashed."),
+    ("mechanism_home.png", "The mechanism at its home pose inside the workspace."),
+    ("singularity_conditioning.png", "Local conditioning index at constant orientation."),
+    ("singularity_type_1.png", "Type I (inverse) indicator at constant orientation."),
+    ("singularity_type_2.png", "Type II (direct) indicator at constant orientation."),
+    ("singularity_coupling.png", "Coupling indicator (split of the terminal twist)."),
+    ("singularity_maps.png", "Why there is no constant-orientation map."),
+    ("actuator_map.png", "The outer actuator box: assembly on the home branch and the fold."),
+)
+
+
+def _pct(x: float | None) -> str:
+    return "n/a" if x is None else f"{100 * x:.2f} %"
+
+
+def _num(x, fmt: str = ".4g") -> str:
+    return "n/a" if x is None else format(x, fmt)
+
+
+def _vec(v, fmt: str = "+.3f") -> str:
+    return "n/a" if v is None else "(" + ", ".join(format(x, fmt) for x in v) + ")"
+
+
+def reading(rep: dict) -> list[str]:
+    """A short plain-language reading of the numbers: what bounds the workspace, whether the
+    paper's procedure missed anything, how symmetric it is, where the machine is weak."""
+    out = []
+    af = rep["assembled_fraction"]
+    dense = rep.get("dense")
+    if af["outer"] < 1.0:
+        corners = len(af["outer_corners_not_assembled"])
+        out.append(
+            f"**A fold cuts the outer actuator box.** Only {_pct(af['outer'])} of the theta box "
+            f"assembles on the home branch ({corners} of its 8 corners do not). Beyond the "
+            f"fold the 3-RRS would have to change assembly mode, so that part of the box is "
+            f"lost, and the fold's images bound part of the workspace (see the actuator map: "
+            f"1/kappa falls to 0 along the grey edge).")
+    else:
+        out.append("**The whole actuator box assembles on the home branch**, so the workspace "
+                   "is bounded by actuator limits, not by a fold.")
+    if dense and dense.get("extremes"):
+        parts = []
+        for name, e in dense["extremes"].items():
+            axis = {"highest": 2, "lowest": 2, "+x": 0, "-x": 0, "+y": 1, "-y": 1}[name]
+            parts.append(f"{name} ({'xyz'[axis]} = {e['point'][axis]:+.3f} m): theta at "
+                         f"{'/'.join(e['theta_at'])}, r at {'/'.join(e['r_at'])}")
+        out.append("**What the extreme points are reached with** (legs 1/2/3): "
+                   + "; ".join(parts) + ".")
+        folds = [n for n, e in dense["extremes"].items() if "fold" in e["theta_at"]]
+        if folds:
+            out.append(f"The fold bounds the workspace at the {', '.join(folds)} extreme(s).")
+    missed = rep.get("paper_missed_fraction")
+    if missed is not None and dense:
+        rel = dense["volume"]["relative_error"]
+        c = rep["paper"]["comparison"]["distance_dense_boundary_to_paper_surfaces_m"]
+        if missed <= 2 * rel:
+            out.append(
+                f"**The paper's procedure finds this design's boundary.** Its envelope misses "
+                f"{_pct(missed)} of the true volume, within twice the volume error "
+                f"({_pct(rel)}); the true boundary lies at median {c['median']:.3f} m from "
+                f"the paper's surfaces.")
+        else:
+            out.append(
+                f"**The paper's procedure misses part of the workspace:** {_pct(missed)} of the "
+                f"true volume lies outside its envelope, and the true boundary lies up to "
+                f"{c['max']:.3f} m from the paper's surfaces (median {c['median']:.3f} m). "
+                f"{rep['paper']['not_assembled']} of its {rep['paper']['points']} two-face "
+                f"points do not assemble on the home branch, and the 2-faces cannot see the "
+                f"fold's images.")
+    sym = rep.get("symmetry", {}).get("dense")
+    if sym:
+        low = min(min(sym["mesh_iou"].values()), min(sym["voxel_iou"].values()))
+        gap, gap2 = (1 - min(sym["voxel_iou"].values()), 1 - min(sym["voxel_iou_at_2h"].values()))
+        scales = gap2 > 1.5 * gap
+        out.append(
+            f"**Symmetry.** The design maps onto itself under 120/240-deg turns and the x "
+            f"mirror, so the true IoU is 1; the measured IoUs are at least {low:.3f}. The voxel "
+            f"IoU falls short by {100 * gap:.1f} % at voxel {sym['voxel_m']:g} m and by "
+            f"{100 * gap2:.1f} % at twice that: "
+            + ("the shortfall grows with the voxel, so it is the method's own error, not an "
+               "asymmetry of the machine." if scales else
+               "the shortfall does not grow with the voxel as a discretization error would; "
+               "look for an asymmetry (of the home branch or of the sampling)."))
+    task = rep.get("singularity", {}).get("task_space", {})
+    if task.get("degenerate"):
+        out.append(f"**No constant-orientation map:** {task['degenerate']}.")
+    elif task:
+        lo, hi = task["extent_min"], task["extent_max"]
+        span = [h - lo_ for lo_, h in zip(lo, hi, strict=True)]
+        out.append(
+            f"**At a fixed chair orientation the machine hardly translates sideways.** At XYX "
+            f"{_vec(task['orientation_euler_xyx_deg'], 'g')} deg the reachable region spans "
+            f"about {span[0]:.3f} x {span[1]:.3f} x {span[2]:.3f} m (padded extent; volume "
+            f"about {task['volume_m3']:.2g} m^3"
+            + (f", against {rep['volume_m3']:.3g} m^3 for the position at any orientation"
+               if rep.get("volume_m3") else "")
+            + "): horizontal motion comes with tilt. The conditioning is low throughout "
+            f"(global index {task['global_conditioning_index']:.3g}, minimum "
+            f"{task['conditioning_min']:.3g}): moving sideways at a fixed orientation takes "
+            f"large actuator motions, and the level chair itself is a coupling singularity "
+            f"of this design (1/kappa = 0 there).")
+    act = rep.get("singularity", {}).get("actuator_space", {})
+    if act and act.get("fold_closeness_min") is not None:
+        out.append(f"In the mapped theta slices, 1/kappa of the 3-RRS constraint Jacobian "
+                   f"reaches {act['fold_closeness_min']:.3g} (0 is the fold) and the leg "
+                   f"indicator {act['type_1_min']:.3g} (0 is a stretched or folded leg).")
+    for name, sub in rep.get("sub_workspaces", {}).items():
+        if not sub["reliable"]:
+            out.append(f"The sub-workspace {name} is flagged not reliable (see the notes).")
+    return out
+
+
+def markdown(rep: dict, pictures: list[str]) -> str:
+    """The whole page. ``pictures``: the PNG files present in the folder."""
+    cfg = rep["config"]
+    g, lim, home = cfg["geometry"], cfg["limits"], cfg["home"]
+    L = [f"# Workspace report: {rep['name']}", "",
+         f"wscli {rep['version']}, method `{rep['method']}`. Units: metres, radians inside; "
+         f"degrees where a name ends in `_deg`. Every number below is a key of `report.json`.",
+         "", "## Reading", ""]
+    L += [f"- {line}" for line in reading(rep)]
+    L += ["", "## Design", "", "| quantity | value |", "|---|---|"]
+    for k, v in g.items():
+        L.append(f"| {k} | {v:.6g} m |")
+    L += [f"| theta limits | {lim['theta_deg'][0]:g} .. {lim['theta_deg'][1]:g} deg |",
+          f"| r limits | {lim['r'][0]:g} .. {lim['r'][1]:g} m |",
+          f"| home theta | {_vec(home['theta_deg'], 'g')} deg |",
+          f"| home r | {_vec(home['r'], 'g')} m |",
+          f"| mounting | {cfg['mounting']} |", ""]
+    L += ["## Workspace", "", "| measure | value |", "|---|---|"]
+    dense = rep.get("dense")
+    if dense:
+        v = dense["volume"]
+        L += [f"| dense volume | {v['value_m3']:.4f} +- {v['error_m3']:.4f} m^3 "
+              f"({_pct(v['relative_error'])}) |",
+              f"| of which voxel error / sampling error | {v['voxel_error_m3']:.4f} / "
+              f"{v['sampling_error_m3']:.4f} m^3 |",
+              f"| voxel | {dense['voxel_m']:g} m |",
+              f"| mesh | {rep['mesh']['faces']} faces, watertight {rep['mesh']['watertight']}, "
+              f"area {rep['mesh']['area_m2']:.3f} m^2 |",
+              f"| bounding box | {_vec(rep['bbox_min'])} .. {_vec(rep['bbox_max'])} m |",
+              f"| centroid | {_vec(rep['centroid'])} m |",
+              f"| interior check | {dense['interior_check']['outside_shell']} of "
+              f"{dense['interior_check']['assembled']} random samples outside |"]
+    paper = rep.get("paper")
+    if paper:
+        L += [f"| paper envelope | {paper['volume_m3']:.4f} +- {paper['volume_error_m3']:.4f} "
+              f"m^3; {paper['not_assembled']} of {paper['points']} points not assembled |"]
+    if rep.get("paper_missed_fraction") is not None:
+        c = paper["comparison"]["distance_dense_boundary_to_paper_surfaces_m"]
+        L += [f"| dense volume outside the paper envelope | {_pct(rep['paper_missed_fraction'])} "
+              f"|", f"| dense boundary to paper surfaces | median {c['median']:.3f}, p90 "
+              f"{c['p90']:.3f}, max {c['max']:.3f} m |"]
+    af = rep["assembled_fraction"]
+    L += [f"| actuator box assembled (outer / inner) | {_pct(af['outer'])} / "
+          f"{_pct(af['inner'])} |"]
+    for name, sub in rep.get("sub_workspaces", {}).items():
+        flag = "" if sub["reliable"] else " (not reliable)"
+        L.append(f"| sub-workspace {name} | {sub['volume_m3']:.4g} +- "
+                 f"{sub['volume']['error_m3']:.2g} m^3{flag} |")
+    L.append("")
+    sym = rep.get("symmetry")
+    if sym:
+        L += ["## Symmetry", "", sym["note"], "",
+              f"Expected value for this design: {sym['expected_iou']:g}.", "",
+              "| workspace | transform | mesh IoU | voxel IoU | voxel IoU at 2h |",
+              "|---|---|---|---|---|"]
+        for key in ("dense", "paper"):
+            if key in sym:
+                for t, desc in sym["transforms"].items():
+                    L.append(f"| {key} | {desc} | {sym[key]['mesh_iou'][t]:.4f} | "
+                             f"{sym[key]['voxel_iou'][t]:.4f} | "
+                             f"{sym[key]['voxel_iou_at_2h'][t]:.4f} |")
+        for key in ("dense", "paper"):
+            if key in sym:
+                L.append(f"\n{key}: centroid {sym[key]['centroid_offset_from_z_axis_m']:.2e} m "
+                         f"from the z axis.")
+        L.append("")
+    sing = rep.get("singularity")
+    if sing:
+        t = sing["task_space"]
+        L += ["## Singularity", ""]
+        if t.get("degenerate"):
+            L += [f"Constant-orientation maps: none ({t['degenerate']}).", ""]
+        else:
+            L += [f"Constant terminal orientation XYX {_vec(t['orientation_euler_xyx_deg'], 'g')}"
+                  f" deg; characteristic length L = {t['characteristic_length_m']:.4g} m.", "",
+                  "| measure | value |", "|---|---|",
+                  f"| global conditioning index (mean 1/kappa) | "
+                  f"{_num(t['global_conditioning_index'])} |",
+                  f"| minimum 1/kappa found | {_num(t['conditioning_min'])} at "
+                  f"{_vec(t['conditioning_min_at'])} m |",
+                  f"| constant-orientation volume (grid {t['grid_per_axis']}^3) | "
+                  f"{_num(t['volume_m3'], '.3g')} m^3 |",
+                  f"| extent (padded) | {_vec(t['extent_min'])} .. {_vec(t['extent_max'])} m |"]
+            for k, v in t["indicator_min"].items():
+                L.append(f"| minimum of {INDICATOR_TITLES[k]} | {_num(v)} |")
+            L.append("")
+        a = sing["actuator_space"]
+        share = a["assembled_fraction_of_slices"]
+        L += [f"Actuator space: theta_3 slices at {_vec(a['theta3_deg'], 'g')} deg, "
+              f"{a['grid_per_axis']}^2 points each; assembled {_pct(share)}; minimum fold "
+              f"closeness {_num(a['fold_closeness_min'])}; minimum leg indicator "
+              f"{_num(a['type_1_min'])}.", ""]
+    shown = [(f, c) for f, c in PICTURES if f in pictures]
+    if shown:
+        L += ["## Pictures", ""]
+        for f, caption in shown:
+            L += [f"**{caption}**", "", f"![{caption}]({f})", ""]
+    if rep.get("notes"):
+        L += ["## Notes", ""] + [f"- {n}" for n in rep["notes"]] + [""]
+    if rep.get("timings_s"):
+        L += ["## Time", "", ", ".join(f"{k} {v:.1f} s" for k, v in rep["timings_s"].items()),
+              ""]
+    return "\n".join(L)
