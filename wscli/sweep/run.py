@@ -457,30 +457,33 @@ def _limit_labels(q: np.ndarray, lo: float, hi: float, on_fold: bool = False) ->
     return labels
 
 
-#: Outer poses kept from the coarse pass of :func:`extremes` for the exact one.
-EXTREME_CANDIDATES = 500
-
-
 def extremes(dn: D.Dense, m: Machine) -> dict:
     """The sampled workspace's extreme point along each of EXTREME_DIRECTIONS and which
     actuator limits (or the fold) it is reached with: a reading of what bounds the workspace.
 
-    For a direction u the best inner point for an outer pose is a vertex of the inner
-    samples' convex hull. A coarse pass pairs every outer pose with the hull of the coarsest
-    inner samples; the EXTREME_CANDIDATES best poses are then paired with the whole hull."""
+    Exact over all sampled pairs. For a direction u the best inner point for an outer pose is
+    a vertex of the inner samples' convex hull. A first pass pairs every outer pose with the
+    hull vertices of the coarsest nested inner lattice, a lower bound L_a of its best value;
+    no pose can beat that by more than d, the largest distance from a hull vertex to the
+    nearest coarse one. Only poses with L_a >= max L - d are then paired with the whole hull.
+    """
     from scipy.spatial import ConvexHull
 
     hull = ConvexHull(dn.inner.o).vertices
     coarse = dn.inner.level == dn.inner.level.max()  # the coarsest nested lattice
-    coarse_hull = np.flatnonzero(coarse)[ConvexHull(dn.inner.o[coarse]).vertices]
+    sub = np.flatnonzero(coarse)[ConvexHull(dn.inner.o[coarse]).vertices]
+    slack = float(cKDTree(dn.inner.o[sub]).query(dn.inner.o[hull])[0].max())
     out = {}
     for name, u in EXTREME_DIRECTIONS.items():
         u = np.asarray(u, dtype=float)
         w = np.einsum("nji,j->ni", dn.outer.R, u)  # R1^T u per outer pose
-        rough = dn.outer.o @ u + np.max(w @ dn.inner.o[coarse_hull].T, axis=1)
-        cand = np.argsort(rough)[-EXTREME_CANDIDATES:]
-        score = dn.outer.o[cand] @ u + np.max(w[cand] @ dn.inner.o[hull].T, axis=1)
-        a = int(cand[np.argmax(score)])
+        base = dn.outer.o @ u
+        lower = np.concatenate([np.max(w[s:s + 4096] @ dn.inner.o[sub].T, axis=1)
+                                for s in range(0, len(w), 4096)]) + base
+        cand = np.flatnonzero(lower >= lower.max() - slack)
+        exact = np.concatenate([np.max(w[c] @ dn.inner.o[hull].T, axis=1)
+                                for c in np.array_split(cand, max(1, len(cand) // 512))])
+        a = int(cand[np.argmax(exact + base[cand])])
         b = int(hull[np.argmax(dn.inner.o[hull] @ w[a])])
         theta, r = dn.outer.q[a], dn.inner.q[b]
         point = dn.outer.o[a] + dn.outer.R[a] @ dn.inner.o[b]
