@@ -394,7 +394,8 @@ def _summary(rep: dict, target: Path, paths: list[Path]) -> None:
     if task["degenerate"]:
         typer.echo(f"  singularity maps: none at this orientation: {task['degenerate']}")
     else:
-        typer.echo(f"  constant orientation XYX {_fmt(task['orientation_euler_xyx_deg'])} deg: "
+        euler = ", ".join(f"{x:g}" for x in task["orientation_euler_xyx_deg"])
+        typer.echo(f"  constant orientation XYX ({euler}) deg: "
                    f"volume about {task['volume_m3']:.2g} m^3, global conditioning index "
                    f"{task['global_conditioning_index']:.3g}, minimum 1/kappa "
                    f"{task['conditioning_min']:.3g}")

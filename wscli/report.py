@@ -82,7 +82,8 @@ def reading(rep: dict) -> list[str]:
                 f"{rep['paper']['not_assembled']} of its {rep['paper']['points']} two-face "
                 f"points do not assemble on the home branch, and the 2-faces cannot see the "
                 f"fold's images.")
-    sym = rep.get("symmetry", {}).get("dense")
+    symmetry = rep.get("symmetry", {})
+    sym = symmetry.get("dense") or symmetry.get("paper")
     if sym:
         low = min(min(sym["mesh_iou"].values()), min(sym["voxel_iou"].values()))
         gap, gap2 = (1 - min(sym["voxel_iou"].values()), 1 - min(sym["voxel_iou_at_2h"].values()))
