@@ -8,11 +8,13 @@ import numpy as np
 import pytest
 import trimesh
 from conftest import DESIGNS, SWEEP_VOXEL
+from scipy.spatial import cKDTree
 from typer.testing import CliRunner
 
 from wscli import render as R
 from wscli import results
 from wscli.analysis import maps as MP
+from wscli.analysis import symmetry as SY
 from wscli.cli import app
 from wscli.report import REPORT_MD
 
@@ -170,3 +172,14 @@ def test_singularity_section_of_the_report(swept):
         "assembled_fraction_of_slices"] == 1.0
     assert swept["long-links"].report["singularity"]["actuator_space"][
         "fold_closeness_min"] < 0.05
+
+
+@pytest.mark.parametrize("name", DESIGNS)
+def test_paper_points_map_onto_themselves(swept, name):
+    """The 2-faces are permuted by the design's symmetries, so the assembled paper points are
+    a symmetric set (to FK precision): any asymmetry of the envelope is the voxel grid's."""
+    pp = swept[name].paper
+    p = pp.o2[pp.assembled]
+    tree = cKDTree(p)
+    for T in SY.TRANSFORMS.values():
+        assert tree.query(p @ T.T)[0].max() < 1e-6

@@ -97,6 +97,15 @@ def reading(rep: dict) -> list[str]:
                "asymmetry of the machine." if scales else
                "the shortfall does not grow with the voxel as a discretization error would; "
                "look for an asymmetry (of the home branch or of the sampling)."))
+    paper_sym = symmetry.get("paper")
+    if sym is symmetry.get("dense") and paper_sym:
+        low_paper = min(min(paper_sym["mesh_iou"].values()), min(paper_sym["voxel_iou"].values()))
+        if low_paper < low - 0.01:
+            out.append(
+                f"The paper-method envelope is less symmetric (IoU down to {low_paper:.3f}), "
+                f"although its points are symmetric (the 2-faces map onto each other): its "
+                f"surfaces are ragged where points do not assemble, and which of their gaps "
+                f"close on the voxel grid depends on the grid, which is not symmetric.")
     task = rep.get("singularity", {}).get("task_space", {})
     if task.get("degenerate"):
         out.append(f"**No constant-orientation map:** {task['degenerate']}.")
