@@ -274,3 +274,15 @@ def test_voxel_iou_matches_the_mesh_iou_of_the_same_solid():
     assert iou["mirror_x"] == pytest.approx(0.25, abs=0.01)
     sym = SY.symmetry(box, solid, grid, "box")
     assert sym["centroid_offset_from_z_axis_m"] == pytest.approx(0.3, abs=1e-9)
+
+
+def test_global_index_and_volume_settle_with_the_grid(sims):
+    """The 3-D grid's summary at two resolutions: the global conditioning index within 2 %,
+    the constant-orientation volume within 5 % (measured: 0.00354 / 0.00349 and 1.720e-4 /
+    1.707e-4 m^3 at 17 and 29 points per axis)."""
+    sim = sims["paper"]
+    a = MP.task_maps(sim, (0.0, 10.0, 0.0), sim.machine.e2, 9, 1, 17, seed=0).summary
+    b = MP.task_maps(sim, (0.0, 10.0, 0.0), sim.machine.e2, 9, 1, 29, seed=0).summary
+    assert a["global_conditioning_index"] == pytest.approx(b["global_conditioning_index"],
+                                                           rel=0.02)
+    assert a["volume_m3"] == pytest.approx(b["volume_m3"], rel=0.05)
