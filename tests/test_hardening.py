@@ -361,3 +361,24 @@ def test_mesh_steps_refuse_broken_input(tmp_path):
     r = runner.invoke(app, ["export", str(path), "--format", "ply"])
     assert r.exit_code == 1 and "not watertight" in r.stderr and r.stderr.count("\n") == 1
     assert not (tmp_path / "open.ply").exists()
+
+
+def test_an_interrupt_wrapped_by_python_still_exits_130():
+    """A Ctrl-C that lands while a class is being built (during an import) reaches us as a
+    RuntimeError whose cause is the KeyboardInterrupt: still an interrupt, exit 130."""
+    import typer
+
+    from wscli.cli import _guarded
+
+    class Interrupts:
+        def __set_name__(self, owner, name):
+            raise KeyboardInterrupt
+
+    @_guarded
+    def command():
+        class Built:  # noqa: F841 - building it is the point
+            field = Interrupts()
+
+    with pytest.raises(typer.Exit) as exit_:
+        command()
+    assert exit_.value.exit_code == 130

@@ -56,6 +56,24 @@ def _root(
     """Workspace analysis of the (3-RRS)+(3-SPR) serial-parallel motion simulator."""
 
 
+def _interrupted() -> None:
+    typer.echo("error: interrupted (a result folder is replaced only once a run has written "
+               "all of it)", err=True)
+    raise typer.Exit(EXIT_INTERRUPTED) from None
+
+
+def _caused_by_interrupt(exc: BaseException) -> bool:
+    """Whether a KeyboardInterrupt lies behind an exception: Python wraps one raised while a
+    class is being built (a Ctrl-C during an import) in a RuntimeError, for instance."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 def _guarded(command):
     """Turn wscli errors into one line on stderr and an exit code; no traceback."""
 
@@ -67,15 +85,15 @@ def _guarded(command):
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(exc.exit_code) from None
         except KeyboardInterrupt:
-            typer.echo("error: interrupted (a result folder is replaced only once a run has "
-                       "written all of it)", err=True)
-            raise typer.Exit(EXIT_INTERRUPTED) from None
+            _interrupted()
         except (typer.Exit, typer.Abort):
             raise
         except BrokenPipeError:  # the reader (say, head) stopped reading: not a failure
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
             raise typer.Exit(0) from None
         except Exception as exc:  # an unexpected failure: still one line unless debugging
+            if _caused_by_interrupt(exc):
+                _interrupted()
             if os.environ.get("WSCLI_DEBUG"):
                 raise
             typer.echo(f"error: internal failure: {type(exc).__name__}: {exc} "

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from wscli import __version__, render
+from wscli import __version__
 from wscli import mesh as M
 from wscli.analysis import maps as MP
 from wscli.analysis import symmetry as SY
@@ -275,6 +275,8 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
         meshes["paper_envelope"] = emesh
     with stages.stage("symmetry") as tell:
         report["symmetry"] = symmetry_report(result, meshes, grid, cfg.seed, tell)
+
+    from wscli import render  # matplotlib: imported when the pictures are near
 
     with stages.stage("singularity maps") as tell:
         mc = design.maps
