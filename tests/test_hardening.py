@@ -382,3 +382,29 @@ def test_an_interrupt_wrapped_by_python_still_exits_130():
     with pytest.raises(typer.Exit) as exit_:
         command()
     assert exit_.value.exit_code == 130
+
+
+def test_a_failure_after_a_swallowed_interrupt_is_the_interrupt():
+    """A library that swallows the Ctrl-C and fails later (a half-imported module): the run
+    still ends as interrupted, exit 130, not as an internal failure."""
+    import os
+    import signal as sig
+
+    import typer
+
+    from wscli.cli import _guarded
+
+    @_guarded
+    def command():
+        try:
+            os.kill(os.getpid(), sig.SIGINT)
+            time.sleep(0.5)  # the handler runs here and raises KeyboardInterrupt
+        except KeyboardInterrupt:
+            pass  # swallowed, as some libraries do during their imports
+        raise NameError("name '_ndimage_api' is not defined")
+
+    before = sig.getsignal(sig.SIGINT)
+    with pytest.raises(typer.Exit) as exit_:
+        command()
+    assert exit_.value.exit_code == 130
+    assert sig.getsignal(sig.SIGINT) is before  # the previous handler is back

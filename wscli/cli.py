@@ -10,6 +10,7 @@ import contextlib
 import functools
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -56,6 +57,34 @@ def _root(
     """Workspace analysis of the (3-RRS)+(3-SPR) serial-parallel motion simulator."""
 
 
+class _Sigint:
+    """Ctrl-C as KeyboardInterrupt (as Python's default handler), and a note that it came.
+    Some libraries swallow or wrap a KeyboardInterrupt that lands inside their imports and
+    fail later in other ways; a failure after a Ctrl-C is reported as the interrupt, and a
+    run that saw one writes no result."""
+
+    seen = False
+
+    @classmethod
+    def handler(cls, signum, frame):
+        cls.seen = True
+        raise KeyboardInterrupt
+
+    @classmethod
+    @contextlib.contextmanager
+    def installed(cls):
+        cls.seen = False
+        try:
+            previous = signal.signal(signal.SIGINT, cls.handler)
+        except ValueError:  # not the main thread (a test runner's worker): keep the default
+            yield
+            return
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, previous)
+
+
 def _interrupted() -> None:
     typer.echo("error: interrupted (a result folder is replaced only once a run has written "
                "all of it)", err=True)
@@ -79,28 +108,34 @@ def _guarded(command):
 
     @functools.wraps(command)
     def wrapper(*args, **kwargs):
-        try:
-            return command(*args, **kwargs)
-        except WscliError as exc:
-            typer.echo(f"error: {exc}", err=True)
-            raise typer.Exit(exc.exit_code) from None
-        except KeyboardInterrupt:
-            _interrupted()
-        except (typer.Exit, typer.Abort):
-            raise
-        except BrokenPipeError:  # the reader (say, head) stopped reading: not a failure
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-            raise typer.Exit(0) from None
-        except Exception as exc:  # an unexpected failure: still one line unless debugging
-            if _caused_by_interrupt(exc):
-                _interrupted()
-            if os.environ.get("WSCLI_DEBUG"):
-                raise
-            typer.echo(f"error: internal failure: {type(exc).__name__}: {exc} "
-                       "(set WSCLI_DEBUG=1 for a traceback)", err=True)
-            raise typer.Exit(EXIT_NO_RESULT) from None
+        with _Sigint.installed():
+            return _run(command, args, kwargs)
 
     return wrapper
+
+
+def _run(command, args, kwargs):
+    """One command with wscli's errors turned into a line and an exit code."""
+    try:
+        return command(*args, **kwargs)
+    except WscliError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(exc.exit_code) from None
+    except KeyboardInterrupt:
+        _interrupted()
+    except (typer.Exit, typer.Abort):
+        raise
+    except BrokenPipeError:  # the reader (say, head) stopped reading: not a failure
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        raise typer.Exit(0) from None
+    except Exception as exc:  # an unexpected failure: still one line unless debugging
+        if _Sigint.seen or _caused_by_interrupt(exc):
+            _interrupted()
+        if os.environ.get("WSCLI_DEBUG"):
+            raise
+        typer.echo(f"error: internal failure: {type(exc).__name__}: {exc} "
+                   "(set WSCLI_DEBUG=1 for a traceback)", err=True)
+        raise typer.Exit(EXIT_NO_RESULT) from None
 
 
 def _source(config: Path | None) -> str:
@@ -331,6 +366,8 @@ def sweep(
                 raise UsageError(f"--voxel: {exc}") from None
             raise ConfigError(source, "sweep.voxel", str(exc)) from None
         tell("writing files")
+        if _Sigint.seen:  # a library swallowed the Ctrl-C: still an interrupted run
+            raise KeyboardInterrupt
         paths = results.write_folder(target, res.files, res.report)
     _summary(res.report, target, paths)
 

@@ -10,6 +10,7 @@ always complete.
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import os
 import shutil
@@ -17,6 +18,8 @@ import signal
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 from wscli.errors import UsageError
 
@@ -112,10 +115,6 @@ def _no_interrupt():
 def npz_bytes(arrays: dict) -> bytes:
     """Named arrays as compressed .npz bytes; boolean 3-D solids are bit-packed as
     '<name>_bits' and '<name>_shape' (read back by wscli.render.load_npz)."""
-    import io
-
-    import numpy as np
-
     flat = {}
     for name, a in arrays.items():
         a = np.asarray(a)

@@ -38,10 +38,18 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from wscli.geometry import AXES, Machine
+from wscli.geometry import AXES, RADIAL, Machine
 from wscli.kinematics import ik
-from wscli.kinematics.jacobians import SPMJacobian, inverse_conditioning, singularity, spm_jacobian
+from wscli.kinematics.jacobians import (
+    SPMJacobian,
+    inverse_conditioning,
+    outer_jacobians,
+    singularity,
+    spm_jacobian,
+)
+from wscli.kinematics.mechanisms import elbow_points
 from wscli.kinematics.simulator import Simulator
+from wscli.rotations import matrix_from_euler_xyx
 
 #: Random actuator sets drawn to find the constant-orientation workspace, and how many of the
 #: nearest in orientation are pulled onto it.
@@ -198,8 +206,6 @@ def task_maps(sim: Simulator, euler_xyx_deg, length: float, resolution: int, hei
               volume_resolution: int, seed: int = 0, tell=lambda _: None) -> TaskMaps:
     """Horizontal slices at ``heights`` heights and vertical slices through the centre of the
     constant-orientation workspace, and the global conditioning index over a 3-D grid."""
-    from wscli.rotations import matrix_from_euler_xyx
-
     R0 = matrix_from_euler_xyx(np.deg2rad(np.asarray(euler_xyx_deg, dtype=float)))
     out = TaskMaps(tuple(float(x) for x in euler_xyx_deg), float(length))
     legs = degenerate_legs(R0)
@@ -225,6 +231,12 @@ def task_maps(sim: Simulator, euler_xyx_deg, length: float, resolution: int, hei
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     status, values = _solve(sim, grid, R0, length)
     reach = status == ik.REACHABLE
+    if not reach.any():
+        out.degenerate = (
+            f"{len(pts)} points of the constant-orientation workspace were found, but no point "
+            f"of the {volume_resolution}^3 map grid over them is reachable: the set is thinner "
+            f"than the grid spacing (raise maps.volume_resolution, or tilt more)")
+        return out
     cell = float(np.prod([(a[1] - a[0]) for a in axes]))
     centre = grid[reach].mean(axis=0) if reach.any() else 0.5 * (lo + hi)
     on_edge = _touches_edge(reach.reshape((volume_resolution,) * 3))
@@ -283,8 +295,6 @@ class ActuatorMaps:
 def actuator_maps(sim: Simulator, resolution: int, slices: int, length: float) -> ActuatorMaps:
     """Where the 3-RRS assembles on the home branch over its theta box, and how close to the
     fold (1/kappa of Phi_x -> 0) each assembled point is."""
-    from wscli.kinematics.jacobians import outer_jacobians
-
     m = sim.machine
     lo, hi = m.theta_limits
     t = np.linspace(lo, hi, resolution)
@@ -308,9 +318,6 @@ def actuator_maps(sim: Simulator, resolution: int, slices: int, length: float) -
 def home_joints(sim: Simulator) -> dict[str, np.ndarray]:
     """Joint positions of the mechanism at home in {n10}, for drawing: A1 (base), C1
     (elbows), B1 (outer platform), A2 (inner base), B2 (chair), each (3, 3); o1, o2 (3,)."""
-    from wscli.geometry import RADIAL
-    from wscli.kinematics.mechanisms import elbow_points
-
     m = sim.machine
     home = sim.home
     o1, R1, R = home.outer.o[0], home.outer.R[0], home.R[0]

@@ -14,7 +14,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
+from scipy.spatial import ConvexHull, cKDTree
 
 from wscli import __version__
 from wscli import mesh as M
@@ -469,8 +469,6 @@ def extremes(dn: D.Dense, m: Machine) -> dict:
     no pose can beat that by more than d, the largest distance from a hull vertex to the
     nearest coarse one. Only poses with L_a >= max L - d are then paired with the whole hull.
     """
-    from scipy.spatial import ConvexHull
-
     hull = ConvexHull(dn.inner.o).vertices
     coarse = dn.inner.level == dn.inner.level.max()  # the coarsest nested lattice
     sub = np.flatnonzero(coarse)[ConvexHull(dn.inner.o[coarse]).vertices]
