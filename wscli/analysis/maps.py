@@ -157,10 +157,6 @@ class Slice:
     status: np.ndarray
     values: dict[str, np.ndarray]
 
-    @property
-    def axes(self) -> tuple[str, str]:
-        return {"z": ("x", "y"), "x": ("y", "z"), "y": ("x", "z")}[self.plane]
-
 
 _FREE = {"z": (0, 1), "x": (1, 2), "y": (0, 2)}
 _FIXED = {"z": 2, "x": 0, "y": 1}

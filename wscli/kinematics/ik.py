@@ -154,6 +154,29 @@ def _polish(t: np.ndarray, p0, d, side: float) -> np.ndarray:
     return t
 
 
+def _actuators(m, P: np.ndarray, o2: np.ndarray, R: np.ndarray):
+    """Actuators and outer pose implied by shared joints P (K, 3, 3) of terminal poses o2
+    (K, 3), R (K, 3, 3) (Eq. 14, 15), the largest joint-constraint residual of both
+    mechanisms, and whether every leg reaches its joint.
+    returns q (K, 6), o1 (K, 3), R1 (K, 3, 3), residual (K,) [m], reach (K,)"""
+    # Elbow-out leg angles (Eq. 14): angle of A->B from the inward direction, plus the angle
+    # between A->B and the lower link.
+    rho, z = np.einsum("kjx,jx->kj", P, RADIAL), P @ Z_AXIS
+    L = np.hypot(m.E1 - rho, z)
+    cos12 = (m.d1**2 + L**2 - m.d2**2) / (2.0 * m.d1 * L)
+    reach = np.all(np.abs(cos12) <= 1.0, axis=1)
+    theta = np.arctan2(z, m.E1 - rho) + np.arccos(np.clip(cos12, -1.0, 1.0))
+    B2 = o2[:, None, :] + m.e2 * np.einsum("nik,jk->nji", R, RADIAL)  # Eq. 5c
+    r = np.linalg.norm(B2 - P, axis=2)
+    o1, R1 = frame_from_triangle(P, m.e1)
+    R1t = np.swapaxes(R1, 1, 2)
+    o2l = np.einsum("kij,kj->ki", R1t, o2 - o1)
+    res = np.maximum(
+        np.abs(outer_constraint_residuals(m, theta, o1, R1)).max(axis=1),
+        np.abs(inner_constraint_residuals(m, r, o2l, R1t @ R)).max(axis=1))
+    return np.concatenate([theta, r], axis=1), o1, R1, res, reach
+
+
 def solve_ik(sim: Simulator, o2: np.ndarray, R: np.ndarray) -> list[IKSolution]:
     """All real solutions for the terminal pose (o2 (3,) [m], R (3, 3)), home branch first.
 
@@ -172,32 +195,18 @@ def solve_ik(sim: Simulator, o2: np.ndarray, R: np.ndarray) -> list[IKSolution]:
     lines = _lines(o2, R, m.e2)
     if lines is None:
         return []
-    p0, d, B2 = lines
+    p0, d, _ = lines
     t = _candidates(p0, d, side, TOL.mode_samples)
     if len(t) == 0:
         return []
     t = _polish(t, p0, d, side)
     P = p0[None] + t[:, :, None] * d[None]  # (K, 3, 3) shared joints
-    # Elbow-out leg angles (Eq. 14): angle of A->B from the inward direction, plus the angle
-    # between A->B and the lower link.
-    rho, z = np.einsum("kjx,jx->kj", P, RADIAL), P @ Z_AXIS
-    L = np.hypot(m.E1 - rho, z)
-    cos12 = (m.d1**2 + L**2 - m.d2**2) / (2.0 * m.d1 * L)
-    reach = np.all(np.abs(cos12) <= 1.0, axis=1)
-    theta = np.arctan2(z, m.E1 - rho) + np.arccos(np.clip(cos12, -1.0, 1.0))
-    r = np.linalg.norm(B2[None] - P, axis=2)
-    o1, R1 = frame_from_triangle(P, m.e1)
-    R1t = np.swapaxes(R1, 1, 2)
-    o2l = np.einsum("kij,kj->ki", R1t, o2[None] - o1)
-    R2 = R1t @ R
-    res = np.maximum(
-        np.abs(outer_constraint_residuals(m, theta, o1, R1)).max(axis=1),
-        np.abs(inner_constraint_residuals(m, r, o2l, R2)).max(axis=1),
-    )
+    K = len(P)
+    q, o1, R1, res, reach = _actuators(m, P, np.broadcast_to(o2, (K, 3)),
+                                       np.broadcast_to(R, (K, 3, 3)))
     keep = reach & (res <= TOL.constraint_m)
-    theta, r, o1, R1, res = theta[keep], r[keep], o1[keep], R1[keep], res[keep]
+    q, o1, R1, res = q[keep], o1[keep], R1[keep], res[keep]
     # Distinct solutions only (brackets on two branches can find the same root).
-    q = np.concatenate([theta, r], axis=1)
     distinct = [k for k in range(len(q))
                 if all(np.max(np.abs(q[k] - q[j])) > TOL.same_mode_rad for j in range(k))]
     q, o1, R1, res = q[distinct], o1[distinct], R1[distinct], res[distinct]
@@ -368,21 +377,9 @@ def _home_ik_chunk(sim: Simulator, o2, R, samples: int):
     rows = idx[rows]
     t = _batch_polish(t, p0[rows], d[rows], side)
     P = p0[rows] + t[:, :, None] * d[rows]
-    rho, z = np.einsum("kjx,jx->kj", P, RADIAL), P @ Z_AXIS
-    L = np.hypot(m.E1 - rho, z)
-    cos12 = (m.d1**2 + L**2 - m.d2**2) / (2.0 * m.d1 * L)
-    reach = np.all(np.abs(cos12) <= 1.0, axis=1)
-    theta = np.arctan2(z, m.E1 - rho) + np.arccos(np.clip(cos12, -1.0, 1.0))
-    B2 = o2[rows][:, None, :] + m.e2 * np.einsum("nik,jk->nji", R[rows], RADIAL)
-    r = np.linalg.norm(B2 - P, axis=2)
-    o1, R1 = frame_from_triangle(P, m.e1)
-    R1t = np.swapaxes(R1, 1, 2)
-    o2l = np.einsum("kij,kj->ki", R1t, o2[rows] - o1)
-    res = np.maximum(
-        np.abs(outer_constraint_residuals(m, theta, o1, R1)).max(axis=1),
-        np.abs(inner_constraint_residuals(m, r, o2l, R1t @ R[rows])).max(axis=1))
+    q, _, _, res, reach = _actuators(m, P, o2[rows], R[rows])
     solution = reach & (res <= TOL.constraint_m)
-    rows, q = rows[solution], np.concatenate([theta, r], axis=1)[solution]
+    rows, q = rows[solution], q[solution]
     status[rows] = BEYOND_LIMITS
     within = np.all((q >= m.lower - TOL.limit_slack) & (q <= m.upper + TOL.limit_slack), 1)
     rows, q = rows[within], q[within]
