@@ -123,13 +123,14 @@ def orientation_points(sim: Simulator, R0: np.ndarray, seed: int = 0,
     q = q[np.argsort(angle)[:min(keep, int(np.isfinite(angle).sum()))]]
     for _ in range(_NEWTON_STEPS):
         fk = sim.fk(q, bulk=True)
-        q, fk = q[fk.assembled], sim.fk(q[fk.assembled], bulk=True)
+        a = fk.assembled
+        q = q[a]
         if not len(q):
             break
-        jac = spm_jacobian(sim.machine, q, fk.outer.o, fk.outer.R, fk.inner.o, fk.inner.R)
+        jac = spm_jacobian(m, q, fk.outer.o[a], fk.outer.R[a], fk.inner.o[a], fk.inner.R[a])
         ok = np.isfinite(jac.J).all(axis=(1, 2))
         ok[ok] = np.linalg.cond(jac.J[ok]) < 1e12
-        q, fk_R, J = q[ok], fk.R[ok], jac.J[ok]
+        q, fk_R, J = q[ok], fk.R[a][ok], jac.J[ok]
         err = rotation_log(R0 @ np.swapaxes(fk_R, 1, 2))  # spatial angular error
         forward = np.linalg.inv(J)[:, 3:, :]  # omega = forward qdot
         q = q + np.einsum("nij,nj->ni", np.linalg.pinv(forward), err)
