@@ -28,7 +28,6 @@ from wscli.kinematics.mechanisms import (
     inner_constraint_residuals,
     outer_constraint_residuals,
 )
-from wscli.kinematics.roots import sign_change_roots
 from wscli.kinematics.simulator import Simulator
 from wscli.tolerances import TOL
 
@@ -59,99 +58,21 @@ class IKSolution:
 
 
 def _lines(o2: np.ndarray, R: np.ndarray, e2: float):
-    """Point p0_j (closest to the origin) and unit direction d_j of each line j. (3, 3) each."""
+    """Point p0_j (closest to the origin) and unit direction d_j of each line j of one pose,
+    (3, 3) each, or None. Where an inner revolute plane is parallel to its outer leg plane
+    (R turns R_j into itself, as at the level pose) the joint lies in both planes only if they
+    coincide, and then anywhere in them: a continuum, IKContinuum."""
+    p0, d, ok = _batch_lines(o2[None], R[None], e2)
+    if ok[0]:
+        return p0[0], d[0]
     B2 = o2 + (R @ (e2 * RADIAL).T).T
-    w = (R @ AXES.T).T  # inner revolute axes in {n10}
-    d = np.cross(AXES, w)
-    norm = np.linalg.norm(d, axis=1)
-    flat = norm < 1e-9
-    if np.any(flat):
-        # Inner revolute plane parallel to the outer leg plane (R turns R_j into itself, as at
-        # the level pose): the joint lies in both planes only if they coincide, and then
-        # anywhere in them.
-        if np.all(np.abs(np.sum(AXES[flat] * B2[flat], axis=1)) < 1e-9):
-            raise IKContinuum(
-                "a continuum of actuator sets reaches this pose (a singular pose: with "
-                "E2 = e1 a level terminal platform can only sit on the z axis, and there "
-                "both mechanisms trade vertical motion)")
-        return None
-    d = d / norm[:, None]
-    p0 = np.empty((3, 3))
-    for j in range(3):  # three 3x3 solves, not a loop over samples
-        A = np.stack([AXES[j], w[j], d[j]])
-        p0[j] = np.linalg.solve(A, [0.0, w[j] @ B2[j], 0.0])
-    return p0, d, B2
-
-
-def _interval(p0, d, j: int, side: float):
-    """Range of t_1 for which line j has points at distance s from P_1(t_1), or None."""
-    w0 = p0[0] - p0[j]
-    dd = d[j] @ d[0]
-    A = dd * dd - 1.0
-    B = 2.0 * (d[j] @ w0) * dd - 2.0 * (w0 @ d[0])
-    C = (d[j] @ w0) ** 2 - w0 @ w0 + side * side
-    if A > -1e-12:
-        return None  # parallel lines: not a configuration of this machine
-    disc = B * B - 4.0 * A * C
-    if disc < 0.0:
-        return None
-    root = np.sqrt(disc)
-    return sorted(((-B + root) / (2.0 * A), (-B - root) / (2.0 * A)))
-
-
-def _partners(P1: np.ndarray, p0j: np.ndarray, dj: np.ndarray, side: float):
-    """t_j of the two points on line j at distance s from each P1 (M, 3). returns (M,) x 2."""
-    w = P1 - p0j
-    b = w @ dj
-    root = np.sqrt(np.maximum(b * b - np.sum(w * w, axis=1) + side * side, 0.0))
-    return b + root, b - root
-
-
-def _candidates(p0, d, side: float, samples: int) -> np.ndarray:
-    """Brackets and bisects the roots in t_1. returns (K, 3) line parameters (unpolished)."""
-    i2, i3 = _interval(p0, d, 1, side), _interval(p0, d, 2, side)
-    if i2 is None or i3 is None:
-        return np.empty((0, 3))
-    lo, hi = max(i2[0], i3[0]), min(i2[1], i3[1])
-    if lo >= hi:
-        return np.empty((0, 3))
-    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-
-    def g(phi, branch):
-        t1 = mid + half * np.cos(phi)  # dense near the ends, where the roots change fastest
-        P1 = p0[0] + t1[:, None] * d[0]
-        t2 = _partners(P1, p0[1], d[1], side)[branch // 2]
-        t3 = _partners(P1, p0[2], d[2], side)[branch % 2]
-        P2, P3 = p0[1] + t2[:, None] * d[1], p0[2] + t3[:, None] * d[2]
-        return np.stack([t1, t2, t3], axis=1), np.sum((P2 - P3) ** 2, axis=1) - side * side
-
-    phi = np.linspace(0.0, np.pi, samples)
-    found = []
-    for branch in range(4):
-        roots = sign_change_roots(lambda p, b=branch: g(p, b)[1], phi)
-        if roots.size:
-            found.append(g(roots, branch)[0])
-    return np.concatenate(found) if found else np.empty((0, 3))
-
-
-def _polish(t: np.ndarray, p0, d, side: float) -> np.ndarray:
-    """Newton on the three distance equations in (t_1, t_2, t_3). (K, 3) -> (K, 3)."""
-    pairs = ((0, 1), (1, 2), (2, 0))
-    for _ in range(8):
-        P = p0[None] + t[:, :, None] * d[None]
-        F = np.stack([np.sum((P[:, i] - P[:, j]) ** 2, axis=1) - side**2 for i, j in pairs], 1)
-        J = np.zeros((len(t), 3, 3))
-        for k, (i, j) in enumerate(pairs):
-            diff = P[:, i] - P[:, j]
-            J[:, k, i] = 2.0 * diff @ d[i]
-            J[:, k, j] = -2.0 * diff @ d[j]
-        # A double root (two solutions merging) makes J singular: leave that candidate as
-        # it is; the constraint check afterwards keeps it only if it is a solution.
-        regular = np.abs(np.linalg.det(J)) > 1e-300
-        step = np.zeros_like(t)
-        step[regular] = np.linalg.solve(J[regular], F[regular, :, None])[..., 0]
-        t = t - step
-    return t
+    flat = np.linalg.norm(np.cross(AXES, (R @ AXES.T).T), axis=1) < 1e-9
+    if np.all(np.abs(np.sum(AXES[flat] * B2[flat], axis=1)) < 1e-9):
+        raise IKContinuum(
+            "a continuum of actuator sets reaches this pose (a singular pose: with "
+            "E2 = e1 a level terminal platform can only sit on the z axis, and there "
+            "both mechanisms trade vertical motion)")
+    return None
 
 
 def _actuators(m, P: np.ndarray, o2: np.ndarray, R: np.ndarray):
@@ -195,13 +116,14 @@ def solve_ik(sim: Simulator, o2: np.ndarray, R: np.ndarray) -> list[IKSolution]:
     lines = _lines(o2, R, m.e2)
     if lines is None:
         return []
-    p0, d, _ = lines
-    t = _candidates(p0, d, side, TOL.mode_samples)
+    p0, d = (np.broadcast_to(x, (1, 3, 3)) for x in lines)
+    _, t = _batch_candidates(p0, d, side, TOL.mode_samples)
     if len(t) == 0:
         return []
-    t = _polish(t, p0, d, side)
-    P = p0[None] + t[:, :, None] * d[None]  # (K, 3, 3) shared joints
-    K = len(P)
+    K = len(t)
+    p0, d = np.broadcast_to(p0, (K, 3, 3)), np.broadcast_to(d, (K, 3, 3))
+    t = _batch_polish(t, p0, d, side, steps=8)
+    P = p0 + t[:, :, None] * d  # (K, 3, 3) shared joints
     q, o1, R1, res, reach = _actuators(m, P, np.broadcast_to(o2, (K, 3)),
                                        np.broadcast_to(R, (K, 3, 3)))
     keep = reach & (res <= TOL.constraint_m)
@@ -230,6 +152,8 @@ def solve_ik(sim: Simulator, o2: np.ndarray, R: np.ndarray) -> list[IKSolution]:
 BATCH_SAMPLES = 384
 _BATCH_CHUNK = 4096  # poses per chunk: (chunk, samples) work arrays stay near 12 MB
 _BISECTIONS = 40  # on the cosine parameter; Newton polishes afterwards
+#: Fewer poses than this stay on NumPy: a single ``wscli ik`` never waits for the compiler.
+COMPILED_MIN_POSES = 64
 
 
 def use_compiled() -> bool:
@@ -256,8 +180,10 @@ class HomeIK:
 
 
 def _batch_lines(o2: np.ndarray, R: np.ndarray, e2: float):
-    """:func:`_lines` for N poses: p0, d (N, 3, 3) and ``ok`` (N,), False where an inner
-    revolute plane is parallel to its outer leg plane (no line; see :func:`_lines`)."""
+    """Per pose, the line of each shared joint P_j: on outer leg plane j (R_j . P = 0, Eq. 7)
+    and on the plane through B_2j normal to the inner revolute axis R R_j (Eq. 6, 8).
+    p0 (N, 3, 3) the points closest to the origin, d (N, 3, 3) unit directions, ``ok`` (N,)
+    False where an inner revolute plane is parallel to its outer leg plane (no line)."""
     B2 = o2[:, None, :] + e2 * np.einsum("nik,jk->nji", R, RADIAL)
     w = np.einsum("nik,jk->nji", R, AXES)
     d = np.cross(AXES[None], w)
@@ -272,7 +198,8 @@ def _batch_lines(o2: np.ndarray, R: np.ndarray, e2: float):
 
 
 def _batch_interval(p0, d, j: int, side: float):
-    """:func:`_interval` for N poses: (lo, hi) of t_1, NaN where there is none."""
+    """Range (lo, hi) of t_1 for which line j has points at distance s from P_1(t_1), for N
+    poses; NaN where there is none (or the lines are parallel)."""
     w0 = p0[:, 0] - p0[:, j]
     dd = np.sum(d[:, j] * d[:, 0], axis=-1)
     A = dd * dd - 1.0
@@ -324,7 +251,7 @@ def _batch_candidates(p0, d, side: float, samples: int):
     mid, half = 0.5 * (lo[live] + hi[live]), 0.5 * (hi[live] - lo[live])
     phi = np.linspace(0.0, np.pi, samples)
     coef = _coefficients(p0[live], d[live])
-    if use_compiled():
+    if use_compiled() and len(live) >= COMPILED_MIN_POSES:
         rows, t = compiled.ik_roots(coef, mid, half, side, phi, _BISECTIONS)
         return live[rows], t
     rows, found = [], []
@@ -345,8 +272,9 @@ def _batch_candidates(p0, d, side: float, samples: int):
 
 
 def _batch_polish(t, p0, d, side: float, steps: int = 3):
-    """:func:`_polish` with per-candidate lines p0, d (K, 3, 3); the bisected roots are
-    already close, so a few steps reach the constraint tolerance."""
+    """Newton on the three distance equations in (t_1, t_2, t_3), lines p0, d (K, 3, 3) per
+    candidate; the bisected roots are already close, so a few steps reach the constraint
+    tolerance. (K, 3) -> (K, 3)."""
     pairs = ((0, 1), (1, 2), (2, 0))
     for _ in range(steps):
         P = p0 + t[:, :, None] * d
@@ -356,6 +284,8 @@ def _batch_polish(t, p0, d, side: float, steps: int = 3):
             diff = P[:, i] - P[:, j]
             J[:, k, i] = 2.0 * np.sum(diff * d[:, i], axis=1)
             J[:, k, j] = -2.0 * np.sum(diff * d[:, j], axis=1)
+        # A double root (two solutions merging) makes J singular: leave that candidate as
+        # it is; the constraint check afterwards keeps it only if it is a solution.
         regular = np.abs(np.linalg.det(J)) > 1e-300
         step = np.zeros_like(t)
         step[regular] = np.linalg.solve(J[regular], F[regular, :, None])[..., 0]
