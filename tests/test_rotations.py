@@ -1,6 +1,12 @@
 import numpy as np
 
-from wscli.rotations import euler_xyx_from_matrix, matrix_from_euler_xyx, skew, vee
+from wscli.rotations import (
+    euler_xyx_from_matrix,
+    matrix_from_euler_xyx,
+    rotation_vector,
+    skew,
+    vee,
+)
 
 
 def _rx(a):
@@ -44,3 +50,14 @@ def test_skew_vee():
     v, h = rng.normal(size=(2, 10, 3))
     np.testing.assert_allclose(skew(v) @ h[..., None], np.cross(v, h)[..., None], atol=1e-14)
     np.testing.assert_allclose(vee(skew(v)), v)
+
+
+def test_rotation_vector_inverts_the_exponential():
+    """R = exp(skew(v)) by Rodrigues' formula; the rotation vector of R is v (|v| < pi)."""
+    rng = np.random.default_rng(13)
+    v = rng.normal(size=(20, 3))
+    v *= (rng.uniform(0.01, 3.0, 20) / np.linalg.norm(v, axis=1))[:, None]
+    a = np.linalg.norm(v, axis=1)[:, None, None]
+    K = skew(v / a[..., 0])
+    R = np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
+    np.testing.assert_allclose(rotation_vector(R), v, atol=1e-12)

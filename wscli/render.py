@@ -192,7 +192,10 @@ def sections(grids: dict, report: dict, dpi: int = DPI) -> bytes:
         ax.grid(True, lw=0.3, alpha=0.5)
         if not drawn:
             ax.text(0.5, 0.5, "plane misses the workspace", ha="center", transform=ax.transAxes)
-    handles = [Patch(facecolor="#9ecae1", edgecolor="#08519c", label="dense (true workspace)")]
+    handles = []
+    if "dense" in grids:
+        handles.append(Patch(facecolor="#9ecae1", edgecolor="#08519c",
+                             label="dense (true workspace)"))
     if "paper" in grids:
         handles.append(plt.Line2D([], [], color="#d95f0e", ls="--", label="paper method"))
     fig.legend(handles=handles, loc="lower center", fontsize=8, ncol=2)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 # Below this |sin(beta)| the XYX angles alpha and lambda are not separable (beta = 0 is home).
 _GIMBAL_EPS = 1e-12
@@ -69,3 +70,11 @@ def vee(S: np.ndarray) -> np.ndarray:
         [S[..., 2, 1] - S[..., 1, 2], S[..., 0, 2] - S[..., 2, 0], S[..., 1, 0] - S[..., 0, 1]],
         axis=-1,
     )
+
+
+def rotation_vector(R: np.ndarray) -> np.ndarray:
+    """Rotation vectors (unit axis x angle, the matrix logarithm) of rotations.
+
+    R : (N, 3, 3) float; returns : (N, 3) float [rad]
+    """
+    return Rotation.from_matrix(R).as_rotvec()

@@ -36,20 +36,20 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from wscli.geometry import AXES, RADIAL, Machine
 from wscli.kinematics import ik
 from wscli.kinematics.jacobians import (
     SPMJacobian,
     inverse_conditioning,
+    leg_indicator,
     outer_jacobians,
     singularity,
     spm_jacobian,
 )
 from wscli.kinematics.mechanisms import elbow_points
 from wscli.kinematics.simulator import Simulator
-from wscli.rotations import matrix_from_euler_xyx
+from wscli.rotations import matrix_from_euler_xyx, rotation_vector
 
 #: Random actuator sets drawn to find the constant-orientation workspace, and how many of the
 #: nearest in orientation are pulled onto it.
@@ -68,11 +68,6 @@ INDICATOR_TITLES = {
     "type_2": "type II (direct): worse of the two mechanisms",
     "coupling": "coupling: split of the terminal twist (K)",
 }
-
-
-def rotation_log(R: np.ndarray) -> np.ndarray:
-    """Rotation vectors (axis x angle) of (N, 3, 3) rotations [rad]."""
-    return Rotation.from_matrix(R).as_rotvec()
 
 
 def degenerate_legs(R0: np.ndarray) -> list[int]:
@@ -119,7 +114,7 @@ def orientation_points(sim: Simulator, R0: np.ndarray, seed: int = 0,
     q = m.lower + rng.random((samples, 6)) * (m.upper - m.lower)
     fk = sim.fk(q, bulk=True)
     angle = np.full(samples, np.inf)
-    angle[fk.assembled] = np.linalg.norm(rotation_log(R0.T @ fk.R[fk.assembled]), axis=1)
+    angle[fk.assembled] = np.linalg.norm(rotation_vector(R0.T @ fk.R[fk.assembled]), axis=1)
     q = q[np.argsort(angle)[:min(keep, int(np.isfinite(angle).sum()))]]
     for _ in range(_NEWTON_STEPS):
         fk = sim.fk(q, bulk=True)
@@ -131,7 +126,7 @@ def orientation_points(sim: Simulator, R0: np.ndarray, seed: int = 0,
         ok = np.isfinite(jac.J).all(axis=(1, 2))
         ok[ok] = np.linalg.cond(jac.J[ok]) < 1e12
         q, fk_R, J = q[ok], fk.R[a][ok], jac.J[ok]
-        err = rotation_log(R0 @ np.swapaxes(fk_R, 1, 2))  # spatial angular error
+        err = rotation_vector(R0 @ np.swapaxes(fk_R, 1, 2))  # spatial angular error
         forward = np.linalg.inv(J)[:, 3:, :]  # omega = forward qdot
         q = q + np.einsum("nij,nj->ni", np.linalg.pinv(forward), err)
         q = q[np.all((q >= m.lower) & (q <= m.upper), axis=1)]
@@ -140,7 +135,7 @@ def orientation_points(sim: Simulator, R0: np.ndarray, seed: int = 0,
     fk = sim.fk(q, bulk=True)
     err = np.full(len(q), np.inf)
     err[fk.assembled] = np.linalg.norm(
-        rotation_log(R0 @ np.swapaxes(fk.R[fk.assembled], 1, 2)), axis=1)
+        rotation_vector(R0 @ np.swapaxes(fk.R[fk.assembled], 1, 2)), axis=1)
     return fk.o2[err < ON_ORIENTATION]
 
 
@@ -235,10 +230,10 @@ def task_maps(sim: Simulator, euler_xyx_deg, length: float, resolution: int, hei
             f"than the grid spacing (raise maps.volume_resolution, or tilt more)")
         return out
     cell = float(np.prod([(a[1] - a[0]) for a in axes]))
-    centre = grid[reach].mean(axis=0) if reach.any() else 0.5 * (lo + hi)
+    centre = grid[reach].mean(axis=0)
     on_edge = _touches_edge(reach.reshape((volume_resolution,) * 3))
     cond = values["conditioning"][reach]
-    imin = int(np.argmin(cond)) if reach.any() else None
+    imin = int(np.argmin(cond))
     out.summary = {
         "orientation_euler_xyx_deg": list(out.euler_xyx_deg),
         "characteristic_length_m": out.length_m,
@@ -250,12 +245,11 @@ def task_maps(sim: Simulator, euler_xyx_deg, length: float, resolution: int, hei
         "reaches_grid_edge": bool(on_edge),
         "centroid": [float(x) for x in centre],
         "status_counts": {ik.STATUS_NAMES[k]: int((status == k).sum()) for k in range(4)},
-        "global_conditioning_index": float(cond.mean()) if reach.any() else None,
-        "conditioning_min": float(cond[imin]) if reach.any() else None,
-        "conditioning_min_at": [float(x) for x in grid[reach][imin]] if reach.any() else None,
-        "conditioning_max": float(cond.max()) if reach.any() else None,
-        "indicator_min": {k: float(np.min(values[k][reach])) if reach.any() else None
-                          for k in INDICATORS},
+        "global_conditioning_index": float(cond.mean()),
+        "conditioning_min": float(cond[imin]),
+        "conditioning_min_at": [float(x) for x in grid[reach][imin]],
+        "conditioning_max": float(cond.max()),
+        "indicator_min": {k: float(np.min(values[k][reach])) for k in INDICATORS},
     }
     # Horizontal slices at interior heights of the set's own extent; vertical ones through
     # its centre (x = 0 and y = 0 for an orientation that keeps the set on the z axis).
@@ -305,11 +299,10 @@ def actuator_maps(sim: Simulator, resolution: int, slices: int, length: float) -
     if ok.any():
         jac = outer_jacobians(m, g[ok], fk.o[ok], fk.R[ok])
         fold[ok] = inverse_conditioning(jac.Phi_x, length)
-        type_1[ok] = np.min(np.abs(jac.Phi_q), axis=1) / (m.d1 * m.d2)
+        type_1[ok] = leg_indicator(m, jac.Phi_q)
     shape = (slices, resolution, resolution)  # [theta_3, theta_2, theta_1]
     return ActuatorMaps(np.rad2deg(t), np.rad2deg(t3), ok.reshape(shape),
                         fold.reshape(shape), type_1.reshape(shape))
-
 
 
 def home_joints(sim: Simulator) -> dict[str, np.ndarray]:

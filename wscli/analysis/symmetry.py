@@ -26,12 +26,12 @@ class BooleanError(WscliError):
     """A manifold3d input or result failed its check."""
 
 
-#: The transforms measured: name -> (3, 3) matrix acting on points.
 def _turn(deg: float) -> np.ndarray:
     c, s = np.cos(np.deg2rad(deg)), np.sin(np.deg2rad(deg))
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+#: The transforms measured: name -> (3, 3) matrix acting on points.
 TRANSFORMS = {
     "rotate_120": _turn(120.0),
     "rotate_240": _turn(240.0),

@@ -145,11 +145,16 @@ class Singularity:
     coupling: np.ndarray
 
 
+def leg_indicator(m: Machine, Phi_q: np.ndarray) -> np.ndarray:
+    """Type I indicator of the 3-RRS: min_j |sin| of the angle between d1 and d2 (0 with a leg
+    stretched or folded). Phi_q : (N, 3) -> (N,)."""
+    return np.min(np.abs(Phi_q), axis=1) / (m.d1 * m.d2)
+
+
 def singularity(m: Machine, jac: SPMJacobian, length: float) -> Singularity:
     """Indicators from an :class:`SPMJacobian`; ``length`` makes moments comparable [m]."""
-    outer_inverse = np.min(np.abs(jac.outer.Phi_q), axis=1) / (m.d1 * m.d2)
     return Singularity(
-        outer_inverse=outer_inverse,
+        outer_inverse=leg_indicator(m, jac.outer.Phi_q),
         outer_direct=inverse_conditioning(jac.outer.Phi_x, length),
         inner_direct=inverse_conditioning(jac.inner.Phi_x, length),
         coupling=inverse_conditioning(jac.K, length),
