@@ -154,8 +154,9 @@ def test_extreme_points_reach_the_mesh_bounds(swept, name):
     for direction, e in rep["dense"]["extremes"].items():
         p = np.array(e["point"])
         assert np.all(p >= lo - SWEEP_VOXEL) and np.all(p <= hi + SWEEP_VOXEL)
-        axis = {"highest": 2, "lowest": 2, "+x": 0, "-x": 0, "+y": 1, "-y": 1}[direction]
-        bound = lo[axis] if direction in ("lowest", "-x", "-y") else hi[axis]
+        u = np.array(e["direction"])
+        axis = int(np.argmax(np.abs(u)))
+        bound = lo[axis] if u[axis] < 0 else hi[axis]
         assert abs(p[axis] - bound) < 2 * SWEEP_VOXEL, direction
         assert all(x in ("min", "max", "inside", "fold") for x in e["theta_at"] + e["r_at"])
 
@@ -168,6 +169,10 @@ def test_singularity_section_of_the_report(swept):
         assert 0 < t["conditioning_min"] <= t["global_conditioning_index"] <= 1
         assert t["status_counts"]["reachable"] == t["grid_points_reachable"] > 0
         assert len(t["slices"]) == 7 and all(sl["reachable_points"] > 0 for sl in t["slices"])
+        lo, hi = np.array(t["reachable_min"]), np.array(t["reachable_max"])
+        assert np.all(np.array(t["extent_min"]) < lo) and np.all(hi < np.array(t["extent_max"]))
+        home = t["indicators_at_home"]  # the level home: a coupling singularity only
+        assert home["coupling"] < 1e-9 and home["type_1"] > 0.3 and home["type_2"] > 0.1
     assert swept["paper"].report["singularity"]["actuator_space"][
         "assembled_fraction_of_slices"] == 1.0
     assert swept["long-links"].report["singularity"]["actuator_space"][

@@ -438,13 +438,14 @@ def _summary(rep: dict, target: Path, paths: list[Path]) -> None:
         flag = "" if sub["reliable"] else "  NOT RELIABLE (see notes in report.json)"
         typer.echo(f"  sub-workspace {name}: {sub['volume_m3']:.4g} +- "
                    f"{sub['volume']['error_m3']:.2g} m^3 ({sub['frame']}){flag}")
-    for key, sym in rep["symmetry"].items():
-        if isinstance(sym, dict) and "mesh_iou" in sym:
+    for key in ("dense", "paper"):
+        if key in rep["symmetry"]:
+            sym = rep["symmetry"][key]
             ious = [*sym["mesh_iou"].values(), *sym["voxel_iou"].values()]
             typer.echo(f"  symmetry ({key}): IoU with 120/240-deg turns and x mirror "
-                       f"{min(ious):.4f} .. {max(ious):.4f} (expected 1; the gap is the "
-                       f"method's error), centroid {sym['centroid_offset_from_z_axis_m']:.1e} m "
-                       f"off the z axis")
+                       f"{min(ious):.4f} .. {max(ious):.4f} (1 for the true workspace of this "
+                       f"symmetric design), centroid {sym['centroid_offset_from_z_axis_m']:.1e} "
+                       f"m off the z axis")
     task = rep["singularity"]["task_space"]
     if task["degenerate"]:
         typer.echo(f"  singularity maps: none at this orientation: {task['degenerate']}")

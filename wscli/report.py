@@ -50,13 +50,17 @@ def reading(rep: dict) -> list[str]:
             f"fold the 3-RRS would have to change assembly mode, so that part of the box is "
             f"lost, and the fold's images bound part of the workspace (see the actuator map: "
             f"1/kappa falls to 0 along the grey edge).")
-    else:
+    elif af["inner"] >= 1.0:
         out.append("**The whole actuator box assembles on the home branch**, so the workspace "
                    "is bounded by actuator limits, not by a fold.")
+    if af["inner"] < 1.0:
+        out.append(f"**Part of the r box does not assemble on the home branch** (only "
+                   f"{_pct(af['inner'])} does): the inner mechanism's fold bounds part of the "
+                   f"workspace too.")
     if dense and dense.get("extremes"):
         parts = []
         for name, e in dense["extremes"].items():
-            axis = {"highest": 2, "lowest": 2, "+x": 0, "-x": 0, "+y": 1, "-y": 1}[name]
+            axis = max(range(3), key=lambda k: abs(e["direction"][k]))
             parts.append(f"{name} ({'xyz'[axis]} = {e['point'][axis]:+.3f} m): theta at "
                          f"{'/'.join(e['theta_at'])}, r at {'/'.join(e['r_at'])}")
         out.append("**What the extreme points are reached with** (legs 1/2/3): "
@@ -110,20 +114,29 @@ def reading(rep: dict) -> list[str]:
     if task.get("degenerate"):
         out.append(f"**No constant-orientation map:** {task['degenerate']}.")
     elif task:
-        lo, hi = task["extent_min"], task["extent_max"]
+        lo, hi = task["reachable_min"], task["reachable_max"]
         span = [h - lo_ for lo_, h in zip(lo, hi, strict=True)]
-        out.append(
-            f"**At a fixed chair orientation the machine hardly translates sideways.** At XYX "
-            f"{_vec(task['orientation_euler_xyx_deg'], 'g')} deg the reachable region spans "
-            f"about {span[0]:.3f} x {span[1]:.3f} x {span[2]:.3f} m (padded extent; volume "
-            f"about {task['volume_m3']:.2g} m^3"
-            + (f", against {rep['volume_m3']:.3g} m^3 for the position at any orientation"
-               if rep.get("volume_m3") else "")
-            + "): horizontal motion comes with tilt. The conditioning is low throughout "
-            f"(global index {task['global_conditioning_index']:.3g}, minimum "
-            f"{task['conditioning_min']:.3g}): moving sideways at a fixed orientation takes "
-            f"large actuator motions, and the level chair itself is a coupling singularity "
-            f"of this design (1/kappa = 0 there).")
+        euler = _vec(task["orientation_euler_xyx_deg"], "g")
+        size = (f"At XYX {euler} deg the reachable grid points span {span[0]:.3f} x "
+                f"{span[1]:.3f} x {span[2]:.3f} m (volume about {task['volume_m3']:.2g} m^3")
+        if rep.get("bbox_min") and rep.get("volume_m3"):
+            wide = max(b - a for a, b in zip(rep["bbox_min"][:2], rep["bbox_max"][:2],
+                                             strict=True))
+            size += f", against {rep['volume_m3']:.3g} m^3 at any orientation)"
+            if max(span[:2]) < 0.1 * wide:
+                size = ("**At a fixed chair orientation the machine hardly translates "
+                        "sideways.** " + size + ": sideways motion comes with tilt")
+        else:
+            size += ")"
+        out.append(size + ".")
+        gci, home = task["global_conditioning_index"], task["indicators_at_home"]
+        cond = (f"Local conditioning 1/kappa there: mean (global index) {gci:.3g}, minimum "
+                f"{task['conditioning_min']:.3g}, maximum {task['conditioning_max']:.3g}")
+        if home["coupling"] < 1e-9:
+            cond += (f"; at the level home the coupling indicator is {home['coupling']:.1g}: "
+                     f"the level chair is a coupling singularity of this design, and 1/kappa "
+                     f"is {home['conditioning']:.1g} there")
+        out.append(cond + ".")
     act = rep.get("singularity", {}).get("actuator_space", {})
     if act and act.get("fold_closeness_min") is not None:
         out.append(f"In the mapped theta slices, 1/kappa of the 3-RRS constraint Jacobian "
@@ -217,7 +230,9 @@ def markdown(rep: dict, pictures: list[str]) -> str:
                   f"{_vec(t['conditioning_min_at'])} m |",
                   f"| constant-orientation volume (grid {t['grid_per_axis']}^3) | "
                   f"{_num(t['volume_m3'], '.3g')} m^3 |",
-                  f"| extent (padded) | {_vec(t['extent_min'])} .. {_vec(t['extent_max'])} m |"]
+                  f"| reachable grid points span | {_vec(t['reachable_min'])} .. "
+                  f"{_vec(t['reachable_max'])} m |",
+                  f"| map extent (padded) | {_vec(t['extent_min'])} .. {_vec(t['extent_max'])} m |"]
             for k, v in t["indicator_min"].items():
                 L.append(f"| minimum of {INDICATOR_TITLES[k]} | {_num(v)} |")
             L.append("")

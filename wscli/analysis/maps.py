@@ -238,6 +238,8 @@ def task_maps(sim: Simulator, euler_xyx_deg, length: float, resolution: int, hei
         "orientation_euler_xyx_deg": list(out.euler_xyx_deg),
         "characteristic_length_m": out.length_m,
         "extent_min": [float(x) for x in lo], "extent_max": [float(x) for x in hi],
+        "reachable_min": [float(x) for x in grid[reach].min(axis=0)],
+        "reachable_max": [float(x) for x in grid[reach].max(axis=0)],
         "grid_per_axis": volume_resolution,
         "grid_points_reachable": int(reach.sum()),
         "volume_m3": float(reach.sum() * cell),
@@ -250,6 +252,8 @@ def task_maps(sim: Simulator, euler_xyx_deg, length: float, resolution: int, hei
         "conditioning_min_at": [float(x) for x in grid[reach][imin]],
         "conditioning_max": float(cond.max()),
         "indicator_min": {k: float(np.min(values[k][reach])) for k in INDICATORS},
+        "indicators_at_home": {k: float(v[0]) for k, v in
+                               indicators(sim, sim.machine.home[None], sim.home, length).items()},
     }
     # Horizontal slices at interior heights of the set's own extent; vertical ones through
     # its centre (x = 0 and y = 0 for an orientation that keeps the set on the z axis).

@@ -23,6 +23,7 @@ from wscli.analysis import symmetry as SY
 from wscli.config import Design
 from wscli.errors import WscliError
 from wscli.geometry import Machine
+from wscli.kinematics.ik import REACHABLE
 from wscli.kinematics.simulator import Simulator
 from wscli.report import REPORT_MD, markdown
 from wscli.results import npz_bytes
@@ -287,7 +288,8 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
         report["singularity"] = {
             "task_space": {"degenerate": task.degenerate, **task.summary,
                            "slices": [{"plane": sl.plane, "at_m": sl.at,
-                                       "reachable_points": int((sl.status == 3).sum()),
+                                       "reachable_points": int(
+                                           (sl.status == REACHABLE).sum()),
                                        "points": int(sl.status.size)} for sl in task.slices]},
             "actuator_space": MP.actuator_summary(act),
             "indicators": dict(MP.INDICATOR_TITLES),
@@ -330,14 +332,13 @@ def symmetry_report(result: Result, meshes: dict, grid: V.Grid, seed: int, tell)
                 "(union by |A| + |B| - |A n B|); voxel IoU by moving random points of the "
                 "solid and looking them up in the unmoved grid.",
     }
-    solids = {"workspace": (result.dense.solid if result.dense is not None else None, "dense"),
-              "paper_envelope": (result.envelope.solid if result.envelope is not None
-                                 else None, "paper")}
-    for name, mesh in meshes.items():
-        tell(name.replace("_", " "))
-        solid, key = solids[name]
-        out[key] = SY.symmetry(mesh, solid, grid, name.replace("_", " "), seed)
-        out[key]["voxel_m"] = grid.h
+    for key, name, part in (("dense", "workspace", result.dense),
+                            ("paper", "paper_envelope", result.envelope)):
+        if part is not None:
+            what = name.replace("_", " ")
+            tell(what)
+            out[key] = SY.symmetry(meshes[name], part.solid, grid, what, seed)
+            out[key]["voxel_m"] = grid.h
     return out
 
 
@@ -488,6 +489,7 @@ def extremes(dn: D.Dense, m: Machine) -> dict:
         theta, r = dn.outer.q[a], dn.inner.q[b]
         point = dn.outer.o[a] + dn.outer.R[a] @ dn.inner.o[b]
         out[name] = {
+            "direction": _vec(u),
             "point": _vec(point),
             "theta_deg": _vec(np.rad2deg(theta)),
             "r": _vec(r),
