@@ -298,7 +298,8 @@ def actuator_map(maps: dict, report: dict, dpi: int = DPI) -> bytes:
             if not maps["act_assembled"][j].all():
                 ax.contour(t, t, maps["act_assembled"][j].astype(float), levels=[0.5],
                            colors="k", linewidths=0.8)
-            ax.plot(home[0], home[1], "w+", ms=8, mew=1.5)
+            if j == int(np.argmin(np.abs(t3 - home[2]))):  # the slice nearest home
+                ax.plot(home[0], home[1], "w+", ms=8, mew=1.5)
             ax.set_xlabel("theta_1 [deg]")
             ax.set_ylabel("theta_2 [deg]")
             ax.set_title(f"theta_3 = {t3[j]:.1f} deg", fontsize=9)
@@ -308,8 +309,8 @@ def actuator_map(maps: dict, report: dict, dpi: int = DPI) -> bytes:
             label, fontsize=8)
     share = float(np.mean(maps["act_assembled"]))
     fig.suptitle(f"{report['name']}: outer actuator box; grey = does not assemble on the home "
-                 f"branch ({100 * (1 - share):.1f} % of these slices), + = home theta_1, "
-                 f"theta_2", fontsize=10)
+                 f"branch ({100 * (1 - share):.1f} % of these slices); + = home, on the "
+                 f"slice nearest its theta_3 = {home[2]:g} deg", fontsize=10)
     return _png(fig, dpi)
 
 
