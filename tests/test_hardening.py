@@ -408,3 +408,15 @@ def test_a_failure_after_a_swallowed_interrupt_is_the_interrupt():
         command()
     assert exit_.value.exit_code == 130
     assert sig.getsignal(sig.SIGINT) is before  # the previous handler is back
+
+
+def test_ctrl_c_while_starting_is_an_interrupt_not_a_traceback():
+    """Loading the libraries takes a second or so before the command's guard exists; a Ctrl-C
+    then still ends as 'error: interrupted', exit 130."""
+    proc = subprocess.Popen([sys.executable, "-m", "wscli", "check"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and err.startswith("error: interrupted")
