@@ -2,7 +2,7 @@
 
 Prints one JSON line. Run: python benchmarks/fk_throughput.py [CONFIG] [--samples N]
 
-Our figures use the compiled kernel (wscli/kinematics/compiled.py) that FK takes for
+Our figures use the compiled kernel (wscli/kinematics/batch.py) that FK takes for
 batches of MIN_BATCH samples or more; WSCLI_KERNEL=numpy measures the NumPy path instead.
 The baseline solves each pose alone with scipy.optimize.fsolve on the same triangle
 equations, started from the home solution (no branch tracking at all: it is the cheap

@@ -13,7 +13,7 @@ import os
 import signal
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import numpy as np
 import typer
@@ -21,12 +21,13 @@ import typer
 from wscli import __version__
 from wscli.config import load_design
 from wscli.errors import EXIT_INTERRUPTED, EXIT_NO_RESULT, ConfigError, UsageError, WscliError
-from wscli.geometry import Machine
-from wscli.kinematics.branch import HomeNotAssembled
-from wscli.kinematics.ik import IKContinuum, IKUnsupported, solve_ik
-from wscli.kinematics.simulator import Simulator
+from wscli.report import vector
 from wscli.rotations import euler_xyx_from_matrix, matrix_from_euler_xyx
 from wscli.tolerances import TOL
+
+if TYPE_CHECKING:  # the kinematics (and numba) load only in the commands that need them
+    from wscli.geometry import Machine
+    from wscli.kinematics.simulator import Simulator
 
 app = typer.Typer(
     add_completion=False,
@@ -144,6 +145,10 @@ def _source(config: Path | None) -> str:
 
 
 def _simulator(config: Path | None) -> Simulator:
+    from wscli.geometry import Machine
+    from wscli.kinematics.branch import HomeNotAssembled
+    from wscli.kinematics.simulator import Simulator
+
     design = load_design(config)
     try:
         return Simulator(Machine.from_design(design))
@@ -172,11 +177,6 @@ def _within(values: np.ndarray, lo: float, hi: float, option: str, scale: float 
                              f"limits [{lo * scale:g}, {hi * scale:g}]")
 
 
-def _fmt(v) -> str:
-    # Rounding first, then + 0.0, prints a rounding-level -1e-17 as +0.000000, not -0.000000.
-    return "(" + ", ".join(f"{x:+.6f}" for x in np.round(np.ravel(v), 6) + 0.0) + ")"
-
-
 def _emit_json(obj: dict) -> None:
     sys.stdout.write(json.dumps(obj) + "\n")
 
@@ -198,17 +198,18 @@ def check(config: ConfigArg = None) -> None:
                f"{m.mounting} the outer platform")
     typer.echo(f"  limits theta [{deg(m.theta_limits[0]):g}, {deg(m.theta_limits[1]):g}] deg,"
                f" r [{m.r_limits[0]:g}, {m.r_limits[1]:g}] m")
-    typer.echo(f"  home actuators theta = {_fmt(deg(m.home_theta))} deg, r = {_fmt(m.home_r)} m")
+    typer.echo(f"  home actuators theta = {vector(deg(m.home_theta))} deg, "
+               f"r = {vector(m.home_r)} m")
     typer.echo("home pose (XYX Euler angles in degrees):")
-    typer.echo(f"  outer platform o1 = {_fmt(home.outer.o[0])} m   "
-               f"angles {_fmt(deg(euler_xyx_from_matrix(home.outer.R[0])))}")
-    typer.echo(f"  inner platform in {{n20}} = {_fmt(home.inner.o[0])} m   "
-               f"angles {_fmt(deg(euler_xyx_from_matrix(home.inner.R[0])))}")
-    typer.echo(f"  terminal o2 = {_fmt(home.o2[0])} m   "
-               f"angles {_fmt(deg(euler_xyx_from_matrix(home.R[0])))}")
-    typer.echo(f"  share of actuator grid on the home branch: outer "
-               f"{sim.outer_atlas.assembled_fraction:.1%}, inner "
-               f"{sim.inner_atlas.assembled_fraction:.1%}")
+    typer.echo(f"  outer platform o1 = {vector(home.outer.o[0])} m   "
+               f"angles {vector(deg(euler_xyx_from_matrix(home.outer.R[0])))}")
+    typer.echo(f"  inner platform in {{n20}} = {vector(home.inner.o[0])} m   "
+               f"angles {vector(deg(euler_xyx_from_matrix(home.inner.R[0])))}")
+    typer.echo(f"  terminal o2 = {vector(home.o2[0])} m   "
+               f"angles {vector(deg(euler_xyx_from_matrix(home.R[0])))}")
+    typer.echo(f"  share of the branch atlas's nodes on the home branch: outer "
+               f"{sim.outer_atlas.node_fraction:.1%}, inner "
+               f"{sim.inner_atlas.node_fraction:.1%}")
 
 
 @app.command()
@@ -248,10 +249,10 @@ def fk(
             out["reason"] = reason
         _emit_json(out)
     elif ok:
-        typer.echo(f"terminal o2 = {_fmt(res.o2[0])} m")
-        typer.echo(f"terminal XYX angles = {_fmt(np.rad2deg(euler_xyx_from_matrix(res.R[0])))}"
+        typer.echo(f"terminal o2 = {vector(res.o2[0])} m")
+        typer.echo(f"terminal XYX angles = {vector(np.rad2deg(euler_xyx_from_matrix(res.R[0])))}"
                    " deg")
-        typer.echo(f"outer platform o1 = {_fmt(res.outer.o[0])} m")
+        typer.echo(f"outer platform o1 = {vector(res.outer.o[0])} m")
         typer.echo(f"largest joint-constraint residual: "
                    f"{max(res.outer.residual[0], res.inner.residual[0]):.1e} m")
     else:
@@ -274,6 +275,8 @@ def ik(
     Exit code 1 when no solution is on the home branch within the actuator limits.
     Example: wscli ik --position -0.19,0.16,0.45 --euler-xyx-deg 5.8,10.2,2.6
     """
+    from wscli.kinematics.ik import IKContinuum, IKUnsupported, solve_ik
+
     o2 = _numbers(position, "--position")
     R = matrix_from_euler_xyx(np.deg2rad(_numbers(euler_xyx_deg, "--euler-xyx-deg")))
     sim = _simulator(config)
@@ -307,8 +310,8 @@ def ik(
         for k, s in enumerate(sols):
             flags = ", ".join(f for f, on in (("home branch", s.home_branch),
                                               ("within limits", s.within_limits)) if on)
-            typer.echo(f"solution {k + 1}: theta = {_fmt(np.rad2deg(s.theta))} deg, "
-                       f"r = {_fmt(s.r)} m" + (f"  [{flags}]" if flags else ""))
+            typer.echo(f"solution {k + 1}: theta = {vector(np.rad2deg(s.theta))} deg, "
+                       f"r = {vector(s.r)} m" + (f"  [{flags}]" if flags else ""))
     if reason:
         raise typer.Exit(EXIT_NO_RESULT)
 
@@ -345,8 +348,11 @@ def sweep(
     Example: wscli sweep configs/long-links.yaml --voxel 0.015 --out outputs/ll
     """
     from wscli import results
-    from wscli.sweep.run import METHODS, VoxelTooSmall, stage_names
-    from wscli.sweep.run import sweep as run_sweep
+    from wscli.kinematics.branch import HomeNotAssembled
+    from wscli.pipeline import METHODS, Settings, stage_names
+    from wscli.pipeline import sweep as run_sweep
+    from wscli.report import summary
+    from wscli.sweep.reachable import VoxelTooSmall
 
     if method not in METHODS:
         raise UsageError(f"--method: expected one of {', '.join(METHODS)}, got {method!r}")
@@ -355,7 +361,7 @@ def sweep(
     design = load_design(config)
     target = out if out is not None else Path("outputs") / design.name
     results.check_target(target)
-    with _progress(quiet, stage_names(method)) as tell:
+    with _progress(quiet, stage_names(Settings(design, method, voxel))) as tell:
         source = _source(config)
         try:
             res = run_sweep(design, method, voxel, tell)
@@ -369,7 +375,8 @@ def sweep(
         if _Sigint.seen:  # a library swallowed the Ctrl-C: still an interrupted run
             raise KeyboardInterrupt
         paths = results.write_folder(target, res.files, res.report)
-    _summary(res.report, target, paths)
+    for line in summary(res.report, target, paths):
+        typer.echo(line)
 
 
 @contextlib.contextmanager
@@ -403,62 +410,6 @@ def _progress(quiet: bool, stages: list[str]):
         bar.update(task, completed=len(stages))
 
 
-def _summary(rep: dict, target: Path, paths: list[Path]) -> None:
-    """The terminal summary of a sweep report."""
-    typer.echo(f"design {rep['name']}: results in {target}/")
-    af = rep["assembled_fraction"]
-    typer.echo(f"  actuator box on the home branch: outer {af['outer']:.1%}, "
-               f"inner {af['inner']:.1%}")
-    if rep["volume_m3"] is not None:
-        d, mesh = rep["dense"], rep["mesh"]
-        v = d["volume"]
-        typer.echo(f"  dense workspace volume: {rep['volume_m3']:.4f} +- "
-                   f"{rep['volume_error_m3']:.4f} m^3 ({v['relative_error']:.2%}; voxel part "
-                   f"{v['voxel_error_m3']:.4f}, sampling part {v['sampling_error_m3']:.4f})")
-        typer.echo(f"  dense mesh at voxel {d['voxel_m']:g} m: {mesh['faces']} faces, "
-                   f"watertight {mesh['watertight']}, area {mesh['area_m2']:.3f} m^2, encloses "
-                   f"{mesh['volume_m3']:.4f} m^3 (the voxel solid, before removing its "
-                   f"boundary-layer bias)")
-        typer.echo(f"  bounding box {_fmt(rep['bbox_min'])} .. {_fmt(rep['bbox_max'])} m, "
-                   f"centroid {_fmt(rep['centroid'])} m")
-        ic = d["interior_check"]
-        typer.echo(f"  interior check: {ic['outside_shell']} of {ic['assembled']} random "
-                   f"assembled samples outside the boundary-sampled solid")
-    if rep["paper"] is not None:
-        p = rep["paper"]
-        typer.echo(f"  paper procedure: {p['points']} points on {p['two_faces']} two-faces, "
-                   f"{p['not_assembled']} not assembled; envelope {p['volume_m3']:.4f} +- "
-                   f"{p['volume_error_m3']:.4f} m^3, surfaces close: {p['surfaces_close']}")
-    if rep["paper_missed_fraction"] is not None:
-        c = rep["paper"]["comparison"]["distance_dense_boundary_to_paper_surfaces_m"]
-        typer.echo(f"  paper method misses {rep['paper_missed_fraction']:.2%} of the dense "
-                   f"volume; dense boundary to paper surfaces: median {c['median']:.3f} m, "
-                   f"90% {c['p90']:.3f} m, max {c['max']:.3f} m")
-    for name, sub in rep["sub_workspaces"].items():
-        flag = "" if sub["reliable"] else "  NOT RELIABLE (see notes in report.json)"
-        typer.echo(f"  sub-workspace {name}: {sub['volume_m3']:.4g} +- "
-                   f"{sub['volume']['error_m3']:.2g} m^3 ({sub['frame']}){flag}")
-    for key in ("dense", "paper"):
-        if key in rep["symmetry"]:
-            sym = rep["symmetry"][key]
-            ious = [*sym["mesh_iou"].values(), *sym["voxel_iou"].values()]
-            typer.echo(f"  symmetry ({key}): IoU with 120/240-deg turns and x mirror "
-                       f"{min(ious):.4f} .. {max(ious):.4f} (1 for the true workspace of this "
-                       f"symmetric design), centroid {sym['centroid_offset_from_z_axis_m']:.1e} "
-                       f"m off the z axis")
-    task = rep["singularity"]["task_space"]
-    if task["degenerate"]:
-        typer.echo(f"  singularity maps: none at this orientation: {task['degenerate']}")
-    else:
-        euler = ", ".join(f"{x:g}" for x in task["orientation_euler_xyx_deg"])
-        typer.echo(f"  constant orientation XYX ({euler}) deg: "
-                   f"volume about {task['volume_m3']:.2g} m^3, global conditioning index "
-                   f"{task['global_conditioning_index']:.3g}, minimum 1/kappa "
-                   f"{task['conditioning_min']:.3g}")
-    typer.echo("  time: " + ", ".join(f"{k} {v:.1f} s" for k, v in rep["timings_s"].items()))
-    typer.echo("  files: " + ", ".join(p.name for p in paths))
-
-
 @app.command()
 @_guarded
 def export(
@@ -474,34 +425,26 @@ def export(
 
     Example: wscli export outputs/paper/workspace.stl --format glb
     """
-    from wscli import mesh as M
+    from wscli import mesh as meshing
     from wscli.results import atomic_write
 
-    if fmt not in M.FORMATS:
-        raise UsageError(f"--format: expected one of {', '.join(M.FORMATS)}, got {fmt!r}")
+    if fmt not in meshing.FORMATS:
+        raise UsageError(f"--format: expected one of {', '.join(meshing.FORMATS)}, got {fmt!r}")
     if ascii_ and fmt not in ("stl", "ply"):
         raise UsageError(f"--ascii: only for stl and ply, not {fmt}")
     if not mesh_file.is_file():
         raise UsageError(f"{mesh_file}: no such file")
-    mesh = M.load(mesh_file)
-    M.check(mesh, str(mesh_file))
+    mesh = meshing.load(mesh_file)
+    meshing.check(mesh, str(mesh_file))
     suffix = "." + fmt
     target = out if out is not None else mesh_file.with_suffix(suffix)
     if target.resolve() == mesh_file.resolve():
         target = mesh_file.with_name(mesh_file.stem + (".ascii" if ascii_ else ".copy") + suffix)
-    atomic_write(target, M.encode(mesh, fmt, ascii_))
-    back = M.load(target)
-    M.check(back, str(target))
+    atomic_write(target, meshing.encode(mesh, fmt, ascii_))
+    back = meshing.load(target)
+    meshing.check(back, str(target))
     typer.echo(f"{target}: {len(back.faces)} faces, volume {back.volume:.6f} m^3 "
                f"(source {mesh.volume:.6f} m^3), watertight {back.is_watertight}")
-
-
-def _run_dir(run_dir: Path) -> Path:
-    from wscli.results import REPORT
-
-    if not (run_dir / REPORT).is_file():
-        raise UsageError(f"{run_dir}: not a wscli result folder (no {REPORT}); run wscli sweep")
-    return run_dir
 
 
 @app.command()
@@ -517,18 +460,19 @@ def render(
 
     Example: wscli render outputs/paper --views iso,front --dpi 200
     """
-    from wscli import render as R
-    from wscli.results import atomic_write
+    from wscli import render as drawing
+    from wscli import results
 
     chosen = [v.strip() for v in views.split(",") if v.strip()]
-    bad = [v for v in chosen if v not in R.VIEWS]
+    bad = [v for v in chosen if v not in drawing.VIEWS]
     if not chosen or bad:
-        raise UsageError(f"--views: expected some of {', '.join(R.VIEWS)}, got {views!r}")
+        raise UsageError(f"--views: expected some of {', '.join(drawing.VIEWS)}, got {views!r}")
     if not 30 <= dpi <= 600:
         raise UsageError(f"--dpi: expected 30 to 600, got {dpi}")
-    pictures = R.render_folder(_run_dir(run_dir), chosen, dpi)
+    results.read_report(run_dir)  # refuses a folder that is not a result, before any drawing
+    pictures = drawing.render_folder(run_dir, chosen, dpi)
     for name, data in pictures.items():
-        atomic_write(run_dir / name, data)
+        results.atomic_write(run_dir / name, data)
     typer.echo(f"{run_dir}/: {len(pictures)} pictures: {', '.join(pictures)}")
 
 
@@ -542,19 +486,13 @@ def report(
 
     Example: wscli report outputs/paper
     """
-    import json
+    from wscli import results
+    from wscli.report import markdown
 
-    from wscli.report import REPORT_MD, markdown
-    from wscli.results import REPORT, atomic_write
-
-    try:
-        rep = json.loads((_run_dir(run_dir) / REPORT).read_text())
-    except json.JSONDecodeError as exc:
-        raise UsageError(f"{run_dir / REPORT}: not valid JSON ({exc.msg}, line "
-                         f"{exc.lineno})") from None
+    rep = results.read_report(run_dir)
     pictures = sorted(p.name for p in run_dir.glob("*.png"))
-    atomic_write(run_dir / REPORT_MD, markdown(rep, pictures).encode())
-    typer.echo(f"{run_dir / REPORT_MD}: {len(pictures)} pictures linked")
+    results.atomic_write(run_dir / results.REPORT_MD, markdown(rep, pictures).encode())
+    typer.echo(f"{run_dir / results.REPORT_MD}: {len(pictures)} pictures linked")
 
 
 def main() -> None:

@@ -90,7 +90,7 @@ class Sweep(_Section):
     theta_step_deg: Annotated[Finite, Field(gt=0.0)] = 5.0  # paper procedure
     r_step: Annotated[Finite, Field(gt=0.0)] = 0.05  # paper procedure [m]
     voxel: Annotated[Finite, Field(gt=0.0)] = 0.02  # dense voxel edge h [m]
-    # Boundary sampling of the dense method, in voxels (see wscli.sweep.dense.Density).
+    # Boundary sampling of the dense method, in voxels (see wscli.sweep.reachable.Density).
     point_spacing_voxels: Annotated[Finite, Field(gt=0.0, le=4.0)] = 1.0
     pose_spacing_voxels: Annotated[Finite, Field(gt=0.0, le=8.0)] = 2.0
     interior_samples: Annotated[int, Field(ge=0)] = 100_000  # random 6-D check of the shell

@@ -13,7 +13,7 @@ import trimesh
 from skimage import measure
 
 from wscli.errors import WscliError
-from wscli.sweep.voxels import Grid
+from wscli.grid import Grid
 
 FORMATS = ("stl", "ply", "obj", "glb")
 
@@ -65,6 +65,20 @@ def describe(mesh: trimesh.Trimesh) -> dict:
         "bbox_max": [float(v) for v in mesh.bounds[1]],
         "centroid": [float(v) for v in mesh.center_mass],
     }
+
+
+def describe_solid(mesh: trimesh.Trimesh, solid: np.ndarray, grid: Grid) -> dict:
+    """:func:`describe` of the mesh of a voxel solid, with the voxel volume it should match."""
+    d = describe(mesh)
+    voxel = float(solid.sum()) * grid.h**3
+    d["voxel_volume_m3"] = voxel
+    d["voxel_m"] = grid.h
+    # Marching cubes at level 0.5 cuts the corners of the voxel staircase: the mesh volume is a
+    # little below the voxel count, by at most about 0.25 x area x h.
+    d["mesh_minus_voxel_m3"] = d["volume_m3"] - voxel
+    d["agreement_bound_m3"] = 0.25 * d["area_m2"] * grid.h
+    d["agrees_with_voxels"] = bool(abs(d["volume_m3"] - voxel) <= d["agreement_bound_m3"])
+    return d
 
 
 def encode(mesh: trimesh.Trimesh, fmt: str, ascii: bool = False) -> bytes:

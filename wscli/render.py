@@ -1,14 +1,14 @@
 """Pictures of a result folder, off-screen (matplotlib Agg; never needs a display).
 
 Every figure is drawn from what the result folder keeps (meshes, ``grids.npz``, ``maps.npz``,
-``report.json``), so ``wscli render`` redraws them without any kinematics. Meshes are
-decimated for drawing only (vertex clustering), never for measuring.
+``report.json``, read through :mod:`wscli.results`), so ``wscli render`` redraws them without
+any kinematics. Meshes are decimated for drawing only (vertex clustering), never for
+measuring.
 """
 
 from __future__ import annotations
 
 import io
-import json
 import textwrap
 from pathlib import Path
 
@@ -24,10 +24,7 @@ from matplotlib.patches import Patch  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
-from wscli import mesh as M  # noqa: E402
-from wscli.analysis.maps import INDICATOR_TITLES, INDICATORS  # noqa: E402
-from wscli.kinematics.ik import STATUS_NAMES  # noqa: E402
-from wscli.results import REPORT  # noqa: E402
+from wscli import results  # noqa: E402
 
 VIEWS = ("iso", "top", "front", "side")
 DPI = 110
@@ -253,10 +250,11 @@ def singularity_map(maps: dict, indicator: str, report: dict, dpi: int = DPI) ->
     cbar = fig.colorbar(mesh, cax=fig.add_axes((0.89, 0.16, 0.015, 0.7)))
     cbar.set_label(f"{indicator} (0 = singular)")
     euler = ", ".join(f"{x:g}" for x in maps["euler_xyx_deg"])
-    fig.suptitle(f"{report['name']}: {INDICATOR_TITLES[indicator]}\nterminal orientation "
+    title = report["singularity"]["indicators"][indicator]
+    fig.suptitle(f"{report['name']}: {title}\nterminal orientation "
                  f"XYX ({euler}) deg, L = {float(maps['length_m']):.3f} m; "
                  f"axes not to the same scale", fontsize=10)
-    greys = zip(_STATUS_GREYS, STATUS_NAMES[:3], strict=True)
+    greys = zip(_STATUS_GREYS, [str(name) for name in maps["status_names"][:3]], strict=True)
     fig.legend(handles=[Patch(color=c, label=s) for c, s in greys], loc="lower center",
                fontsize=8, ncol=3)
     return _png(fig, dpi)
@@ -363,21 +361,6 @@ def mechanism(maps: dict, grids: dict, report: dict, dpi: int = DPI) -> bytes:
 
 # -- a whole folder -----------------------------------------------------------------------
 
-GRIDS = "grids.npz"
-MAPS = "maps.npz"
-
-
-def load_npz(path: Path) -> dict:
-    """An npz file as a dict; packed boolean solids ('<name>_bits', '<name>_shape') unpacked."""
-    with np.load(path, allow_pickle=False) as z:
-        data = {k: z[k] for k in z.files}
-    for key in [k for k in data if k.endswith("_bits")]:
-        name = key[: -len("_bits")]
-        shape = tuple(int(s) for s in data.pop(f"{name}_shape"))
-        data[name] = np.unpackbits(data.pop(key), count=int(np.prod(shape))).reshape(shape)
-        data[name] = data[name].astype(bool)
-    return data
-
 
 def pictures(report: dict, meshes: dict, grids: dict, maps: dict, views=VIEWS,
              dpi: int = DPI) -> dict[str, bytes]:
@@ -388,36 +371,27 @@ def pictures(report: dict, meshes: dict, grids: dict, maps: dict, views=VIEWS,
         v = report["volume_m3"]
         title = (f"{report['name']}: dense workspace of o2, volume {v:.4f} +- "
                  f"{report['volume_error_m3']:.4f} m^3" if dense else report["name"])
-        out["workspace_views.png"] = workspace_views(meshes["workspace"], title, views, dpi)
+        out[results.WORKSPACE_VIEWS] = workspace_views(meshes["workspace"], title, views, dpi)
     if "paper_envelope" in meshes and report.get("paper"):
         p = report["paper"]
-        out["paper_envelope_views.png"] = workspace_views(
+        out[results.PAPER_ENVELOPE_VIEWS] = workspace_views(
             meshes["paper_envelope"], f"{report['name']}: paper-method envelope, volume "
             f"{p['volume_m3']:.4f} +- {p['volume_error_m3']:.4f} m^3", views, dpi)
     if grids:
-        out["sections.png"] = sections(grids, report, dpi)
+        out[results.SECTIONS] = sections(grids, report, dpi)
     if maps:
         if "degenerate" in maps:
-            out["singularity_maps.png"] = degenerate_map(str(maps["degenerate"]), report, dpi)
+            out[results.DEGENERATE_MAP] = degenerate_map(str(maps["degenerate"]), report, dpi)
         else:
-            for ind in INDICATORS:
-                out[f"singularity_{ind}.png"] = singularity_map(maps, ind, report, dpi)
-        out["actuator_map.png"] = actuator_map(maps, report, dpi)
-        out["mechanism_home.png"] = mechanism(maps, grids, report, dpi)
+            for ind in maps["indicators"]:
+                out[results.singularity_map(str(ind))] = singularity_map(maps, str(ind), report,
+                                                                         dpi)
+        out[results.ACTUATOR_MAP] = actuator_map(maps, report, dpi)
+        out[results.MECHANISM_HOME] = mechanism(maps, grids, report, dpi)
     return out
 
 
 def render_folder(run: Path, views=VIEWS, dpi: int = DPI) -> dict[str, bytes]:
     """The pictures of a result folder, from its files alone."""
-    run = Path(run)
-    report = json.loads((run / REPORT).read_text())
-    meshes = {name: M.load(run / f"{name}.stl") for name in ("workspace", "paper_envelope")
-              if (run / f"{name}.stl").is_file()}
-    grids = load_npz(run / GRIDS) if (run / GRIDS).is_file() else {}
-    maps = load_npz(run / MAPS) if (run / MAPS).is_file() else {}
-    return pictures(report, meshes, grids, maps, views, dpi)
-
-
-def load_npz_bytes(data: bytes) -> dict:
-    """:func:`load_npz` of in-memory bytes."""
-    return load_npz(io.BytesIO(data))
+    folder = results.read_folder(run)
+    return pictures(folder.report, folder.meshes, folder.grids, folder.maps, views, dpi)

@@ -1,26 +1,31 @@
-"""``report.md``: a result folder's report.json and pictures as one page a designer reads.
+"""Every word wscli says about a result: the notes stored in report.json, the reading and the
+whole ``report.md`` page, and the summary printed in the terminal.
 
-Everything here is formatted from report.json; nothing is computed that the sweep did not
-measure, so every number on the page can be traced to a key of report.json.
+Everything here is formatted from the report (plain data, as report.json holds it); nothing is
+computed that the sweep did not measure, so every number on the page can be traced to a key
+of report.json. This module loads no kinematics and no numba.
 """
 
 from __future__ import annotations
 
-from wscli.analysis.maps import INDICATOR_TITLES
+from pathlib import Path
 
-REPORT_MD = "report.md"
+import numpy as np
+
+from wscli import results
+
 #: The pictures in the order the page shows them, with a caption each.
 PICTURES = (
-    ("workspace_views.png", "The dense (true) workspace of o2: isometric, top, front, side."),
-    ("paper_envelope_views.png", "The paper-method envelope, drawn the same way."),
-    ("sections.png", "Cross-sections: dense workspace filled, paper-method outline dashed."),
-    ("mechanism_home.png", "The mechanism at its home pose inside the workspace."),
-    ("singularity_conditioning.png", "Local conditioning index at constant orientation."),
-    ("singularity_type_1.png", "Type I (inverse) indicator at constant orientation."),
-    ("singularity_type_2.png", "Type II (direct) indicator at constant orientation."),
-    ("singularity_coupling.png", "Coupling indicator (split of the terminal twist)."),
-    ("singularity_maps.png", "Why there is no constant-orientation map."),
-    ("actuator_map.png", "The outer actuator box: assembly on the home branch and the fold."),
+    (results.WORKSPACE_VIEWS, "The dense (true) workspace of o2: isometric, top, front, side."),
+    (results.PAPER_ENVELOPE_VIEWS, "The paper-method envelope, drawn the same way."),
+    (results.SECTIONS, "Cross-sections: dense workspace filled, paper-method outline dashed."),
+    (results.MECHANISM_HOME, "The mechanism at its home pose inside the workspace."),
+    (results.singularity_map("conditioning"), "Local conditioning index at constant orientation."),
+    (results.singularity_map("type_1"), "Type I (inverse) indicator at constant orientation."),
+    (results.singularity_map("type_2"), "Type II (direct) indicator at constant orientation."),
+    (results.singularity_map("coupling"), "Coupling indicator (split of the terminal twist)."),
+    (results.DEGENERATE_MAP, "Why there is no constant-orientation map."),
+    (results.ACTUATOR_MAP, "The outer actuator box: assembly on the home branch and the fold."),
 )
 
 
@@ -34,6 +39,56 @@ def _num(x, fmt: str = ".4g") -> str:
 
 def _vec(v, fmt: str = "+.3f") -> str:
     return "n/a" if v is None else "(" + ", ".join(format(x, fmt) for x in v) + ")"
+
+
+def notes(report: dict) -> list[str]:
+    """Plain-language remarks a designer needs to read the numbers."""
+    out = []
+    af = report["assembled_fraction"]
+    if af["outer"] < 1.0:
+        out.append(f"Only {100 * af['outer']:.1f} % of the theta box assembles on the home "
+                   f"branch: a fold (type II singularity) cuts it, and the dense workspace "
+                   f"includes the images of that fold.")
+    else:
+        out.append("The whole theta box assembles on the home branch.")
+    if af["inner"] < 1.0:
+        out.append(f"Only {100 * af['inner']:.1f} % of the r box assembles on the home branch.")
+    dense = report.get("dense")
+    if dense:
+        v = dense["volume"]
+        out.append(
+            f"Dense volume {v['value_m3']:.4g} m^3 +- {v['error_m3']:.2g} "
+            f"({100 * v['relative_error']:.2f} %): Richardson extrapolation over voxel sizes "
+            f"{', '.join(f'{x:g}' for x in v['voxel_m'])} m (voxel error "
+            f"{v['voxel_error_m3']:.2g} m^3), corrected for what the boundary sampling may still "
+            f"miss, judged from quarter, half and full density (sampling error "
+            f"{v['sampling_error_m3']:.2g} m^3).")
+        ic = dense["interior_check"]
+        out.append(f"{ic['outside_shell']} of {ic['assembled']} random assembled 6-D samples "
+                   f"fell outside the boundary-sampled solid (0 means no missed boundary was "
+                   f"found). The solid is taken to have no internal cavities.")
+    paper = report.get("paper")
+    if paper:
+        out.append(f"Paper procedure: {paper['points']} points on {paper['two_faces']} "
+                   f"two-faces, {paper['not_assembled']} do not assemble on the home branch "
+                   f"(counted, left out of the surfaces).")
+        if not paper["surfaces_close"]:
+            out.append("The paper's surfaces do not enclose a region at this resolution: its "
+                       "envelope volume is ill-defined; use the distance measure instead.")
+    for name, sub in report.get("sub_workspaces", {}).items():
+        if not sub["reliable"]:
+            ic = sub["interior_check"]
+            why = (f"{ic['outside_shell']} of {ic['assembled']} random samples fell outside "
+                   f"its boundary-sampled solid" if ic["outside_shell"]
+                   else "its error estimate exceeds its volume")
+            if sub["interior_lattice_per_axis"]:
+                why += (f"; its map has interior critical points that the interior lattice of "
+                        f"{sub['interior_lattice_per_axis']} points per axis does not resolve")
+            out.append(f"Sub-workspace {name}: not reliable ({why}).")
+    if report.get("paper_missed_fraction") is not None:
+        out.append(f"{100 * report['paper_missed_fraction']:.2f} % of the dense workspace "
+                   f"volume lies outside the paper-method envelope.")
+    return out
 
 
 def reading(rep: dict) -> list[str]:
@@ -234,7 +289,7 @@ def markdown(rep: dict, pictures: list[str]) -> str:
                   f"{_vec(t['reachable_max'])} m |",
                   f"| map extent (padded) | {_vec(t['extent_min'])} .. {_vec(t['extent_max'])} m |"]
             for k, v in t["indicator_min"].items():
-                L.append(f"| minimum of {INDICATOR_TITLES[k]} | {_num(v)} |")
+                L.append(f"| minimum of {sing['indicators'][k]} | {_num(v)} |")
             L.append("")
         a = sing["actuator_space"]
         share = a["assembled_fraction_of_slices"]
@@ -253,3 +308,67 @@ def markdown(rep: dict, pictures: list[str]) -> str:
         L += ["## Time", "", ", ".join(f"{k} {v:.1f} s" for k, v in rep["timings_s"].items()),
               ""]
     return "\n".join(L)
+
+
+def vector(v) -> str:
+    """A vector as (+x.xxxxxx, ...): rounded first, then + 0.0, so that a rounding-level
+    -1e-17 prints as +0.000000, not -0.000000."""
+    return "(" + ", ".join(f"{x:+.6f}" for x in np.round(np.ravel(v), 6) + 0.0) + ")"
+
+
+def summary(rep: dict, target: Path, paths: list[Path]) -> list[str]:
+    """The terminal summary of a sweep report, line by line."""
+    out = []
+    out.append(f"design {rep['name']}: results in {target}/")
+    af = rep["assembled_fraction"]
+    out.append(f"  actuator box on the home branch: outer {af['outer']:.1%}, "
+               f"inner {af['inner']:.1%}")
+    if rep["volume_m3"] is not None:
+        d, mesh = rep["dense"], rep["mesh"]
+        v = d["volume"]
+        out.append(f"  dense workspace volume: {rep['volume_m3']:.4f} +- "
+                   f"{rep['volume_error_m3']:.4f} m^3 ({v['relative_error']:.2%}; voxel part "
+                   f"{v['voxel_error_m3']:.4f}, sampling part {v['sampling_error_m3']:.4f})")
+        out.append(f"  dense mesh at voxel {d['voxel_m']:g} m: {mesh['faces']} faces, "
+                   f"watertight {mesh['watertight']}, area {mesh['area_m2']:.3f} m^2, encloses "
+                   f"{mesh['volume_m3']:.4f} m^3 (the voxel solid, before removing its "
+                   f"boundary-layer bias)")
+        out.append(f"  bounding box {vector(rep['bbox_min'])} .. {vector(rep['bbox_max'])} m, "
+                   f"centroid {vector(rep['centroid'])} m")
+        ic = d["interior_check"]
+        out.append(f"  interior check: {ic['outside_shell']} of {ic['assembled']} random "
+                   f"assembled samples outside the boundary-sampled solid")
+    if rep["paper"] is not None:
+        p = rep["paper"]
+        out.append(f"  paper procedure: {p['points']} points on {p['two_faces']} two-faces, "
+                   f"{p['not_assembled']} not assembled; envelope {p['volume_m3']:.4f} +- "
+                   f"{p['volume_error_m3']:.4f} m^3, surfaces close: {p['surfaces_close']}")
+    if rep["paper_missed_fraction"] is not None:
+        c = rep["paper"]["comparison"]["distance_dense_boundary_to_paper_surfaces_m"]
+        out.append(f"  paper method misses {rep['paper_missed_fraction']:.2%} of the dense "
+                   f"volume; dense boundary to paper surfaces: median {c['median']:.3f} m, "
+                   f"90% {c['p90']:.3f} m, max {c['max']:.3f} m")
+    for name, sub in rep["sub_workspaces"].items():
+        flag = "" if sub["reliable"] else "  NOT RELIABLE (see notes in report.json)"
+        out.append(f"  sub-workspace {name}: {sub['volume_m3']:.4g} +- "
+                   f"{sub['volume']['error_m3']:.2g} m^3 ({sub['frame']}){flag}")
+    for key in ("dense", "paper"):
+        if key in rep["symmetry"]:
+            sym = rep["symmetry"][key]
+            ious = [*sym["mesh_iou"].values(), *sym["voxel_iou"].values()]
+            out.append(f"  symmetry ({key}): IoU with 120/240-deg turns and x mirror "
+                       f"{min(ious):.4f} .. {max(ious):.4f} (1 for the true workspace of this "
+                       f"symmetric design), centroid {sym['centroid_offset_from_z_axis_m']:.1e} "
+                       f"m off the z axis")
+    task = rep["singularity"]["task_space"]
+    if task["degenerate"]:
+        out.append(f"  singularity maps: none at this orientation: {task['degenerate']}")
+    else:
+        euler = ", ".join(f"{x:g}" for x in task["orientation_euler_xyx_deg"])
+        out.append(f"  constant orientation XYX ({euler}) deg: "
+                   f"volume about {task['volume_m3']:.2g} m^3, global conditioning index "
+                   f"{task['global_conditioning_index']:.3g}, minimum 1/kappa "
+                   f"{task['conditioning_min']:.3g}")
+    out.append("  time: " + ", ".join(f"{k} {v:.1f} s" for k, v in rep["timings_s"].items()))
+    out.append("  files: " + ", ".join(p.name for p in paths))
+    return out

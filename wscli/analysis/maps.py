@@ -330,7 +330,8 @@ def home_joints(sim: Simulator) -> dict[str, np.ndarray]:
 def to_arrays(task: TaskMaps, act: ActuatorMaps, joints: dict) -> dict[str, np.ndarray]:
     """Everything the pictures need, as flat named arrays (for ``maps.npz``)."""
     out = {"euler_xyx_deg": np.array(task.euler_xyx_deg), "length_m": np.array(task.length_m),
-           "slices": np.array(len(task.slices))}
+           "slices": np.array(len(task.slices)), "indicators": np.array(INDICATORS),
+           "status_names": np.array(ik.STATUS_NAMES)}
     if task.degenerate:
         out["degenerate"] = np.array(task.degenerate)
     for k, s in enumerate(task.slices):
@@ -343,6 +344,18 @@ def to_arrays(task: TaskMaps, act: ActuatorMaps, joints: dict) -> dict[str, np.n
                 "act_type_1": act.type_1.astype(np.float32)})
     out.update({f"home_{k}": np.asarray(v) for k, v in joints.items()})
     return out
+
+
+def summary(task: TaskMaps, act: ActuatorMaps) -> dict:
+    """The singularity section of the report."""
+    return {
+        "task_space": {"degenerate": task.degenerate, **task.summary,
+                       "slices": [{"plane": sl.plane, "at_m": sl.at,
+                                   "reachable_points": int((sl.status == ik.REACHABLE).sum()),
+                                   "points": int(sl.status.size)} for sl in task.slices]},
+        "actuator_space": actuator_summary(act),
+        "indicators": dict(INDICATOR_TITLES),
+    }
 
 
 def actuator_summary(act: ActuatorMaps) -> dict:

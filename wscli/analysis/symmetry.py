@@ -19,7 +19,7 @@ import numpy as np
 import trimesh
 
 from wscli.errors import WscliError
-from wscli.sweep.voxels import Grid
+from wscli.grid import Grid, coarsen_majority
 
 
 class BooleanError(WscliError):
@@ -59,16 +59,16 @@ def _manifold(vertices: np.ndarray, faces: np.ndarray, what: str) -> mf.Manifold
     return merged
 
 
-def _checked(m: mf.Manifold, what: str, may_be_empty: bool = False) -> mf.Manifold:
-    """m, if manifold3d reports no error and it has positive volume (or is empty, where an
-    empty result is a true answer: two valid inputs that do not overlap)."""
-    if m.status() != mf.Error.NoError:
-        raise BooleanError(f"{what}: manifold3d reports {m.status().name}")
-    if may_be_empty and m.is_empty():
-        return m
-    if m.is_empty() or not m.volume() > 0.0:
-        raise BooleanError(f"{what}: empty or non-positive volume ({m.volume():.6g} m^3)")
-    return m
+def _checked(solid: mf.Manifold, what: str, may_be_empty: bool = False) -> mf.Manifold:
+    """The solid, if manifold3d reports no error and it has positive volume (or is empty,
+    where an empty result is a true answer: two valid inputs that do not overlap)."""
+    if solid.status() != mf.Error.NoError:
+        raise BooleanError(f"{what}: manifold3d reports {solid.status().name}")
+    if may_be_empty and solid.is_empty():
+        return solid
+    if solid.is_empty() or not solid.volume() > 0.0:
+        raise BooleanError(f"{what}: empty or non-positive volume ({solid.volume():.6g} m^3)")
+    return solid
 
 
 def mesh_iou(mesh: trimesh.Trimesh, what: str = "mesh") -> dict[str, float]:
@@ -110,14 +110,30 @@ def symmetry(mesh: trimesh.Trimesh, solid: np.ndarray, grid: Grid, what: str,
         "mesh_iou": mesh_iou(mesh, what),
         "voxel_iou": voxel_iou(solid, grid, seed),
         # The same at twice the voxel: a shortfall from 1 that about doubles is the voxel's.
-        "voxel_iou_at_2h": voxel_iou(*coarser(solid, grid), seed),
+        "voxel_iou_at_2h": voxel_iou(*coarsen_majority(solid, grid), seed),
         "centroid_offset_from_z_axis_m": float(np.hypot(c[0], c[1])),
     }
 
 
-def coarser(solid: np.ndarray, grid: Grid) -> tuple[np.ndarray, Grid]:
-    """The solid on the nested grid of voxel 2h: a coarse voxel is solid when at least half
-    of its 8 children are."""
-    nx, ny, nz = (s // 2 for s in solid.shape)
-    children = solid[: 2 * nx, : 2 * ny, : 2 * nz].reshape(nx, 2, ny, 2, nz, 2)
-    return children.mean(axis=(1, 3, 5)) >= 0.5, grid.coarser(2)
+NOTE = ("The design maps onto itself under these transforms (legs at -30, 90, 210 deg, the same "
+        "limits on every leg), so the true workspace has IoU exactly 1 with each copy; what the "
+        "values miss of 1 is the method's own error (voxel size, boundary sampling, marching "
+        "cubes). Mesh IoU by manifold3d intersection (union by |A| + |B| - |A n B|); voxel IoU "
+        "by moving random points of the solid and looking them up in the unmoved grid.")
+
+
+def symmetry_report(parts: list[tuple[str, str, trimesh.Trimesh, np.ndarray, Grid]], seed: int = 0,
+           tell=lambda _: None) -> dict:
+    """The symmetry section of the report: for each (key, name, mesh, solid, grid) of
+    ``parts`` (the dense workspace, the paper envelope) its :func:`symmetry`."""
+    out = {
+        "expected_iou": 1.0,
+        "transforms": {"rotate_120": "turned 120 deg about z", "rotate_240": "turned 240 deg "
+                       "about z", "mirror_x": "mirrored x -> -x (the plane through leg 2)"},
+        "note": NOTE,
+    }
+    for key, name, mesh, solid, grid in parts:
+        tell(name)
+        out[key] = symmetry(mesh, solid, grid, name, seed)
+        out[key]["voxel_m"] = grid.h
+    return out

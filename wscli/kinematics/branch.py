@@ -20,6 +20,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from wscli.errors import EXIT_BAD_INPUT, WscliError
 from wscli.kinematics.triangle import CircleFamily, newton, tangent, track
 from wscli.tolerances import TOL
 
@@ -33,8 +34,11 @@ THREADS = max(1, min(2, os.cpu_count() or 1))
 HARD_CORNERS = 4
 
 
-class HomeNotAssembled(ValueError):
-    """The home actuator values do not assemble on the chosen mode."""
+class HomeNotAssembled(WscliError):
+    """The home actuator values do not assemble on the chosen mode: a property of the design
+    file (the CLI names its ``home`` field)."""
+
+    exit_code = EXIT_BAD_INPUT
 
 
 def symmetric_solution(family: CircleFamily, q: float, upper: bool):
@@ -139,8 +143,9 @@ class BranchAtlas:
     # -- queries -----------------------------------------------------------------------
 
     @property
-    def assembled_fraction(self) -> float:
-        """Share of grid nodes on the home branch."""
+    def node_fraction(self) -> float:
+        """Share of the atlas's grid nodes on the home branch (not the share of the box: that
+        is :func:`wscli.analysis.assembly.assembled_fraction`, measured by FK on a lattice)."""
         return float(self.ok.mean())
 
     def solve(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

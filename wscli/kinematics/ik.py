@@ -19,9 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wscli.checks import check_batch, check_point, check_rotations
 from wscli.errors import WscliError
 from wscli.geometry import AXES, RADIAL, Z_AXIS
-from wscli.kinematics import compiled
+from wscli.kinematics import batch
 from wscli.kinematics.mechanisms import (
     SQRT3,
     frame_from_triangle,
@@ -104,14 +105,29 @@ def solve_ik(sim: Simulator, o2: np.ndarray, R: np.ndarray) -> list[IKSolution]:
     Solutions whose legs cannot reach their joint are dropped; every solution returned
     satisfies all joint constraints of both mechanisms to TOL.constraint_m, and is on the
     home branch when forward kinematics of its actuators gives back the pose.
+
+    Example, the paper's Section 8 start pose on the bundled paper design:
+
+    >>> from wscli.config import load_design
+    >>> from wscli.geometry import Machine
+    >>> from wscli.rotations import matrix_from_euler_xyx
+    >>> sim = Simulator(Machine.from_design(load_design()))
+    >>> R = matrix_from_euler_xyx(np.deg2rad([5.8, 10.2, 2.6]))
+    >>> best = solve_ik(sim, np.array([-0.19, 0.16, 0.45]), R)[0]
+    >>> np.rad2deg(best.theta).round(2).tolist(), best.r.round(4).tolist()
+    ([104.0, 113.84, 115.85], [1.2953, 1.0593, 1.0704])
+    >>> best.home_branch, best.within_limits
+    (True, True)
     """
     m = sim.machine
     if not m.shared_joints:
         raise IKUnsupported(
             f"inverse kinematics needs E2 == e1 (shared joints A_2j = B_1j, paper Section 3.1); "
             f"this design has E2 = {m.E2} m, e1 = {m.e1} m")
-    o2 = np.asarray(o2, dtype=float)
-    R = np.asarray(R, dtype=float)
+    o2 = check_point(o2, "o2")
+    R = check_rotations(R, "R")
+    if R.shape != (3, 3):
+        raise ValueError(f"R: expected shape (3, 3), got shape {R.shape}")
     side = SQRT3 * m.e1
     lines = _lines(o2, R, m.e2)
     if lines is None:
@@ -158,7 +174,7 @@ COMPILED_MIN_POSES = 64
 
 def use_compiled() -> bool:
     """The compiled root search unless WSCLI_KERNEL=numpy asks for NumPy (as for FK)."""
-    return compiled.available() and os.environ.get("WSCLI_KERNEL", "auto") != "numpy"
+    return batch.available() and os.environ.get("WSCLI_KERNEL", "auto") != "numpy"
 
 #: :class:`HomeIK` status codes, from worst to best.
 NO_SOLUTION, BEYOND_LIMITS, OTHER_MODE, REACHABLE = 0, 1, 2, 3
@@ -252,7 +268,7 @@ def _batch_candidates(p0, d, side: float, samples: int):
     phi = np.linspace(0.0, np.pi, samples)
     coef = _coefficients(p0[live], d[live])
     if use_compiled() and len(live) >= COMPILED_MIN_POSES:
-        rows, t = compiled.ik_roots(coef, mid, half, side, phi, _BISECTIONS)
+        rows, t = batch.ik_roots(coef, mid, half, side, phi, _BISECTIONS)
         return live[rows], t
     rows, found = [], []
     for branch in range(4):
@@ -343,8 +359,11 @@ def home_ik(sim: Simulator, o2: np.ndarray, R: np.ndarray,
         raise IKUnsupported(
             f"inverse kinematics needs E2 == e1 (shared joints A_2j = B_1j, paper Section 3.1); "
             f"this design has E2 = {m.E2} m, e1 = {m.e1} m")
-    o2 = np.atleast_2d(np.asarray(o2, dtype=float))
-    R = np.broadcast_to(np.asarray(R, dtype=float), (len(o2), 3, 3))
+    o2 = check_batch(o2, "o2", 3)
+    R = check_rotations(R, "R")
+    if R.shape not in ((3, 3), (len(o2), 3, 3)):
+        raise ValueError(f"R: expected shape (3, 3) or ({len(o2)}, 3, 3), got shape {R.shape}")
+    R = np.broadcast_to(R, (len(o2), 3, 3))
     q = np.full((len(o2), 6), np.nan)
     status = np.zeros(len(o2), dtype=int)
     for s in range(0, len(o2), _BATCH_CHUNK):

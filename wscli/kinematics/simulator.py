@@ -10,8 +10,9 @@ from functools import cached_property
 
 import numpy as np
 
+from wscli.checks import check_batch
 from wscli.geometry import Machine
-from wscli.kinematics import compiled
+from wscli.kinematics import batch
 from wscli.kinematics.branch import HARD_CORNERS, BranchAtlas, HomeNotAssembled
 from wscli.kinematics.mechanisms import (
     InnerFamily,
@@ -76,7 +77,7 @@ class _Mechanism:
 def _use_compiled(n: int, bulk: bool = False) -> bool:
     """The compiled path for large batches (or any batch when ``bulk``: the caller is a long
     computation that has paid for the JIT anyway), unless WSCLI_KERNEL=numpy asks for NumPy."""
-    return ((bulk or n >= compiled.MIN_BATCH) and compiled.available()
+    return ((bulk or n >= batch.MIN_BATCH) and batch.available()
             and os.environ.get("WSCLI_KERNEL", "auto") != "numpy")
 
 
@@ -109,9 +110,9 @@ class Simulator:
                                            upper_mode=(m.mounting == "below"))
         except HomeNotAssembled as exc:
             raise HomeNotAssembled(f"inner 3-SPR: {exc}") from None
-        self._outer = _Mechanism(self.outer_atlas, compiled.OUTER, (m.E1, m.d1, m.d2), m.e1,
+        self._outer = _Mechanism(self.outer_atlas, batch.OUTER, (m.E1, m.d1, m.d2), m.e1,
                                  m.e1, m.d2, outer_pose, outer_constraint_residuals)
-        self._inner = _Mechanism(self.inner_atlas, compiled.INNER, (m.e2,), m.E2, m.e2, 0.0,
+        self._inner = _Mechanism(self.inner_atlas, batch.INNER, (m.e2,), m.E2, m.e2, 0.0,
                                  inner_pose, inner_constraint_residuals)
 
     # -- forward kinematics ------------------------------------------------------------
@@ -135,9 +136,9 @@ class Simulator:
         return self.inner_fk(r, bulk=True)
 
     def _mechanism_fk(self, mech: _Mechanism, q: np.ndarray, bulk: bool = False) -> Poses:
-        q = np.atleast_2d(np.asarray(q, dtype=float))
+        q = check_batch(q, "theta" if mech is self._outer else "r", 3)
         if _use_compiled(len(q), bulk):
-            o, R, res, ok, retry = compiled.fast_fk(mech.atlas, mech.kind, mech.params,
+            o, R, res, ok, retry = batch.fast_fk(mech.atlas, mech.kind, mech.params,
                                                     mech.radius, mech.platform, mech.link, q.T,
                                                     HARD_CORNERS)
             idx = np.flatnonzero(retry)
@@ -159,11 +160,19 @@ class Simulator:
         """Terminal pose by superposition: R = R1 R2, o2 = o1 + R1 o2_local (Eq. 4a, 5b).
 
         q : (N, 6) actuator sets (theta_1..3 [rad], r_1..3 [m]); bulk as :meth:`outer_fk`
+
+        Example, the home pose of the bundled paper design (the level chair on the z axis):
+
+        >>> from wscli.config import load_design
+        >>> sim = Simulator(Machine.from_design(load_design()))
+        >>> home = sim.fk(sim.machine.home)
+        >>> home.o2.round(4).tolist(), bool(home.assembled[0])
+        ([[0.0, 0.0, 0.329]], True)
         """
-        q = np.atleast_2d(np.asarray(q, dtype=float))
+        q = check_batch(q, "q", 6)
         outer, inner = self.outer_fk(q[:, :3], bulk), self.inner_fk(q[:, 3:], bulk)
         if _use_compiled(len(q), bulk):
-            o2, R = compiled.compose(outer.o, outer.R, inner.o, inner.R)
+            o2, R = batch.compose(outer.o, outer.R, inner.o, inner.R)
         else:
             o2 = outer.o + np.einsum("nij,nj->ni", outer.R, inner.o)
             R = outer.R @ inner.R

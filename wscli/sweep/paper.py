@@ -3,7 +3,7 @@
 Four actuators at their min or max, the other two swept at the configured steps: all
 C(6, 2) x 2**4 = 240 two-faces, forward kinematics by superposition at each grid point. Each
 2-face grid becomes a triangulated surface patch; the envelope is the region these patches
-enclose, found by voxelizing the triangles (:func:`wscli.sweep.voxels.mark_triangles`) and
+enclose, found by voxelizing the triangles (:func:`wscli.sweep.marking.mark_triangles`) and
 filling. Points that do not assemble on the home branch are counted, and the triangles that
 touch them are left out.
 """
@@ -11,12 +11,73 @@ touch them are left out.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import combinations, product
 
 import numpy as np
 
+from wscli.grid import Grid, Volume, richardson, solid_volumes
 from wscli.kinematics.simulator import Simulator
-from wscli.sweep import samples as S
-from wscli.sweep import voxels as V
+from wscli.sweep.marking import mark_triangles
+
+# -- the 2-face grid ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TwoFace:
+    """One 2-face of the 6-D actuator box: actuators ``swept`` (two indices) on a grid, the other
+    four at their min (0) or max (1) as in ``fixed``."""
+
+    swept: tuple[int, int]
+    fixed: tuple[int, ...]
+    shape: tuple[int, int]
+    start: int  # offset of its samples in the stacked sample array
+
+
+def steps(lo: float, hi: float, step: float) -> np.ndarray:
+    """Values lo, lo + step, ..., with hi always included (the last step may be shorter)."""
+    count = int(np.floor((hi - lo) / step + 1e-9))
+    values = lo + step * np.arange(count + 1)
+    return values if np.isclose(values[-1], hi, rtol=0, atol=1e-12) else np.r_[values, hi]
+
+
+def two_faces(lower: np.ndarray, upper: np.ndarray, step: np.ndarray
+              ) -> tuple[np.ndarray, list[TwoFace]]:
+    """All C(6, 2) x 2**4 = 240 two-faces of the actuator box at the paper's steps.
+
+    lower, upper, step : (6,) per actuator. Returns (q (N, 6), faces); each face's samples are
+    row-major over its two swept actuators.
+    """
+    blocks, faces, start = [], [], 0
+    for swept in combinations(range(6), 2):
+        rest = [k for k in range(6) if k not in swept]
+        a = steps(lower[swept[0]], upper[swept[0]], step[swept[0]])
+        b = steps(lower[swept[1]], upper[swept[1]], step[swept[1]])
+        A, B = (v.ravel() for v in np.meshgrid(a, b, indexing="ij"))
+        for fixed in product((0, 1), repeat=4):
+            q = np.empty((A.size, 6))
+            q[:, swept[0]], q[:, swept[1]] = A, B
+            for k, side in zip(rest, fixed, strict=True):
+                q[:, k] = upper[k] if side else lower[k]
+            blocks.append(q)
+            faces.append(TwoFace(swept, fixed, (a.size, b.size), start))
+            start += A.size
+    return np.concatenate(blocks), faces
+
+
+def face_triangles(faces: list[TwoFace], ok: np.ndarray) -> np.ndarray:
+    """(T, 3) sample indices of the triangles of every 2-face grid whose corners all assemble."""
+    tris = []
+    for f in faces:
+        na, nb = f.shape
+        ij = np.arange(na * nb).reshape(na, nb) + f.start
+        a, b, c, d = ij[:-1, :-1], ij[1:, :-1], ij[1:, 1:], ij[:-1, 1:]
+        tris.append(np.stack([a, b, c], axis=-1).reshape(-1, 3))
+        tris.append(np.stack([a, c, d], axis=-1).reshape(-1, 3))
+    tris = np.concatenate(tris)
+    return tris[ok[tris].all(axis=1)]
+
+
+# -- the procedure ---------------------------------------------------------------------------
 
 
 @dataclass
@@ -28,7 +89,7 @@ class PaperPoints:
     o2: np.ndarray
     assembled: np.ndarray
     residual: np.ndarray
-    faces: list[S.TwoFace]
+    faces: list[TwoFace]
     triangles: np.ndarray
 
     def summary(self) -> dict:
@@ -56,11 +117,11 @@ def points(sim: Simulator, theta_step: float, r_step: float) -> PaperPoints:
     lower = np.r_[np.full(3, m.theta_limits[0]), np.full(3, m.r_limits[0])]
     upper = np.r_[np.full(3, m.theta_limits[1]), np.full(3, m.r_limits[1])]
     step = np.r_[np.full(3, theta_step), np.full(3, r_step)]
-    q, faces = S.two_faces(lower, upper, step)
+    q, faces = two_faces(lower, upper, step)
     fk = sim.fk(q, bulk=True)
     residual = np.fmax(fk.outer.residual, fk.inner.residual)
     return PaperPoints(q, fk.o2, fk.assembled, residual, faces,
-                       S.face_triangles(faces, fk.assembled))
+                       face_triangles(faces, fk.assembled))
 
 
 @dataclass
@@ -74,7 +135,7 @@ class Envelope:
 
     shell: np.ndarray
     solid: np.ndarray
-    volume: V.Volume
+    volume: Volume
     enclosed_fraction: float
     surface_points: np.ndarray
     outside_grid: int
@@ -85,13 +146,13 @@ class Envelope:
 ENCLOSES = 0.05
 
 
-def envelope(pp: PaperPoints, grid: V.Grid) -> Envelope:
+def envelope(pp: PaperPoints, grid: Grid) -> Envelope:
     """Voxelize the triangulated 2-face surfaces on ``grid`` and fill them."""
     shell = np.zeros(grid.shape, dtype=bool)
-    outside, surface = V.mark_triangles(grid, shell, np.nan_to_num(pp.o2), pp.triangles,
+    outside, surface = mark_triangles(grid, shell, np.nan_to_num(pp.o2), pp.triangles,
                                         keep_points=True)
-    solid, volumes = V.solid_volumes(shell, grid.h)
-    volume = V.richardson(grid.h, volumes)
+    solid, volumes = solid_volumes(shell, grid.h)
+    volume = richardson(grid.h, volumes)
     filled = solid.sum()
     enclosed = float((filled - shell.sum()) / filled) if filled else 0.0
     return Envelope(shell, solid, volume, enclosed, surface, outside)

@@ -1,5 +1,4 @@
-"""Where to sample an actuator box: its faces, edges and corners, the fold that cuts it, and the
-2-faces of the paper's procedure (Section 7).
+"""Where to sample an actuator box: its faces, edges and corners, and the fold that cuts it.
 
 A 3-box sampled on an n x n x n lattice (n = 4k + 1) keeps only the lattice points on its
 surface; each sample carries a *level* (0, 1 or 2: its lattice indices are all multiples of
@@ -12,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from itertools import combinations, product
+from itertools import product
 
 import numpy as np
 
@@ -77,19 +76,19 @@ def box_surface(lo: float, hi: float, n: int, edge_factor: int = 1
             idx[:, axis], idx[:, others[0]], idx[:, others[1]] = side, u, v
             q.append(lo + (hi - lo) * idx / (n - 1))
             level.append(levels(idx))
-    m = (n - 1) * edge_factor + 1
-    t = np.arange(m)
+    edge_n = (n - 1) * edge_factor + 1
+    t = np.arange(edge_n)
     for axis in range(3):
         for a, b in product((0, 1), repeat=2):
-            e = np.empty((m, 3), dtype=np.int64)
+            e = np.empty((edge_n, 3), dtype=np.int64)
             others = [k for k in range(3) if k != axis]
             e[:, axis] = t
-            e[:, others[0]], e[:, others[1]] = a * (m - 1), b * (m - 1)
-            q.append(lo + (hi - lo) * e / (m - 1))
+            e[:, others[0]], e[:, others[1]] = a * (edge_n - 1), b * (edge_n - 1)
+            q.append(lo + (hi - lo) * e / (edge_n - 1))
             level.append(levels(e[:, [axis]]))
     q, level = np.concatenate(q), np.concatenate(level)
     # Corners appear on three edges: keep one copy of each point.
-    _, first = np.unique(np.round((q - lo) / (hi - lo) * (m - 1)).astype(np.int64), axis=0,
+    _, first = np.unique(np.round((q - lo) / (hi - lo) * (edge_n - 1)).astype(np.int64), axis=0,
                          return_index=True)
     first.sort()
     return q[first], level[first]
@@ -144,61 +143,3 @@ def _cut(assembles, lo, hi, n: int = 17) -> bool:
     """Whether a coarse interior lattice finds points off the home branch (a fold can cut the
     inside of the box even where all of its surface assembles)."""
     return not assembles(lattice(lo, hi, n)).all()
-
-
-# -- the paper's procedure -------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class TwoFace:
-    """One 2-face of the 6-D actuator box: actuators ``swept`` (two indices) on a grid, the other
-    four at their min (0) or max (1) as in ``fixed``."""
-
-    swept: tuple[int, int]
-    fixed: tuple[int, ...]
-    shape: tuple[int, int]
-    start: int  # offset of its samples in the stacked sample array
-
-
-def steps(lo: float, hi: float, step: float) -> np.ndarray:
-    """Values lo, lo + step, ..., with hi always included (the last step may be shorter)."""
-    count = int(np.floor((hi - lo) / step + 1e-9))
-    values = lo + step * np.arange(count + 1)
-    return values if np.isclose(values[-1], hi, rtol=0, atol=1e-12) else np.r_[values, hi]
-
-
-def two_faces(lower: np.ndarray, upper: np.ndarray, step: np.ndarray
-              ) -> tuple[np.ndarray, list[TwoFace]]:
-    """All C(6, 2) x 2**4 = 240 two-faces of the actuator box at the paper's steps.
-
-    lower, upper, step : (6,) per actuator. Returns (q (N, 6), faces); each face's samples are
-    row-major over its two swept actuators.
-    """
-    blocks, faces, start = [], [], 0
-    for swept in combinations(range(6), 2):
-        rest = [k for k in range(6) if k not in swept]
-        a = steps(lower[swept[0]], upper[swept[0]], step[swept[0]])
-        b = steps(lower[swept[1]], upper[swept[1]], step[swept[1]])
-        A, B = (v.ravel() for v in np.meshgrid(a, b, indexing="ij"))
-        for fixed in product((0, 1), repeat=4):
-            q = np.empty((A.size, 6))
-            q[:, swept[0]], q[:, swept[1]] = A, B
-            for k, side in zip(rest, fixed, strict=True):
-                q[:, k] = upper[k] if side else lower[k]
-            blocks.append(q)
-            faces.append(TwoFace(swept, fixed, (a.size, b.size), start))
-            start += A.size
-    return np.concatenate(blocks), faces
-
-
-def face_triangles(faces: list[TwoFace], ok: np.ndarray) -> np.ndarray:
-    """(T, 3) sample indices of the triangles of every 2-face grid whose corners all assemble."""
-    tris = []
-    for f in faces:
-        na, nb = f.shape
-        ij = np.arange(na * nb).reshape(na, nb) + f.start
-        a, b, c, d = ij[:-1, :-1], ij[1:, :-1], ij[1:, 1:], ij[:-1, 1:]
-        tris.append(np.stack([a, b, c], axis=-1).reshape(-1, 3))
-        tris.append(np.stack([a, c, d], axis=-1).reshape(-1, 3))
-    tris = np.concatenate(tris)
-    return tris[ok[tris].all(axis=1)]

@@ -7,13 +7,13 @@ inside the workspace, so the boundary comes from r on the faces of the r box; li
 comes from theta on the boundary of the feasible theta set (box faces and the fold), except
 at interior critical points, which a sparse random sample of the whole 6-D box checks. So the
 samples are pairs (a boundary outer pose, a boundary inner point), their images mark voxels,
-and the solid is the filled shell (:mod:`wscli.sweep.voxels`).
+and the solid is the filled shell (:mod:`wscli.sweep.marking`, :mod:`wscli.grid`).
 
 The pairs are marked in three nested passes (a quarter, half, then all of the samples along
 every lattice direction). The later passes skip group pairs that are provably interior: a
 feasible outer motion pushes every image outward (body twists against the outward normal
 lines of the inner surface), or every image falls inside the solid the previous pass already
-filled. The three densities also give the sampling error (:func:`voxels.with_sampling`).
+filled. The three densities also give the sampling error (:func:`wscli.grid.with_sampling`).
 """
 
 from __future__ import annotations
@@ -23,10 +23,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wscli.errors import WscliError
+from wscli.grid import Grid, Volume, depth, fill, richardson, solid_volumes, with_sampling
 from wscli.kinematics.simulator import Simulator
+from wscli.memory import MEMORY_SHARE, available_memory
 from wscli.rotations import vee
-from wscli.sweep import samples as S
-from wscli.sweep import voxels as V
+from wscli.sweep.marking import PointSet, PoseSet, mark_pairs, mark_points, pair_bounds
+from wscli.sweep.samples import (
+    boundary,
+    box_surface,
+    lattice,
+    lattice_indices,
+    lattice_size,
+    levels,
+)
 
 #: Finite-difference step for the pilot Lipschitz estimates, as a share of the actuator span.
 _PILOT_STEP = 1e-4
@@ -36,7 +46,7 @@ _PILOT_PERCENTILE = 95.0
 #: Safety factor on the pilot Lipschitz estimates.
 _PILOT_SAFETY = 1.25
 #: Edge of a fine sample group, in lattice steps; coarse groups are 3 times larger
-#: (:func:`wscli.sweep.voxels.nest`).
+#: (:func:`wscli.sweep.marking.nest`).
 _GROUP_STEPS = 3
 
 
@@ -88,7 +98,7 @@ def pilot_lipschitz(fk: Callable, lo: float, hi: float, lever: float, n: int = 9
 
     The image of a pose is a point at distance up to ``lever`` from o: |do| + |dR| lever.
     """
-    q = S.lattice(lo, hi, n)
+    q = lattice(lo, hi, n)
     base = fk(q)
     ok = base.assembled
     eps = _PILOT_STEP * (hi - lo)
@@ -110,8 +120,8 @@ def sample_mechanism(fk: Callable, lo: float, hi: float, spacing: float, lever: 
                      keep_rotation: bool, edge_factor: int = 1) -> Mapping:
     """Boundary samples of a box whose images are at most ``spacing`` apart [m]."""
     lip = pilot_lipschitz(fk, lo, hi, lever)
-    n = S.lattice_size(hi - lo, spacing / max(lip, 1e-12))
-    b = S.boundary(_assembles(fk), lo, hi, n, edge_factor)
+    n = lattice_size(hi - lo, spacing / max(lip, 1e-12))
+    b = boundary(_assembles(fk), lo, hi, n, edge_factor)
     poses = fk(b.q)
     ok = poses.assembled  # fold points assemble by construction; a few may not, re-checked here
     return Mapping(b.q[ok], b.level[ok], b.on_fold[ok], poses.o[ok],
@@ -122,24 +132,26 @@ def sample_mechanism(fk: Callable, lo: float, hi: float, spacing: float, lever: 
 INTERIOR_LATTICE = 65
 
 
-def with_interior(fk: Callable, m: Mapping, lo: float, hi: float) -> Mapping:
+def with_interior(fk: Callable, mapped: Mapping, lo: float, hi: float) -> Mapping:
     """The samples plus the interior points of a lattice of the box (at most
     :data:`INTERIOR_LATTICE` per axis) that assemble."""
-    n = min(m.n, INTERIOR_LATTICE)
-    idx = S.lattice_indices(n, start=1)
+    n = min(mapped.n, INTERIOR_LATTICE)
+    idx = lattice_indices(n, start=1)
     q = lo + (hi - lo) * idx / (n - 1)
     poses = fk(q)
     ok = poses.assembled
-    level = S.levels(idx)
-    R = None if m.R is None else np.concatenate([m.R, poses.R[ok]])
-    return Mapping(np.concatenate([m.q, q[ok]]), np.concatenate([m.level, level[ok]]),
-                   np.concatenate([m.on_fold, np.zeros(int(ok.sum()), dtype=bool)]),
-                   np.concatenate([m.o, poses.o[ok]]), R, m.n, m.lost, m.lipschitz)
+    level = levels(idx)
+    R = None if mapped.R is None else np.concatenate([mapped.R, poses.R[ok]])
+    return Mapping(np.concatenate([mapped.q, q[ok]]),
+                   np.concatenate([mapped.level, level[ok]]),
+                   np.concatenate([mapped.on_fold, np.zeros(int(ok.sum()), dtype=bool)]),
+                   np.concatenate([mapped.o, poses.o[ok]]), R, mapped.n, mapped.lost,
+                   mapped.lipschitz)
 
 
 def regular(fk: Callable, lo: float, hi: float, n: int = 9) -> bool:
     """Whether the Jacobian determinant of q -> o keeps one sign over a lattice of the box."""
-    q = S.lattice(lo, hi, n)
+    q = lattice(lo, hi, n)
     eps = _PILOT_STEP * (hi - lo)
     base = fk(q)
     cols = []
@@ -165,46 +177,47 @@ def _inward_step(status: np.ndarray, k: int, eps: float) -> np.ndarray:
     return np.where(status[:, k] == 2, -eps, eps)
 
 
-def body_twists(fk: Callable, m: Mapping, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
+def body_twists(fk: Callable, mapped: Mapping, lo: float, hi: float
+                ) -> tuple[np.ndarray, np.ndarray]:
     """Body twists (w, Omega) of the outer pose along +theta_k, by finite differences.
 
     returns (twist (N, 3, 6), status (N, 3) int8, -1 where a twist is not available: on the
     fold, where the pose has no derivative, or where the step leaves the home branch)
     """
-    status = limit_status(m.q, lo, hi)
-    status[m.on_fold] = -1
-    twist = np.zeros((len(m.q), 3, 6))
+    status = limit_status(mapped.q, lo, hi)
+    status[mapped.on_fold] = -1
+    twist = np.zeros((len(mapped.q), 3, 6))
     eps = _PILOT_STEP * (hi - lo)
-    Rt = np.swapaxes(m.R, 1, 2)
+    Rt = np.swapaxes(mapped.R, 1, 2)
     for k in range(3):
         step = _inward_step(status, k, eps)
-        moved = m.q.copy()
+        moved = mapped.q.copy()
         moved[:, k] += step
         out = fk(moved)
-        twist[:, k, :3] = np.einsum("nij,nj->ni", Rt, out.o - m.o) / step[:, None]
+        twist[:, k, :3] = np.einsum("nij,nj->ni", Rt, out.o - mapped.o) / step[:, None]
         twist[:, k, 3:] = vee(Rt @ out.R) / step[:, None]
         status[~out.assembled] = -1
     return np.nan_to_num(twist), status
 
 
-def normal_lines(fk: Callable, m: Mapping, lo: float, hi: float) -> np.ndarray:
+def normal_lines(fk: Callable, mapped: Mapping, lo: float, hi: float) -> np.ndarray:
     """(N, 2, 6) outward normal lines (n, p x n) of the inner workspace's surface: on a face of
     the r box its normal twice, on an edge (a crease) the normals of its two faces; NaN at the
     corners and on the fold, where no such pair describes the surface."""
-    status = limit_status(m.q, lo, hi)
+    status = limit_status(mapped.q, lo, hi)
     eps = _PILOT_STEP * (hi - lo)
-    J = np.empty((len(m.q), 3, 3))
-    ok = ~m.on_fold
+    J = np.empty((len(mapped.q), 3, 3))
+    ok = ~mapped.on_fold
     for k in range(3):
         step = _inward_step(status, k, eps)
-        moved = m.q.copy()
+        moved = mapped.q.copy()
         moved[:, k] += step
         out = fk(moved)
         ok &= out.assembled
-        J[:, :, k] = (out.o - m.o) / step[:, None]
+        J[:, :, k] = (out.o - mapped.o) / step[:, None]
     limited = status != 0
     count = limited.sum(axis=1)
-    rows = np.arange(len(m.q))
+    rows = np.arange(len(mapped.q))
     # The axes at a limit: the first and the last (the same one on a face).
     first = np.argmax(limited, axis=1)
     last = 2 - np.argmax(limited[:, ::-1], axis=1)
@@ -215,34 +228,66 @@ def normal_lines(fk: Callable, m: Mapping, lo: float, hi: float) -> np.ndarray:
         outward = np.where(status[rows, axis] == 2, 1.0, -1.0)
         n *= np.sign(np.einsum("ni,ni->n", n, J[rows, :, axis]) * outward)[:, None]
         n /= np.linalg.norm(n, axis=1, keepdims=True)
-        lines.append(np.concatenate([n, np.cross(m.o, n)], axis=1))
+        lines.append(np.concatenate([n, np.cross(mapped.o, n)], axis=1))
     line = np.stack(lines, axis=1)
     line[~(ok & (count >= 1) & (count <= 2))] = np.nan
     return line
 
 
+class VoxelTooSmall(WscliError):
+    """The voxel size would need more memory than the machine has."""
+
+    exit_code = 2
+
+
+#: Bytes per voxel of the dense grid at the peak of a sweep: hit masks (3), labels of the
+#: fill (4), its mask (1), the distance transform with its feature indices (8 + 12), its
+#: float32 copy (4), one point per shell voxel of the paper surfaces (12), with some slack.
+BYTES_PER_VOXEL = 48
+def check_voxel_memory(sim: Simulator, h: float, available: int | None = None) -> dict:
+    """Estimate the voxel grid's memory before allocating it; raise VoxelTooSmall if it would
+    not fit, naming the estimate and the smallest voxel that fits."""
+    qt, _ = box_surface(*sim.machine.theta_limits, 9)
+    qr, _ = box_surface(*sim.machine.r_limits, 9)
+    outer, inner = sim.bulk_outer_fk(qt), sim.bulk_inner_fk(qr)
+    lo, hi = pair_bounds(outer.o[outer.assembled], outer.R[outer.assembled],
+                           inner.o[inner.assembled])
+    extent = (hi - lo) * 1.1  # the coarse lattice under-reaches the true bounds a little
+    voxels = float(np.prod(np.ceil(extent / h) + 8))
+    need = voxels * BYTES_PER_VOXEL
+    have = available if available is not None else available_memory()
+    if need > MEMORY_SHARE * have:
+        smallest = float(np.cbrt(np.prod(extent) * BYTES_PER_VOXEL / (MEMORY_SHARE * have)))
+        raise VoxelTooSmall(
+            f"{h:g} m needs about {need / 2**30:.1f} GiB for the voxel grid of a "
+            f"{extent[0]:.2f} x {extent[1]:.2f} x {extent[2]:.2f} m workspace "
+            f"(available {have / 2**30:.1f} GiB); the smallest voxel that fits is about "
+            f"{1.05 * smallest:.3g} m")
+    # (The available memory is not reported: it changes from run to run, the report must not.)
+    return {"voxel_grid_bytes": int(need)}
+
+
 @dataclass
-class Dense:
-    """The dense workspace on one voxel grid.
+class Workspace:
+    """The reachable workspace of o2 on one voxel grid.
 
     grid; solid (filled, finest grid); volume : extrapolated, with its error; outer, inner :
     the samples
     stats : counts for the report
     """
 
-    grid: V.Grid
+    grid: Grid
     solid: np.ndarray
-    volume: V.Volume
+    volume: Volume
     outer: Mapping
     inner: Mapping
     stats: dict
 
 
 def compute(sim: Simulator, h: float, density: Density = Density(), interior: int = 100_000,
-            seed: int = 0, progress: Callable[[str], None] = lambda _: None) -> Dense:
-    """The dense workspace of o2 at voxel size h [m]."""
-    m = sim.machine
-    (tlo, thi), (rlo, rhi) = m.theta_limits, m.r_limits
+            seed: int = 0, progress: Callable[[str], None] = lambda _: None) -> Workspace:
+    """The reachable workspace of o2 at voxel size h [m] (the ``dense`` method)."""
+    (tlo, thi), (rlo, rhi) = sim.machine.theta_limits, sim.machine.r_limits
     progress("inner samples")
     inner = sample_mechanism(sim.bulk_inner_fk, rlo, rhi, density.point_spacing * h, 0.0, False,
                              density.edge_factor)
@@ -258,21 +303,21 @@ def compute(sim: Simulator, h: float, density: Density = Density(), interior: in
     twist, status = body_twists(sim.bulk_outer_fk, outer, tlo, thi)
     line = normal_lines(sim.bulk_inner_fk, inner, rlo, rhi)
 
-    def sets(level: int) -> tuple[V.PoseSet, V.PointSet]:
+    def sets(level: int) -> tuple[PoseSet, PointSet]:
         a = outer.level >= level
         b = inner.level >= level
         cell_t = _GROUP_STEPS * (thi - tlo) / (outer.n - 1) * 2**level
         cell_r = _GROUP_STEPS * (rhi - rlo) / (inner.n - 1) * 2**level
-        return (V.PoseSet.build(outer.q[a], cell_t, outer.o[a], outer.R[a], twist[a], status[a]),
-                V.PointSet.build(inner.q[b], cell_r, inner.o[b], line[b]))
+        return (PoseSet.build(outer.q[a], cell_t, outer.o[a], outer.R[a], twist[a], status[a]),
+                PointSet.build(inner.q[b], cell_r, inner.o[b], line[b]))
 
     passes = {lvl: sets(lvl) for lvl in (2, 1, 0)}
     coarse_poses, coarse_points = passes[2]
-    lo, hi = V.pair_bounds(coarse_poses.o, coarse_poses.R, coarse_points.p)
+    lo, hi = pair_bounds(coarse_poses.o, coarse_poses.R, coarse_points.p)
     pad = 4.0 * max(density.point_spacing, density.pose_spacing) * h + 2.0 * h
     stats: dict = {"pairs": {}}
     for _attempt in range(4):
-        grid = V.Grid.around(lo, hi, h, pad)
+        grid = Grid.around(lo, hi, h, pad)
         hit = np.zeros(grid.shape, dtype=bool)
         known = None
         hits, outside = {}, 0
@@ -280,13 +325,13 @@ def compute(sim: Simulator, h: float, density: Density = Density(), interior: in
             progress(f"marking pairs, pass {3 - lvl} of 3")
             poses, points = passes[lvl]
             # The quarter-density pass marks everything: it is the solid the others build on.
-            done, out = V.mark_pairs(grid, hit, poses, points, known, twists=lvl < 2)
+            done, out = mark_pairs(grid, hit, poses, points, known, twists=lvl < 2)
             outside += out
             stats["pairs"][f"density_1/{2**lvl}"] = {"pairs": len(poses.o) * len(points.p),
                                                     "marked": done}
             if lvl:  # the sparser passes' hits give the sampling error; their solid, depth
                 hits[lvl] = hit.copy()
-                known = V.depth(V.fill(hit), h)
+                known = depth(fill(hit), h)
         if outside == 0:
             break
         pad *= 2.0
@@ -299,25 +344,25 @@ def compute(sim: Simulator, h: float, density: Density = Density(), interior: in
                          rng.uniform(rlo, rhi, (interior, 3))])
     fk = sim.fk(q, bulk=True)
     o2 = fk.o2[fk.assembled]
-    shell_solid = V.fill(hit)
+    shell_solid = fill(hit)
     inside = grid.contains(shell_solid, o2)
-    V.mark_points(grid, hit, o2)
+    mark_points(grid, hit, o2)
 
     progress("volumes")
-    solid, volumes = V.solid_volumes(hit, h)
-    density_levels = [V.richardson(h, volumes)]
+    solid, volumes = solid_volumes(hit, h)
+    density_levels = [richardson(h, volumes)]
     for lvl in (1, 2):
-        density_levels.append(V.richardson(h, V.solid_volumes(hits[lvl], h)[1]))
-    volume = V.with_sampling(*density_levels)
+        density_levels.append(richardson(h, solid_volumes(hits[lvl], h)[1]))
+    volume = with_sampling(*density_levels)
     stats.update({
         "inner_map_regular": inner_regular,
         "interior_check": {"samples": interior, "assembled": int(fk.assembled.sum()),
                            "outside_shell": int((~inside).sum())},
     })
-    return Dense(grid, solid, volume, outer, inner, stats)
+    return Workspace(grid, solid, volume, outer, inner, stats)
 
 
-def image_points(d: Dense, count: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def image_points(d: Workspace, count: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """A seeded random subsample of the sampled pairs: (o2 (count, 3) [m], q (count, 6)).
 
     Each point is o1 + R1 p of one outer and one inner boundary sample (Eq. 5b)."""
@@ -335,9 +380,9 @@ class BoxWorkspace:
     grid; solid (finest); volume; samples : boundary samples; stats
     """
 
-    grid: V.Grid
+    grid: Grid
     solid: np.ndarray
-    volume: V.Volume
+    volume: Volume
     samples: Mapping
     stats: dict
 
@@ -351,7 +396,7 @@ _SUB_VOXELS_MAX = 4e6
 def box_workspace(fk: Callable, lo: float, hi: float, interior: int = 20_000, seed: int = 0,
                   edge_factor: int = 4) -> BoxWorkspace:
     """The region the origin of one mechanism's platform reaches over its actuator box."""
-    pilot = fk(S.lattice(lo, hi, 17))
+    pilot = fk(lattice(lo, hi, 17))
     pts = pilot.o[pilot.assembled]
     extent = pts.max(axis=0) - pts.min(axis=0)
     h = float(max(extent.min() / _SUB_VOXELS_ACROSS, np.cbrt(np.prod(extent) / _SUB_VOXELS_MAX)))
@@ -359,20 +404,20 @@ def box_workspace(fk: Callable, lo: float, hi: float, interior: int = 20_000, se
     is_regular = regular(fk, lo, hi)
     if not is_regular:
         samples = with_interior(fk, samples, lo, hi)
-    grid = V.Grid.around(samples.o.min(axis=0), samples.o.max(axis=0), h, 2.0 * h)
+    grid = Grid.around(samples.o.min(axis=0), samples.o.max(axis=0), h, 2.0 * h)
     # Half and full sampling density, for the sampling part of the error (a quarter of the
     # density leaves gaps in the shell at this spacing, so it says nothing here).
     half_hit = np.zeros(grid.shape, dtype=bool)
-    V.mark_points(grid, half_hit, samples.o[samples.level >= 1])
+    mark_points(grid, half_hit, samples.o[samples.level >= 1])
     hit = half_hit.copy()
-    V.mark_points(grid, hit, samples.o[samples.level == 0])
+    mark_points(grid, hit, samples.o[samples.level == 0])
     rng = np.random.default_rng(seed)
     inside = fk(rng.uniform(lo, hi, (interior, 3)))
     o = inside.o[inside.assembled]
-    outside = int((~grid.contains(V.fill(hit), o)).sum())
-    solid, volumes = V.solid_volumes(hit, h)
-    half = V.richardson(h, V.solid_volumes(half_hit, h)[1])
-    volume = V.with_sampling(V.richardson(h, volumes), half)
+    outside = int((~grid.contains(fill(hit), o)).sum())
+    solid, volumes = solid_volumes(hit, h)
+    half = richardson(h, solid_volumes(half_hit, h)[1])
+    volume = with_sampling(richardson(h, volumes), half)
     stats = {"voxel_m": h, "lattice_per_axis": samples.n, "samples": len(samples.q),
              "interior_lattice_per_axis": None if is_regular else min(samples.n,
                                                                       INTERIOR_LATTICE),

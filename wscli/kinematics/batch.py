@@ -1,6 +1,9 @@
-"""Compiled (numba) forward kinematics of one mechanism, for large batches.
+"""Kinematics of large batches, one sample per loop iteration in compiled (numba) code: the
+forward kinematics of one mechanism, the terminal pose by superposition, and the root search
+of the inverse kinematics over many poses.
 
-Per sample it does what the NumPy path does in bulk, with the same rules and tolerances:
+Forward kinematics, per sample, does what the NumPy path does in bulk, with the same rules and
+tolerances:
 1. :meth:`BranchAtlas._solve_chunk`: one step from the nearest atlas node with the node's
    stored tangent, Newton, and the refusals of :func:`wscli.kinematics.triangle.track`;
 2. :meth:`BranchAtlas._solve_hard` for refused samples in a cell with a corner on the branch:
@@ -371,12 +374,13 @@ if numba is not None:
                     if np.sign(g_prev) != np.sign(g):
                         a, b, ga = phi[j - 1], phi[j], g_prev
                         for _ in range(bisections):
-                            m = 0.5 * (a + b)
-                            gm = _ik_closing(k, mid[n] + half[n] * np.cos(m), side, s2, s3)[2]
+                            phi_mid = 0.5 * (a + b)
+                            gm = _ik_closing(k, mid[n] + half[n] * np.cos(phi_mid), side, s2,
+                                             s3)[2]
                             if np.sign(gm) == np.sign(ga):
-                                a, ga = m, gm
+                                a, ga = phi_mid, gm
                             else:
-                                b = m
+                                b = phi_mid
                         if c < out_t.shape[1]:
                             t1 = mid[n] + half[n] * np.cos(0.5 * (a + b))
                             t2, t3, _ = _ik_closing(k, t1, side, s2, s3)

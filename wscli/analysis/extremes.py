@@ -1,0 +1,67 @@
+"""The extreme points of the reachable workspace and the actuator limits (or the fold) they
+are reached with: what bounds the workspace in each direction."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import ConvexHull, cKDTree
+
+from wscli.geometry import Machine
+from wscli.sweep.reachable import Workspace
+
+
+def _vec(v) -> list[float]:
+    return [float(x) for x in v]
+
+
+#: Directions of the extreme points reported (the support points of the workspace).
+EXTREME_DIRECTIONS = {"highest": (0, 0, 1), "lowest": (0, 0, -1), "+x": (1, 0, 0),
+                      "-x": (-1, 0, 0), "+y": (0, 1, 0), "-y": (0, -1, 0)}
+
+
+def _limit_labels(q: np.ndarray, lo: float, hi: float, on_fold: bool = False) -> list[str]:
+    span = hi - lo
+    labels = ["min" if abs(v - lo) < 1e-9 * span + 1e-12 else
+              "max" if abs(v - hi) < 1e-9 * span + 1e-12 else "inside" for v in q]
+    if on_fold:
+        labels = [x if x != "inside" else "fold" for x in labels]
+    return labels
+
+
+def extreme_points(ws: Workspace, machine: Machine) -> dict:
+    """The sampled workspace's extreme point along each of EXTREME_DIRECTIONS and which
+    actuator limits (or the fold) it is reached with: a reading of what bounds the workspace.
+
+    Exact over all sampled pairs. For a direction u the best inner point for an outer pose is
+    a vertex of the inner samples' convex hull. A first pass pairs every outer pose with the
+    hull vertices of the coarsest nested inner lattice, a lower bound L_a of its best value;
+    no pose can beat that by more than d, the largest distance from a hull vertex to the
+    nearest coarse one. Only poses with L_a >= max L - d are then paired with the whole hull.
+    """
+    hull = ConvexHull(ws.inner.o).vertices
+    coarse = ws.inner.level == ws.inner.level.max()  # the coarsest nested lattice
+    sub = np.flatnonzero(coarse)[ConvexHull(ws.inner.o[coarse]).vertices]
+    slack = float(cKDTree(ws.inner.o[sub]).query(ws.inner.o[hull])[0].max())
+    out = {}
+    for name, u in EXTREME_DIRECTIONS.items():
+        u = np.asarray(u, dtype=float)
+        w = np.einsum("nji,j->ni", ws.outer.R, u)  # R1^T u per outer pose
+        base = ws.outer.o @ u
+        lower = np.concatenate([np.max(w[s:s + 4096] @ ws.inner.o[sub].T, axis=1)
+                                for s in range(0, len(w), 4096)]) + base
+        cand = np.flatnonzero(lower >= lower.max() - slack)
+        exact = np.concatenate([np.max(w[c] @ ws.inner.o[hull].T, axis=1)
+                                for c in np.array_split(cand, max(1, len(cand) // 512))])
+        a = int(cand[np.argmax(exact + base[cand])])
+        b = int(hull[np.argmax(ws.inner.o[hull] @ w[a])])
+        theta, r = ws.outer.q[a], ws.inner.q[b]
+        point = ws.outer.o[a] + ws.outer.R[a] @ ws.inner.o[b]
+        out[name] = {
+            "direction": _vec(u),
+            "point": _vec(point),
+            "theta_deg": _vec(np.rad2deg(theta)),
+            "r": _vec(r),
+            "theta_at": _limit_labels(theta, *machine.theta_limits, bool(ws.outer.on_fold[a])),
+            "r_at": _limit_labels(r, *machine.r_limits),
+        }
+    return out

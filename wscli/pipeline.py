@@ -1,0 +1,424 @@
+"""``wscli sweep`` as a pipeline of stages.
+
+A stage is one function registered with :func:`stage`. Its first two parameters are the run's
+:class:`Settings` and ``tell`` (a progress callback for details); every further parameter names
+an earlier stage whose result it needs (``kinematics: Kinematics``), or, with a default of
+None, one it uses when that stage ran (``paper: Paper | None = None``). A stage runs when its
+``when`` holds for the settings; it returns one result object. The progress display and
+``timings_s`` come from the list of stages that run, in order.
+
+The stages, in order: kinematics (home branches, memory check, assembled fractions); the
+reachable workspace and its mesh (method dense); the paper procedure (method paper); their
+comparison (both); extremes; sub-workspaces; symmetry; singularity maps; the report; pictures.
+The CLI then writes the result folder (:mod:`wscli.results`).
+
+To add a stage: write its function and result dataclass here, calling into the module that
+does the work (``wscli/sweep`` for sampling the machine, ``wscli/analysis`` for measures of a
+workspace), register it at its place in the order, and add its section in
+:func:`report_sections` (and its prose in :mod:`wscli.report`).
+"""
+
+from __future__ import annotations
+
+import inspect
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import trimesh
+
+from wscli import __version__, results
+from wscli import mesh as meshing
+from wscli.analysis import maps as singularity_maps
+from wscli.analysis.assembly import assembled_fraction
+from wscli.analysis.comparison import compare, missed_fraction
+from wscli.analysis.extremes import extreme_points
+from wscli.analysis.sub_workspaces import measure_sub_workspaces
+from wscli.analysis.symmetry import symmetry_report
+from wscli.config import Design
+from wscli.geometry import Machine
+from wscli.grid import Grid
+from wscli.kinematics.simulator import Simulator
+from wscli.report import markdown, notes
+from wscli.sweep import paper as paper_method
+from wscli.sweep import reachable as reachable_method
+
+METHODS = ("both", "paper", "dense")
+Tell = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class Settings:
+    """What one sweep is asked to do. voxel : the dense voxel edge h [m]."""
+
+    design: Design
+    method: str = "both"
+    voxel: float | None = None
+
+    def __post_init__(self):
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        if self.voxel is None:
+            object.__setattr__(self, "voxel", float(self.design.sweep.voxel))
+
+    @property
+    def dense(self) -> bool:
+        return self.method in ("both", "dense")
+
+    @property
+    def paper(self) -> bool:
+        return self.method in ("both", "paper")
+
+
+# -- the registry ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One registered stage. key : the name later stages give its result (the function's
+    name); needs / wants : the results it requires / uses when present; shown : in the
+    progress display and in timings_s."""
+
+    name: str
+    key: str
+    fn: Callable
+    needs: tuple[str, ...]
+    wants: tuple[str, ...]
+    when: Callable[[Settings], bool]
+    shown: bool
+
+
+STAGES: list[Stage] = []
+
+
+def _always(_: Settings) -> bool:
+    return True
+
+
+def stage(name: str, when: Callable[[Settings], bool] = _always, shown: bool = True):
+    """Register the decorated function as the next stage (see the module docstring)."""
+
+    def register(fn: Callable) -> Callable:
+        params = list(inspect.signature(fn).parameters.values())[2:]
+        needs = tuple(p.name for p in params if p.default is inspect.Parameter.empty)
+        wants = tuple(p.name for p in params if p.default is None)
+        known = {s.key for s in STAGES}
+        unknown = [k for k in needs + wants if k not in known]
+        if unknown:
+            raise TypeError(f"stage {name!r} depends on {unknown}, which no earlier stage makes")
+        STAGES.append(Stage(name, fn.__name__, fn, needs, wants, when, shown))
+        return fn
+
+    return register
+
+
+def plan(settings: Settings) -> list[Stage]:
+    """The stages that run for these settings, in order."""
+    return [s for s in STAGES if s.when(settings)]
+
+
+def stage_names(settings: Settings) -> list[str]:
+    """The stages the progress display shows, then the CLI's file writing."""
+    return [s.name for s in plan(settings) if s.shown] + ["writing files"]
+
+
+@dataclass
+class Result:
+    """What a sweep produced: the report, the files' contents by name, and every stage's
+    result by key."""
+
+    report: dict
+    files: dict[str, bytes]
+    stages: dict[str, object]
+
+    @property
+    def workspace(self) -> reachable_method.Workspace | None:
+        r = self.stages.get("reachable")
+        return r.workspace if r is not None else None
+
+    @property
+    def paper(self) -> Paper | None:
+        return self.stages.get("paper")
+
+
+def sweep(design: Design, method: str = "both", voxel: float | None = None,
+          progress: Tell = lambda _: None) -> Result:
+    """Run every stage of one sweep and return the report and the files to write."""
+    settings = Settings(design, method, voxel)
+    done: dict[str, object] = {}
+    timings: dict[str, float] = {}
+    for s in plan(settings):
+        missing = [k for k in s.needs if k not in done]
+        if missing:  # a registration error: a stage's when is wider than its inputs'
+            raise RuntimeError(f"stage {s.name!r} needs {missing}, which did not run")
+        inputs = {k: done[k] for k in s.needs} | {k: done.get(k) for k in s.wants}
+        if s.shown:
+            progress(s.name)
+        start = time.perf_counter()
+        done[s.key] = s.fn(settings, _detail(progress, s.name), **inputs)
+        if s.shown:
+            timings[s.name] = round(time.perf_counter() - start, 3)
+    report = dict(done["report"].report, timings_s=timings)
+    files = {**done["report"].files, **done["pictures"].files}
+    pictures = [f for f in files if f.endswith(".png")]
+    files[results.REPORT_MD] = markdown(report, pictures).encode()
+    return Result(report, files, done)
+
+
+def _detail(progress: Tell, name: str) -> Tell:
+    return lambda detail: progress(f"{name}: {detail}")
+
+
+# -- the stages -----------------------------------------------------------------------------
+
+
+@dataclass
+class Kinematics:
+    """The simulator (home branches of both mechanisms), the voxel grid's memory estimate and
+    the share of each actuator box on the home branch."""
+
+    sim: Simulator
+    memory: dict
+    assembled: dict
+
+
+@stage("kinematics")
+def kinematics(settings: Settings, tell: Tell) -> Kinematics:
+    sim = Simulator(Machine.from_design(settings.design))
+    memory = reachable_method.check_voxel_memory(sim, settings.voxel)
+    return Kinematics(sim, memory, assembled_fraction(sim))
+
+
+@dataclass
+class Reachable:
+    """The reachable (dense) workspace and the sampling density it was computed with."""
+
+    workspace: reachable_method.Workspace
+    density: reachable_method.Density
+
+
+@stage("dense workspace", when=lambda s: s.dense)
+def reachable(settings: Settings, tell: Tell, kinematics: Kinematics) -> Reachable:
+    cfg = settings.design.sweep
+    density = reachable_method.Density(cfg.point_spacing_voxels, cfg.pose_spacing_voxels)
+    ws = reachable_method.compute(kinematics.sim, settings.voxel, density,
+                                  cfg.interior_samples, cfg.seed, tell)
+    return Reachable(ws, density)
+
+
+@dataclass
+class Mesh:
+    """A closed boundary mesh of a voxel solid, its description and its files."""
+
+    mesh: trimesh.Trimesh
+    entry: dict
+    files: dict[str, bytes] = field(default_factory=dict)
+
+
+@stage("dense mesh", when=lambda s: s.dense)
+def dense_mesh(settings: Settings, tell: Tell, reachable: Reachable) -> Mesh:
+    ws = reachable.workspace
+    mesh = meshing.from_solid(ws.solid, ws.grid, "dense workspace mesh")
+    points, _ = reachable_method.image_points(ws, settings.design.sweep.point_cloud,
+                                              settings.design.sweep.seed)
+    return Mesh(mesh, meshing.describe_solid(mesh, ws.solid, ws.grid), {
+        results.WORKSPACE_STL: meshing.encode(mesh, "stl"),
+        results.WORKSPACE_PLY: meshing.encode(mesh, "ply"),
+        results.WORKSPACE_POINTS: meshing.points_ply(points)})
+
+
+@dataclass
+class Paper:
+    """The paper procedure's points and envelope, on the reachable workspace's grid when there
+    is one (so that the two solids compare voxel by voxel), and the envelope's mesh."""
+
+    points: paper_method.PaperPoints
+    envelope: paper_method.Envelope
+    grid: Grid
+    mesh: Mesh
+
+
+@stage("paper procedure", when=lambda s: s.paper)
+def paper(settings: Settings, tell: Tell, kinematics: Kinematics,
+          reachable: Reachable | None = None) -> Paper:
+    cfg = settings.design.sweep
+    tell("forward kinematics of the 2-faces")
+    pp = paper_method.points(kinematics.sim, np.deg2rad(cfg.theta_step_deg), cfg.r_step)
+    good = pp.o2[pp.assembled]
+    if not len(good):
+        raise meshing.MeshError("paper procedure: no 2-face point assembles")
+    h = settings.voxel
+    grid = (reachable.workspace.grid if reachable is not None
+            else Grid.around(good.min(axis=0), good.max(axis=0), h, 3.0 * h))
+    tell("envelope")
+    env = paper_method.envelope(pp, grid)
+    mesh = meshing.from_solid(env.solid, grid, "paper envelope mesh")
+    return Paper(pp, env, grid, Mesh(mesh, meshing.describe_solid(mesh, env.solid, grid), {
+        results.PAPER_ENVELOPE_STL: meshing.encode(mesh, "stl"),
+        results.PAPER_POINTS: meshing.points_ply(good)}))
+
+
+@dataclass
+class Comparison:
+    """How far the paper procedure is from the reachable workspace."""
+
+    missed_fraction: float
+    distances: dict
+
+
+@stage("comparison", when=lambda s: s.dense and s.paper)
+def comparison(settings: Settings, tell: Tell, reachable: Reachable, dense_mesh: Mesh,
+               paper: Paper) -> Comparison:
+    ws = reachable.workspace
+    return Comparison(missed_fraction(ws, paper.envelope),
+                      compare(dense_mesh.mesh, paper.envelope, ws, ws.grid))
+
+
+@stage("extremes", when=lambda s: s.dense)
+def extremes(settings: Settings, tell: Tell, kinematics: Kinematics,
+             reachable: Reachable) -> dict:
+    return extreme_points(reachable.workspace, kinematics.sim.machine)
+
+
+@stage("sub-workspaces")
+def sub_workspaces(settings: Settings, tell: Tell, kinematics: Kinematics) -> dict:
+    return measure_sub_workspaces(kinematics.sim, settings.design.sweep.seed)
+
+
+@stage("symmetry")
+def symmetry(settings: Settings, tell: Tell, reachable: Reachable | None = None,
+              dense_mesh: Mesh | None = None, paper: Paper | None = None) -> dict:
+    parts = []
+    if reachable is not None:
+        ws = reachable.workspace
+        parts.append(("dense", "workspace", dense_mesh.mesh, ws.solid, ws.grid))
+    if paper is not None:
+        parts.append(("paper", "paper envelope", paper.mesh.mesh, paper.envelope.solid,
+                      paper.grid))
+    return symmetry_report(parts, settings.design.sweep.seed, tell)
+
+
+@dataclass
+class Maps:
+    """The singularity maps' section of the report and their arrays (``maps.npz``)."""
+
+    section: dict
+    files: dict[str, bytes]
+
+
+@stage("singularity maps")
+def maps(settings: Settings, tell: Tell, kinematics: Kinematics) -> Maps:
+    sim, mc = kinematics.sim, settings.design.maps
+    length = mc.characteristic_length or sim.machine.e2
+    task = singularity_maps.task_maps(sim, mc.euler_xyx_deg, length, mc.resolution, mc.heights,
+                          mc.volume_resolution, settings.design.sweep.seed, tell)
+    act = singularity_maps.actuator_maps(sim, mc.actuator_resolution, mc.actuator_slices, length)
+    arrays = singularity_maps.to_arrays(task, act, singularity_maps.home_joints(sim))
+    return Maps(singularity_maps.summary(task, act), {results.MAPS: results.encode_npz(arrays)})
+
+
+@dataclass
+class Contents:
+    """The report (without timings) and every file but the pictures and report.md."""
+
+    report: dict
+    files: dict[str, bytes]
+
+
+@stage("report", shown=False)
+def report(settings: Settings, tell: Tell, kinematics: Kinematics, maps: Maps,
+           sub_workspaces: dict, symmetry: dict, reachable: Reachable | None = None,
+           dense_mesh: Mesh | None = None, paper: Paper | None = None,
+           comparison: Comparison | None = None, extremes: dict | None = None) -> Contents:
+    """The report in the order of :data:`results.TOP_KEYS`, then the details."""
+    rep: dict = dict.fromkeys(results.TOP_KEYS)
+    rep["name"] = settings.design.name
+    files: dict[str, bytes] = {}
+    if reachable is not None:
+        ws, density, entry = reachable.workspace, reachable.density, dense_mesh.entry
+        rep.update(volume_m3=ws.volume.value_m3, volume_error_m3=ws.volume.error_m3, mesh=entry,
+                   bbox_min=entry["bbox_min"], bbox_max=entry["bbox_max"],
+                   centroid=entry["centroid"])
+        rep["dense"] = {
+            "volume": ws.volume.as_dict(),
+            "voxel_m": ws.grid.h,
+            "grid_shape": list(ws.grid.shape),
+            "outer_samples": _samples_entry(ws.outer),
+            "inner_samples": _samples_entry(ws.inner),
+            "density": {"point_spacing_voxels": density.point_spacing,
+                        "pose_spacing_voxels": density.pose_spacing,
+                        "edge_factor": density.edge_factor,
+                        "pose_edge_factor": density.pose_edge_factor},
+            **ws.stats,
+            "extremes": extremes,
+        }
+        files.update(dense_mesh.files)
+    if paper is not None:
+        cfg, env = settings.design.sweep, paper.envelope
+        rep["paper"] = {
+            **paper.points.summary(),
+            "theta_step_deg": cfg.theta_step_deg,
+            "r_step_m": cfg.r_step,
+            "volume_m3": env.volume.value_m3,
+            "volume_error_m3": env.volume.error_m3,
+            "volume": env.volume.as_dict(),
+            "surfaces_close": bool(env.enclosed_fraction >= paper_method.ENCLOSES),
+            "enclosed_fraction": env.enclosed_fraction,
+            "outside_grid": env.outside_grid,
+            "mesh": paper.mesh.entry,
+        }
+        if rep["bbox_min"] is None:
+            entry = paper.mesh.entry
+            rep.update(bbox_min=entry["bbox_min"], bbox_max=entry["bbox_max"],
+                       centroid=entry["centroid"])
+        files.update(paper.mesh.files)
+    if comparison is not None:
+        rep["paper_missed_fraction"] = comparison.missed_fraction
+        rep["paper"]["comparison"] = comparison.distances
+    rep["assembled_fraction"] = kinematics.assembled
+    rep["sub_workspaces"] = sub_workspaces
+    rep["symmetry"] = symmetry
+    rep["singularity"] = maps.section
+    rep["config"] = settings.design.model_dump(mode="json")
+    rep["method"] = settings.method
+    rep["memory_estimate"] = kinematics.memory
+    rep["version"] = __version__
+    rep["notes"] = notes(rep)
+    files.update(maps.files)
+    grid = reachable.workspace.grid if reachable is not None else paper.grid
+    solids = {}
+    if reachable is not None:
+        solids["dense"] = reachable.workspace.solid
+    if paper is not None:
+        solids["paper"] = paper.envelope.solid
+    files[results.GRIDS] = results.encode_grids(grid.origin, grid.h, solids)
+    return Contents(results.finite(rep), files)
+
+
+def _samples_entry(mapped: reachable_method.Mapping) -> dict:
+    return {"lattice_per_axis": mapped.n, "samples": len(mapped.q),
+            "fold_samples": int(mapped.on_fold.sum()),
+            "surface_points_not_assembled": mapped.lost}
+
+
+@dataclass
+class Pictures:
+    files: dict[str, bytes]
+
+
+@stage("pictures")
+def pictures(settings: Settings, tell: Tell, report: Contents, dense_mesh: Mesh | None = None,
+             paper: Paper | None = None) -> Pictures:
+    from wscli import render  # matplotlib: imported when the pictures are near
+
+    meshes = {}
+    if dense_mesh is not None:
+        meshes["workspace"] = dense_mesh.mesh
+    if paper is not None:
+        meshes["paper_envelope"] = paper.mesh.mesh
+    # The grids and maps are drawn from exactly the bytes the folder keeps (as wscli render
+    # does), so a picture cannot show what the folder does not hold.
+    grids = results.decode_npz(report.files[results.GRIDS])
+    arrays = results.decode_npz(report.files[results.MAPS])
+    return Pictures(render.pictures(report.report, meshes, grids, arrays))
