@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from wscli.checks import check_matrices, check_rotations, check_vectors
+
 # Below this |sin(beta)| the XYX angles alpha and lambda are not separable (beta = 0 is home).
 _GIMBAL_EPS = 1e-12
 
@@ -15,7 +17,7 @@ def matrix_from_euler_xyx(angles: np.ndarray) -> np.ndarray:
     angles : (..., 3) float, (alpha, beta, lambda) [rad]
     returns : (..., 3, 3) float
     """
-    angles = np.asarray(angles, dtype=float)
+    angles = check_vectors(angles, "angles")
     ca, cb, cl = np.cos(angles).T
     sa, sb, sl = np.sin(angles).T
     R = np.empty(angles.shape[:-1] + (3, 3))
@@ -35,14 +37,17 @@ def euler_xyx_from_matrix(R: np.ndarray) -> np.ndarray:
     """XYX angles of R, of the two sets (alpha, beta, lambda) and (alpha +- pi, -beta,
     lambda +- pi) the one with the smaller |alpha| + |lambda|, so a pose near the level one
     reads as small angles; where alpha and lambda are not separable (beta = 0 or pi),
-    lambda = 0.
+    lambda = 0. A NaN matrix (a sample that did not assemble) gives NaN angles.
 
     R : (..., 3, 3) float
     returns : (..., 3) float [rad]
     """
-    R = np.asarray(R, dtype=float)
-    beta = np.arccos(np.clip(R[..., 0, 0], -1.0, 1.0))
-    regular = np.hypot(R[..., 1, 0], R[..., 2, 0]) > _GIMBAL_EPS
+    R = check_rotations(R, "R", allow_nan=True)
+    # arctan2, not arccos(R00): arccos loses beta to rounding near 0 and pi (|sin beta| below
+    # 1e-8 would read as beta = 0 while alpha and lambda still come from the regular branch).
+    sin_beta = np.hypot(R[..., 1, 0], R[..., 2, 0])
+    beta = np.arctan2(sin_beta, R[..., 0, 0])
+    regular = sin_beta > _GIMBAL_EPS
     alpha = np.where(
         regular, np.arctan2(R[..., 1, 0], -R[..., 2, 0]), np.arctan2(R[..., 2, 1], R[..., 1, 1])
     )
@@ -50,13 +55,15 @@ def euler_xyx_from_matrix(R: np.ndarray) -> np.ndarray:
     alt_alpha = alpha - np.copysign(np.pi, alpha)
     alt_lam = lam - np.copysign(np.pi, lam)
     flip = regular & (np.abs(alt_alpha) + np.abs(alt_lam) < np.abs(alpha) + np.abs(lam))
-    return np.stack([np.where(flip, alt_alpha, alpha), np.where(flip, -beta, beta),
-                     np.where(flip, alt_lam, lam)], axis=-1)
+    out = np.stack([np.where(flip, alt_alpha, alpha), np.where(flip, -beta, beta),
+                    np.where(flip, alt_lam, lam)], axis=-1)
+    out[np.isnan(R).any(axis=(-2, -1))] = np.nan  # a sample that did not assemble
+    return out
 
 
 def skew(v: np.ndarray) -> np.ndarray:
     """S(v) with S(v) @ h = v x h (Eq. 28). v : (..., 3) -> (..., 3, 3)."""
-    v = np.asarray(v, dtype=float)
+    v = check_vectors(v, "v")
     S = np.zeros(v.shape[:-1] + (3, 3))
     S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
     S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
@@ -66,6 +73,7 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 def vee(S: np.ndarray) -> np.ndarray:
     """Inverse of :func:`skew` on the skew part of S. (..., 3, 3) -> (..., 3)."""
+    S = check_matrices(S, "S")
     return 0.5 * np.stack(
         [S[..., 2, 1] - S[..., 1, 2], S[..., 0, 2] - S[..., 2, 0], S[..., 1, 0] - S[..., 0, 1]],
         axis=-1,
@@ -77,4 +85,4 @@ def rotation_vector(R: np.ndarray) -> np.ndarray:
 
     R : (N, 3, 3) float; returns : (N, 3) float [rad]
     """
-    return Rotation.from_matrix(R).as_rotvec()
+    return Rotation.from_matrix(check_rotations(R, "R")).as_rotvec()

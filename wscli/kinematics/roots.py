@@ -18,7 +18,8 @@ def sign_change_roots(
     fn returns NaN where it is undefined (a partner point that does not exist). Where the
     defined part ends between two samples, the end is located by bisection and used as a
     bracket end too, so a root between the last defined sample and the end is not lost.
-    With ``period`` the grid wraps around (the last sample's neighbour is x[0] + period).
+    With ``period`` the grid wraps around (the last sample's neighbour is x[0] + period). A
+    root that falls exactly on a sample is returned once, as that sample.
 
     x : (M,) ascending samples; returns (K,) roots
     """
@@ -28,7 +29,9 @@ def sign_change_roots(
     else:
         a, b, ga, gb = x, np.append(x[1:], x[0] + period), g, np.roll(g, -1)
     da, db = np.isfinite(ga), np.isfinite(gb)
-    both = np.flatnonzero(da & db & (np.sign(ga) != np.sign(gb)))
+    # A root exactly on a sample is taken as it is; bracketing it too would find it twice.
+    exact = x[g == 0.0]
+    both = np.flatnonzero(da & db & (ga != 0.0) & (gb != 0.0) & (np.sign(ga) != np.sign(gb)))
     lo, hi, glo = [a[both]], [b[both]], [ga[both]]
     edge = np.flatnonzero(da != db)
     if edge.size:
@@ -41,7 +44,7 @@ def sign_change_roots(
             defined = np.isfinite(fn(mid))
             inside, outside = np.where(defined, mid, inside), np.where(defined, outside, mid)
         g_end = fn(inside)
-        flip = np.isfinite(g_end) & (np.sign(g_end) != np.sign(g_in))
+        flip = np.isfinite(g_end) & (g_in != 0.0) & (np.sign(g_end) != np.sign(g_in))
         lo.append(start[flip])
         hi.append(inside[flip])
         glo.append(g_in[flip])
@@ -51,4 +54,4 @@ def sign_change_roots(
         gm = fn(mid)
         left = np.sign(gm) == np.sign(glo)
         lo, hi, glo = np.where(left, mid, lo), np.where(left, hi, mid), np.where(left, gm, glo)
-    return 0.5 * (lo + hi)
+    return np.concatenate([0.5 * (lo + hi), exact])
