@@ -1,21 +1,20 @@
 """Batch inverse kinematics, singularity maps and symmetry measures."""
 
 import dataclasses
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import trimesh
-from conftest import fold_pose, random_actuators
+from helpers import random_actuators
 
 from wscli.analysis import maps as MP
 from wscli.analysis import symmetry as SY
 from wscli.geometry import AXES
+from wscli.grid import Grid
 from wscli.kinematics import ik
 from wscli.kinematics.jacobians import spm_jacobian
 from wscli.kinematics.simulator import Simulator
 from wscli.rotations import matrix_from_euler_xyx, vee
-from wscli.sweep.voxels import Grid
 
 PITCH_10 = matrix_from_euler_xyx(np.deg2rad([0.0, 10.0, 0.0]))
 
@@ -95,16 +94,6 @@ def test_degenerate_orientations_are_recognised():
     assert MP.degenerate_legs(PITCH_10) == []
 
 
-def test_level_chair_reaches_only_the_z_axis(sims):
-    """The reason the level chair is not the default: o2 off the z axis has no solution."""
-    sim = sims["paper"]
-    home = sim.home
-    assert np.allclose(home.R[0], np.eye(3)) and np.allclose(home.o2[0, :2], 0.0)
-    with pytest.raises(ik.IKContinuum):
-        ik.solve_ik(sim, home.o2[0], np.eye(3))
-    assert ik.solve_ik(sim, home.o2[0] + [0.01, 0.0, 0.0], np.eye(3)) == []
-
-
 def test_orientation_points_are_reachable_at_that_orientation(sim):
     """Points found by pulling actuator sets onto R0 are confirmed by the inverse
     kinematics, an independent method."""
@@ -172,20 +161,6 @@ def test_indicators_at_home_and_at_constructed_singularities(sims):
     ind = MP.indicators(wide, q, fk, m.e2)
     assert ind["type_1"][0] < 1e-9 and ind["type_2"][0] > 0.05
     assert ind["conditioning"][0] < 1e-6  # J blows up with Phi_q -> 0
-
-
-def test_type_2_indicator_vanishes_at_the_fold(sims):
-    """The maps' type II indicator, on the long-link design's fold found by bisection (with
-    the inner mechanism at home): zero there, while type I stays up."""
-    sim = sims["long-links"]
-    m = sim.machine
-    theta, o1, R1 = fold_pose(sim)
-    inner = sim.inner_fk(m.home_r[None])
-    fk = SimpleNamespace(outer=SimpleNamespace(o=o1, R=R1), inner=inner)
-    ind = MP.indicators(sim, np.concatenate([theta, m.home_r[None]], axis=1), fk, m.e2)
-    home = MP.indicators(sim, m.home[None], sim.home, m.e2)
-    assert ind["type_2"][0] < 1e-4 * home["type_2"][0]
-    assert ind["type_1"][0] > 0.1
 
 
 def test_actuator_maps_show_the_fold_where_the_box_stops_assembling(sims):

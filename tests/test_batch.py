@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-from conftest import random_actuators
+from helpers import random_actuators
 
-from wscli.kinematics import compiled
+from wscli.kinematics import batch
 
-pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is not installed")
+pytestmark = pytest.mark.skipif(not batch.available(), reason="numba is not installed")
 
 
 def _both(sim, q, which, monkeypatch):
@@ -21,7 +21,7 @@ def _both(sim, q, which, monkeypatch):
 @pytest.mark.parametrize("which", ["outer", "inner"])
 def test_compiled_equals_numpy(sim, which, monkeypatch):
     m = sim.machine
-    q6 = random_actuators(m, max(compiled.MIN_BATCH, 60_000), seed=40)
+    q6 = random_actuators(m, max(batch.MIN_BATCH, 60_000), seed=40)
     q = q6[:, :3] if which == "outer" else q6[:, 3:]
     # A few samples just outside the box exercise the hand-back to the NumPy path.
     lo, hi = (m.lower[:3], m.upper[:3]) if which == "outer" else (m.lower[3:], m.upper[3:])
@@ -37,7 +37,7 @@ def test_compiled_equals_numpy(sim, which, monkeypatch):
 
 def test_compiled_composition_equals_numpy(sims, monkeypatch):
     sim = sims["paper"]
-    q = random_actuators(sim.machine, compiled.MIN_BATCH, seed=42)
+    q = random_actuators(sim.machine, batch.MIN_BATCH, seed=42)
     fast = sim.fk(q)
     monkeypatch.setenv("WSCLI_KERNEL", "numpy")
     slow = sim.fk(q)

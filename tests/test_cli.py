@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 import yaml
-from conftest import CONFIGS
+from helpers import CONFIGS, reference
 from typer.testing import CliRunner
 
 from wscli.cli import app
@@ -82,7 +82,9 @@ def test_ik_round_trip_through_the_cli():
 
 
 def test_ik_paper_example():
-    r = run("ik", "--position", "-0.19,0.16,0.45", "--euler-xyx-deg", "5.8,10.2,2.6")
+    pose = reference("paper")["section_8"]
+    r = run("ik", "--position", ",".join(map(str, pose["start_position_m"])),
+            "--euler-xyx-deg", ",".join(map(str, pose["start_euler_xyx_deg"])))
     assert r.exit_code == 0 and "home branch, within limits" in r.stdout
 
 

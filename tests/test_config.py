@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import CONFIGS, ROOT
+from helpers import CONFIGS, ROOT, reference
 
 from wscli.config import load_design, parse_design
 from wscli.errors import ConfigError
@@ -22,11 +22,16 @@ def test_bundled_design_is_configs_paper_yaml():
 
 
 def test_paper_values():
+    """The bundled design holds the paper's Section 7 values (triangle sides are sqrt3 times
+    the circumradii)."""
     d = load_design(CONFIGS / "paper.yaml")
-    g = d.geometry
-    assert math.isclose(g.E1 * math.sqrt(3), 1.2) and math.isclose(g.e1 * math.sqrt(3), 0.8)
-    assert math.isclose(g.E2, g.e1) and math.isclose(g.e2 * math.sqrt(3), 0.6)
-    assert d.limits.theta_deg == (95.0, 125.0) and d.limits.r == (1.0, 1.5)
+    g, paper = d.geometry, reference("paper")["section_7"]
+    for name, side in paper["triangle_sides_m"].items():
+        assert math.isclose(getattr(g, name) * math.sqrt(3), side), name
+    assert d.limits.theta_deg == tuple(paper["theta_limits_deg"])
+    assert d.limits.r == tuple(paper["r_limits_m"])
+    assert d.sweep.theta_step_deg == paper["theta_step_deg"]
+    assert d.sweep.r_step == paper["r_step_m"]
     assert (g.d1, g.d2) == (0.6, 1.1) and d.mounting == "below"
     ll = load_design(CONFIGS / "long-links.yaml")
     assert (ll.geometry.d1, ll.geometry.d2) == (1.0, 1.0)

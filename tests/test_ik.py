@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import machine, random_actuators
+from helpers import machine, random_actuators, reference
 
 from wscli.kinematics.ik import IKContinuum, IKUnsupported, solve_ik
 from wscli.kinematics.simulator import Simulator
@@ -37,8 +37,9 @@ def test_fk_of_every_ik_solution_is_the_pose(sim):
 
 def test_paper_section8_pose_is_reachable_within_limits(sims):
     sim = sims["paper"]
-    R = matrix_from_euler_xyx(np.deg2rad([5.8, 10.2, 2.6]))
-    sols = solve_ik(sim, np.array([-0.19, 0.16, 0.45]), R)
+    pose = reference("paper")["section_8"]
+    R = matrix_from_euler_xyx(np.deg2rad(pose["start_euler_xyx_deg"]))
+    sols = solve_ik(sim, np.array(pose["start_position_m"]), R)
     best = sols[0]
     assert best.home_branch and best.within_limits
     m = sim.machine

@@ -4,7 +4,7 @@ on constructed singular configurations."""
 import dataclasses
 
 import numpy as np
-from conftest import fold_pose, machine, random_actuators
+from helpers import fold_pose, machine, random_actuators
 
 from wscli.kinematics.jacobians import (
     inverse_conditioning,

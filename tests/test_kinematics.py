@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import random_actuators
+from helpers import random_actuators
 
 from wscli.kinematics.mechanisms import (
     inner_constraint_residuals,
@@ -113,11 +113,11 @@ def test_vectorised_equals_single_sample(sim):
 def test_paper_box_assembles_and_long_links_box_does_not(sims):
     q = random_actuators(sims["paper"].machine, 20000, seed=6)
     assert sims["paper"].fk(q).assembled.all()
-    assert sims["paper"].outer_atlas.assembled_fraction == 1.0
+    assert sims["paper"].outer_atlas.node_fraction == 1.0
     ll = sims["long-links"]
     frac = ll.outer_fk(random_actuators(ll.machine, 20000, seed=6)[:, :3]).assembled.mean()
     assert 0.3 < frac < 0.9
-    assert ll.inner_atlas.assembled_fraction == 1.0
+    assert ll.inner_atlas.node_fraction == 1.0
 
 
 @pytest.mark.parametrize("which", ["outer", "inner"])

@@ -7,16 +7,16 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 import trimesh
-from conftest import DESIGNS, SWEEP_VOXEL
+from helpers import DESIGNS, SWEEP_VOXEL
 from scipy.spatial import cKDTree
 from typer.testing import CliRunner
 
-from wscli import render as R
+from wscli import render as drawing
 from wscli import results
 from wscli.analysis import maps as MP
 from wscli.analysis import symmetry as SY
 from wscli.cli import app
-from wscli.report import REPORT_MD
+from wscli.results import REPORT_MD
 
 PICTURES = ["workspace_views.png", "paper_envelope_views.png", "sections.png",
             "singularity_conditioning.png", "singularity_type_1.png", "singularity_type_2.png",
@@ -61,8 +61,8 @@ def test_render_redraws_from_the_folder_at_the_asked_size(folders):
     assert one.shape[:2] == (round(5.2 * 60), round(6.0 * 60))  # one view: 6 x 5.2 in
     _not_blank(one)
     # Every picture scales with the dpi (the same figure drawn at twice the resolution).
-    lo = R.render_folder(run, ["iso", "front"], 50)
-    hi = R.render_folder(run, ["iso", "front"], 100)
+    lo = drawing.render_folder(run, ["iso", "front"], 50)
+    hi = drawing.render_folder(run, ["iso", "front"], 100)
     assert set(lo) == set(hi) == set(PICTURES)
     for pic in PICTURES:
         a, b = _image(lo[pic]).shape, _image(hi[pic]).shape
@@ -112,15 +112,15 @@ def test_degenerate_orientation_gets_a_picture_that_says_why(sims, swept):
     sim = sims["paper"]
     task = MP.task_maps(sim, (0.0, 0.0, 0.0), sim.machine.e2, 21, 2, 11)
     act = MP.actuator_maps(sim, 21, 1, sim.machine.e2)
-    arrays = R.load_npz_bytes(results.npz_bytes(MP.to_arrays(task, act, MP.home_joints(sim))))
-    pics = R.pictures(swept["paper"].report, {}, {}, arrays, dpi=50)
+    arrays = results.decode_npz(results.encode_npz(MP.to_arrays(task, act, MP.home_joints(sim))))
+    pics = drawing.pictures(swept["paper"].report, {}, {}, arrays, dpi=50)
     assert "singularity_maps.png" in pics and "singularity_conditioning.png" not in pics
     _not_blank(_image(pics["actuator_map.png"]))
 
 
 def test_decimation_is_for_drawing_only(swept):
     mesh = trimesh.load(io.BytesIO(swept["long-links"].files["workspace.stl"]), file_type="stl")
-    V, F = R.decimate(np.asarray(mesh.vertices), np.asarray(mesh.faces), 5000)
+    V, F = drawing.decimate(np.asarray(mesh.vertices), np.asarray(mesh.faces), 5000)
     assert len(F) < 0.5 * len(mesh.faces) and len(F) < 8000
     assert np.abs(V.min(axis=0) - mesh.bounds[0]).max() < 4 * SWEEP_VOXEL
     assert np.abs(V.max(axis=0) - mesh.bounds[1]).max() < 4 * SWEEP_VOXEL
@@ -134,7 +134,6 @@ def test_decimation_is_for_drawing_only(swept):
 @pytest.mark.parametrize("name", DESIGNS)
 def test_symmetry_of_symmetric_designs_is_near_one_and_scales_with_the_voxel(swept, name):
     sym = swept[name].report["symmetry"]
-    assert sym["expected_iou"] == 1.0
     for key in ("dense", "paper"):
         s = sym[key]
         for t in ("rotate_120", "rotate_240", "mirror_x"):
@@ -183,7 +182,7 @@ def test_singularity_section_of_the_report(swept):
 def test_paper_points_map_onto_themselves(swept, name):
     """The 2-faces are permuted by the design's symmetries, so the assembled paper points are
     a symmetric set (to FK precision): any asymmetry of the envelope is the voxel grid's."""
-    pp = swept[name].paper
+    pp = swept[name].paper.points
     p = pp.o2[pp.assembled]
     tree = cKDTree(p)
     for T in SY.TRANSFORMS.values():

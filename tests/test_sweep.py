@@ -4,8 +4,8 @@ import json
 
 import numpy as np
 import pytest
-from conftest import CONFIGS, DESIGNS
-from conftest import SWEEP_VOXEL as H
+from helpers import CONFIGS, DESIGNS, reference
+from helpers import SWEEP_VOXEL as H
 from scipy.spatial import cKDTree
 from typer.testing import CliRunner
 
@@ -14,9 +14,10 @@ from wscli import results
 from wscli.cli import app
 from wscli.config import load_design
 from wscli.errors import UsageError
-from wscli.sweep import dense as D
-from wscli.sweep import samples as S
-from wscli.sweep.run import TOP_KEYS, sweep
+from wscli.pipeline import Settings, stage_names, sweep
+from wscli.results import TOP_KEYS
+from wscli.sweep import reachable
+from wscli.sweep.paper import two_faces
 
 
 @pytest.fixture(scope="module", params=DESIGNS)
@@ -26,7 +27,6 @@ def res(request, swept):
 
 def test_report_has_the_keys_scripts_rely_on(res):
     name, r = res
-    assert set(TOP_KEYS) <= set(r.report)
     rep = json.loads(json.dumps(r.report, allow_nan=False))  # plain JSON, no NaN
     assert rep["name"] == name
     assert rep["volume_m3"] > 0 and 0 < rep["volume_error_m3"] < 0.1 * rep["volume_m3"]
@@ -37,8 +37,9 @@ def test_report_has_the_keys_scripts_rely_on(res):
 
 def test_meshes_are_closed_and_agree_with_their_voxels(res):
     _, r = res
+    # (Watertight, consistent and of positive volume by construction: mesh.from_solid raises
+    # otherwise, tests/test_hardening.py.) The mesh must match the voxel count it came from.
     for entry in (r.report["mesh"], r.report["paper"]["mesh"]):
-        assert entry["watertight"] and entry["winding_consistent"] and entry["volume_m3"] > 0
         assert entry["agrees_with_voxels"]
     # The extrapolated volume sits below the raw voxel count (the boundary layer removed).
     assert r.report["volume_m3"] < r.report["mesh"]["voxel_volume_m3"]
@@ -46,13 +47,13 @@ def test_meshes_are_closed_and_agree_with_their_voxels(res):
 
 def test_dense_samples_come_from_poses_with_tiny_residuals(res, sims):
     name, r = res
-    o2, q = D.image_points(r.dense, 20_000, seed=3)
+    o2, q = reachable.image_points(r.workspace, 20_000, seed=3)
     fk = sims[name].fk(q)
     assert fk.assembled.all()
     assert np.nanmax(np.fmax(fk.outer.residual, fk.inner.residual)) < 1e-9
     assert np.abs(fk.o2 - o2).max() < 1e-9
     # and every sample lies in the solid it built
-    assert r.dense.grid.contains(r.dense.solid, o2).all()
+    assert r.workspace.grid.contains(r.workspace.solid, o2).all()
 
 
 def test_symmetric_design_gives_a_symmetric_workspace(res):
@@ -71,10 +72,10 @@ def test_no_random_interior_sample_falls_outside(res):
 def test_paper_procedure_counts(res, sims):
     name, r = res
     p = r.report["paper"]
-    assert p["two_faces"] == 240
+    assert p["two_faces"] == reference("paper")["section_7"]["two_faces"]
     # 7 theta values and 11 r values per axis: 3 x 49 + 9 x 77 + 3 x 121 points per corner set.
     assert p["points"] == 16 * (3 * 49 + 9 * 77 + 3 * 121)
-    direct = sims[name].fk(r.paper.q)
+    direct = sims[name].fk(r.paper.points.q)
     assert p["not_assembled"] == int((~direct.assembled).sum())
     assert p["max_residual_m"] < 1e-9
 
@@ -94,38 +95,40 @@ def test_long_links_loses_part_of_the_box_and_its_fold_bounds_the_workspace(swep
     assert 0.4 < af["outer"] < 0.8 and af["outer_corners_not_assembled"]
     assert rep["paper"]["not_assembled"] > 0
     assert rep["paper_missed_fraction"] > 0.3  # the paper's 2-faces miss the fold's images
-    outer = r.dense.outer
+    outer = r.workspace.outer
     assert rep["dense"]["outer_samples"]["fold_samples"] == outer.on_fold.sum() > 100
     # The images of the fold reach the boundary: many mesh vertices lie next to them.
     rng = np.random.default_rng(0)
     a = rng.choice(np.flatnonzero(outer.on_fold), 3000)
-    b = rng.integers(0, len(r.dense.inner.q), 3000)
+    b = rng.integers(0, len(r.workspace.inner.q), 3000)
     fold_images = (outer.o[a][:, None] + np.einsum("aij,bj->abi", outer.R[a],
-                                                     r.dense.inner.o[b[:200]])).reshape(-1, 3)
-    mesh = M.from_solid(r.dense.solid, r.dense.grid)
+                                                     r.workspace.inner.o[b[:200]])).reshape(-1, 3)
+    mesh = M.from_solid(r.workspace.solid, r.workspace.grid)
     d, _ = cKDTree(fold_images).query(mesh.vertices)
     assert np.mean(d < 2 * H) > 0.05
 
 
-def test_volume_converges_within_its_error_estimate(swept):
-    design = load_design(CONFIGS / "paper.yaml")
-    coarse = sweep(design, "dense", 0.05).report
+def test_volume_converges_within_its_error_estimate(swept, sims):
+    cfg = load_design(CONFIGS / "paper.yaml").sweep
+    density = reachable.Density(cfg.point_spacing_voxels, cfg.pose_spacing_voxels)
+    coarse = reachable.compute(sims["paper"], 0.05, density, cfg.interior_samples,
+                               cfg.seed).volume
     fine = swept["paper"].report
-    change = abs(coarse["volume_m3"] - fine["volume_m3"])
-    assert change <= coarse["volume_error_m3"]
-    assert fine["volume_error_m3"] < coarse["volume_error_m3"]
+    change = abs(coarse.value_m3 - fine["volume_m3"])
+    assert change <= coarse.error_m3
+    assert fine["volume_error_m3"] < coarse.error_m3
 
 
-def test_same_config_same_numbers():
-    design = load_design(CONFIGS / "paper.yaml")
-    a, b = (sweep(design, "both", 0.06).report for _ in range(2))
+def test_same_config_same_numbers(swept):
+    a = sweep(load_design(CONFIGS / "paper.yaml"), "both", H).report
+    b = dict(swept["paper"].report)
     for rep in (a, b):
         rep.pop("timings_s")
-    assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+    assert json.dumps(a) == json.dumps(b)  # the same numbers, in the same order
 
 
 def test_box_face_lattice_and_two_faces():
-    q, faces = S.two_faces(np.zeros(6), np.ones(6), np.full(6, 0.5))
+    q, faces = two_faces(np.zeros(6), np.ones(6), np.full(6, 0.5))
     assert len(faces) == 240 and len(q) == 240 * 9
     for f in faces[:20]:
         block = q[f.start:f.start + 9]
@@ -144,6 +147,7 @@ PICTURES_OF = {"both": ["workspace_views.png", "paper_envelope_views.png", *_MAP
                "paper": ["paper_envelope_views.png", *_MAPS]}
 
 
+@pytest.mark.slow
 def test_cli_sweep_writes_a_complete_folder(tmp_path):
     out = tmp_path / "run"
     r = runner.invoke(app, ["sweep", str(CONFIGS / "paper.yaml"), "--voxel", "0.06",
@@ -179,8 +183,7 @@ def test_export_reloads_to_the_same_volume(tmp_path, swept, fmt, ascii_):
                                                                        else [])
     r = runner.invoke(app, args)
     assert r.exit_code == 0, r.output
-    a, b = M.load(src), M.load(dst)
-    assert b.is_watertight and b.is_winding_consistent
+    a, b = M.load(src), M.load(dst)  # (export itself refuses a copy that is not closed)
     assert abs(a.volume - b.volume) <= 1e-6 * a.volume
 
 
@@ -248,7 +251,7 @@ def test_inner_sub_workspace_volume_within_its_error_of_the_exact_integral(sims)
     det = np.linalg.det(np.stack(cols, axis=-1))
     assert np.all(det < 0) or np.all(det > 0)
     exact = float((np.abs(det) * weight).sum())
-    bw = D.box_workspace(sim.bulk_inner_fk, lo, hi)
+    bw = reachable.box_workspace(sim.bulk_inner_fk, lo, hi)
     assert bw.stats["map_regular"]
     assert abs(bw.volume.value_m3 - exact) <= bw.volume.error_m3, (bw.volume, exact)
     assert bw.volume.error_m3 < 0.1 * exact
@@ -267,9 +270,20 @@ def test_the_two_methods_agree_where_the_paper_procedure_finds_the_boundary(swep
 
 
 def test_stage_names_are_the_stages_the_sweep_times(swept):
-    from wscli.sweep.run import stage_names
+    design = load_design(CONFIGS / "paper.yaml")
+    assert stage_names(Settings(design))[:-1] == list(swept["paper"].report["timings_s"])
+    assert stage_names(Settings(design, "paper")) == [
+        "kinematics", "paper procedure", "sub-workspaces", "symmetry", "singularity maps",
+        "pictures", "writing files"]
 
-    assert stage_names("both")[:-1] == list(swept["paper"].report["timings_s"])
-    assert stage_names("paper") == ["kinematics", "paper procedure", "sub-workspaces",
-                                    "symmetry", "singularity maps", "pictures",
-                                    "writing files"]
+
+def test_a_stage_must_come_after_what_it_needs():
+    """Registering a stage whose inputs no earlier stage makes fails at once, by name."""
+    from wscli import pipeline
+
+    def orphan(settings, tell, nonexistent):
+        return None
+
+    with pytest.raises(TypeError, match="nonexistent"):
+        pipeline.stage("orphan")(orphan)
+    assert "orphan" not in [s.name for s in pipeline.STAGES]

@@ -5,8 +5,17 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from wscli import mesh as M
-from wscli.sweep import samples as S
-from wscli.sweep import voxels as V
+from wscli.grid import Grid, depth, fill, richardson, solid_volumes
+from wscli.sweep.marking import (
+    PointSet,
+    PoseSet,
+    mark_pairs,
+    mark_pairs_reference,
+    mark_points,
+    mark_triangles,
+    nest,
+)
+from wscli.sweep.samples import box_surface, fold_points
 
 
 def _sphere(rng, n, radius):
@@ -44,11 +53,11 @@ def shape(request):
     name, h = request.param
     make, exact = SHAPES[name]
     pts = make(np.random.default_rng(7))
-    grid = V.Grid.around(pts.min(axis=0), pts.max(axis=0), h, 3 * h)
+    grid = Grid.around(pts.min(axis=0), pts.max(axis=0), h, 3 * h)
     hit = np.zeros(grid.shape, dtype=bool)
-    assert V.mark_points(grid, hit, pts) == 0
-    solid, volumes = V.solid_volumes(hit, h)
-    return name, exact, grid, pts, solid, V.richardson(h, volumes)
+    assert mark_points(grid, hit, pts) == 0
+    solid, volumes = solid_volumes(hit, h)
+    return name, exact, grid, pts, solid, richardson(h, volumes)
 
 
 def test_volume_within_the_stated_error(shape):
@@ -68,8 +77,7 @@ def test_raw_voxel_volume_is_biased_high_by_the_boundary_layer(shape):
 
 def test_mesh_is_closed_outward_and_agrees_with_the_voxels(shape):
     name, exact, grid, pts, solid, _ = shape
-    mesh = M.from_solid(solid, grid, name)
-    assert mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0
+    mesh = M.from_solid(solid, grid, name)  # (raises unless closed, consistent and positive)
     voxel = solid.sum() * grid.h**3
     assert abs(mesh.volume - voxel) <= 0.25 * mesh.area * grid.h
     # Outward normals: each face normal points away from the nearest point of the centre set
@@ -94,13 +102,13 @@ def test_fill_keeps_a_cavity_only_when_the_shell_is_closed():
     h = 0.05
     rng = np.random.default_rng(1)
     pts = _sphere(rng, 200_000, 0.5)
-    grid = V.Grid.around(-np.ones(3) * 0.5, np.ones(3) * 0.5, h, 2 * h)
+    grid = Grid.around(-np.ones(3) * 0.5, np.ones(3) * 0.5, h, 2 * h)
     hit = np.zeros(grid.shape, dtype=bool)
-    V.mark_points(grid, hit, pts)
-    closed = V.fill(hit).sum()
+    mark_points(grid, hit, pts)
+    closed = fill(hit).sum()
     hit_open = hit & ~(grid.centres(np.indices(grid.shape).reshape(3, -1).T)[:, 2] > 0.35
                        ).reshape(grid.shape)
-    assert V.fill(hit_open).sum() < 0.5 * closed  # a hole in the shell lets the outside in
+    assert fill(hit_open).sum() < 0.5 * closed  # a hole in the shell lets the outside in
 
 
 def _random_pairs(rng, a, b):
@@ -113,15 +121,15 @@ def _random_pairs(rng, a, b):
 def test_mark_pairs_equals_numpy_without_skipping():
     rng = np.random.default_rng(2)
     o1, R1, p = _random_pairs(rng, 300, 2000)
-    grid = V.Grid.around(-np.ones(3), np.ones(3), 0.03, 0.0)
+    grid = Grid.around(-np.ones(3), np.ones(3), 0.03, 0.0)
     ref = np.zeros(grid.shape, dtype=bool)
-    out_ref = V.mark_pairs_reference(grid, ref, o1, R1, p)
+    out_ref = mark_pairs_reference(grid, ref, o1, R1, p)
     zeros6 = np.zeros((300, 3, 6))
-    poses = V.PoseSet.build(rng.uniform(size=(300, 3)), 0.1, o1, R1, zeros6,
+    poses = PoseSet.build(rng.uniform(size=(300, 3)), 0.1, o1, R1, zeros6,
                             np.zeros((300, 3), np.int8))
-    points = V.PointSet.build(rng.uniform(size=(2000, 3)), 0.1, p, np.full((2000, 2, 6), np.nan))
+    points = PointSet.build(rng.uniform(size=(2000, 3)), 0.1, p, np.full((2000, 2, 6), np.nan))
     hit = np.zeros(grid.shape, dtype=bool)
-    marked, out = V.mark_pairs(grid, hit, poses, points, twists=False)
+    marked, out = mark_pairs(grid, hit, poses, points, twists=False)
     assert marked == 300 * 2000 and out == out_ref
     assert np.array_equal(hit, ref)
 
@@ -132,31 +140,31 @@ def test_depth_skipping_does_not_change_the_solid():
     rng = np.random.default_rng(4)
     o1, R1, p = _random_pairs(rng, 400, 3000)
     p *= 0.4 / np.linalg.norm(p, axis=1, keepdims=True).clip(0.2)  # a thick shell of points
-    grid = V.Grid.around(-np.ones(3), np.ones(3), 0.04, 0.0)
+    grid = Grid.around(-np.ones(3), np.ones(3), 0.04, 0.0)
 
     def sets(a, b):
         zeros6 = np.zeros((len(a), 3, 6))
-        return (V.PoseSet.build(o1[a] * 10, 0.2, o1[a], R1[a], zeros6,
+        return (PoseSet.build(o1[a] * 10, 0.2, o1[a], R1[a], zeros6,
                                 np.zeros((len(a), 3), np.int8)),
-                V.PointSet.build(p[b], 0.1, p[b], np.full((len(b), 2, 6), np.nan)))
+                PointSet.build(p[b], 0.1, p[b], np.full((len(b), 2, 6), np.nan)))
 
     everything = sets(np.arange(400), np.arange(3000))
     full = np.zeros(grid.shape, dtype=bool)
-    V.mark_pairs(grid, full, *everything, twists=False)
+    mark_pairs(grid, full, *everything, twists=False)
     seed = np.zeros(grid.shape, dtype=bool)
-    V.mark_pairs(grid, seed, *sets(np.arange(0, 400, 4), np.arange(0, 3000, 4)), twists=False)
-    assert V.fill(seed).sum() < V.fill(full).sum()  # the sparse pass alone falls short
-    marked, _ = V.mark_pairs(grid, seed, *everything, V.depth(V.fill(seed), grid.h),
+    mark_pairs(grid, seed, *sets(np.arange(0, 400, 4), np.arange(0, 3000, 4)), twists=False)
+    assert fill(seed).sum() < fill(full).sum()  # the sparse pass alone falls short
+    marked, _ = mark_pairs(grid, seed, *everything, depth(fill(seed), grid.h),
                              twists=False)
     assert 0 < marked < 0.9 * 400 * 3000  # something was skipped, something was not
-    assert np.array_equal(V.fill(seed), V.fill(full))
+    assert np.array_equal(fill(seed), fill(full))
 
 
 def test_nest_groups_are_nested_and_cover_every_sample():
     rng = np.random.default_rng(5)
     keys = rng.uniform(0, 1, (5000, 3))
     tag = rng.integers(0, 3, 5000)
-    g = V.nest(keys, 0.05, tag, ratio=3)
+    g = nest(keys, 0.05, tag, ratio=3)
     assert np.array_equal(np.sort(g.order), np.arange(5000))
     coarse_of_sample, fine_of_sample = g.owner
     n_c = len(g.coarse) - 1
@@ -170,10 +178,10 @@ def test_nest_groups_are_nested_and_cover_every_sample():
 
 def test_mark_triangles_hits_every_voxel_a_plane_crosses():
     h = 0.05
-    grid = V.Grid(np.zeros(3), h, (20, 20, 20))
+    grid = Grid(np.zeros(3), h, (20, 20, 20))
     v = np.array([[0.0, 0.0, 0.52], [0.999, 0.0, 0.52], [0.999, 0.999, 0.52], [0.0, 0.999, 0.52]])
     hit = np.zeros(grid.shape, dtype=bool)
-    out, pts = V.mark_triangles(grid, hit, v, np.array([[0, 1, 2], [0, 2, 3]]), True)
+    out, pts = mark_triangles(grid, hit, v, np.array([[0, 1, 2], [0, 2, 3]]), True)
     assert out == 0
     assert hit[:, :, 10].all() and hit.sum() == 400
     assert np.allclose(pts[:, 2], 0.52)
@@ -181,7 +189,7 @@ def test_mark_triangles_hits_every_voxel_a_plane_crosses():
 
 def test_box_surface_levels_nest():
     n, ef = 9, 2
-    q, level = S.box_surface(0.0, 1.0, n, edge_factor=ef)
+    q, level = box_surface(0.0, 1.0, n, edge_factor=ef)
     assert len(np.unique(q, axis=0)) == len(q)
     assert np.any((q == 0) | (q == 1), axis=1).all()
     on_edge = np.count_nonzero((q == 0) | (q == 1), axis=1) >= 2
@@ -198,7 +206,7 @@ def test_fold_points_lie_on_the_edge_of_the_feasible_set():
     def inside(q):
         return np.linalg.norm(q - 0.5, axis=1) < 0.3
 
-    q, level = S.fold_points(inside, 0.0, 1.0, 17)
+    q, level = fold_points(inside, 0.0, 1.0, 17)
     assert len(q) > 100
     assert np.abs(np.linalg.norm(q - 0.5, axis=1) - 0.3).max() < 1e-8
     assert inside(q).all()  # the last feasible point of each bisection
