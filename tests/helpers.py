@@ -42,7 +42,7 @@ def fold_pose(sim: Simulator):
 
     m, atlas, family = sim.machine, sim.outer_atlas, sim.outer_family
     lo, hi = m.theta_limits
-    end = np.array([lo, lo, hi])
+    end = np.array([lo[0], lo[1], hi[2]])
 
     def theta_at(t):
         return (m.home_theta + t * (end - m.home_theta)).reshape(3, 1)

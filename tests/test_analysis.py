@@ -71,8 +71,9 @@ def test_home_ik_says_why_a_pose_is_not_reached(sims):
     m = paper.machine
     wide = Simulator(dataclasses.replace(m, r_limits=(m.r_limits[0], m.r_limits[1] + 0.2)))
     # A tilted pose (a level one is degenerate) with two legs longer than the limit.
-    q = np.array([[*(m.home_theta + [0.05, -0.03, 0.02]), m.r_limits[1] + 0.05,
-                   m.r_limits[1] + 0.1, m.r_limits[1] - 0.02]])
+    r_max = m.r_limits[1][0]  # the same on every leg
+    q = np.array([[*(m.home_theta + [0.05, -0.03, 0.02]), r_max + 0.05, r_max + 0.1,
+                   r_max - 0.02]])
     fk = wide.fk(q)
     assert fk.assembled[0]
     far = fk.o2 + np.array([[0.0, 0.0, 10.0]])
@@ -124,7 +125,7 @@ def test_conditioning_is_the_inverse_condition_number_of_the_scaled_fd_jacobian(
     L = 0.5
     got = MP.indicators(sim, q, fk, L)["conditioning"]
     J = np.linalg.inv(_fd_forward(sim, q))
-    J[:, :3] *= m.d1
+    J[:, :3] *= m.d1[:, None]
     J[:, :, 3:] /= L
     sv = np.linalg.svd(J, compute_uv=False)
     np.testing.assert_allclose(got, sv[:, -1] / sv[:, 0], rtol=1e-4)

@@ -98,7 +98,7 @@ def test_inverse_indicator_vanishes_at_a_stretched_leg():
         same = np.sign(phi_q(mid)[0].Phi_q[0, 0]) == np.sign(phi_q(a)[0].Phi_q[0, 0])
         a, b = (mid, b) if same else (a, mid)
     jac, _ = phi_q(a)
-    assert abs(jac.Phi_q[0, 0]) / (m.d1 * m.d2) < 1e-9
+    assert abs(jac.Phi_q[0, 0]) / (m.d1[0] * m.d2[0]) < 1e-9
     assert inverse_conditioning(jac.Phi_x, m.e1)[0] > 0.1
 
 
@@ -115,4 +115,4 @@ def test_direct_indicator_vanishes_at_the_fold(sims):
     home_direct = inverse_conditioning(
         outer_jacobians(m, m.home_theta[None], home.outer.o, home.outer.R).Phi_x, m.e1)[0]
     assert direct < 1e-4 * home_direct
-    assert np.min(np.abs(jac.Phi_q)) / (m.d1 * m.d2) > 0.1
+    assert np.min(np.abs(jac.Phi_q) / (m.d1 * m.d2)) > 0.1

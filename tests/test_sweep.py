@@ -236,7 +236,7 @@ def test_inner_sub_workspace_volume_within_its_error_of_the_exact_integral(sims)
     so the volume of its image is the integral of |det dp/dr| over the box: Gauss-Legendre
     quadrature of finite-difference Jacobians gives it to many digits."""
     sim = sims["paper"]
-    lo, hi = sim.machine.r_limits
+    lo, hi = (v[0] for v in sim.machine.r_limits)  # the same on every leg
     x, w = np.polynomial.legendre.leggauss(12)
     g, wg = lo + (hi - lo) * (x + 1) / 2, w * (hi - lo) / 2
     q = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
@@ -273,8 +273,8 @@ def test_stage_names_are_the_stages_the_sweep_times(swept):
     design = load_design(CONFIGS / "paper.yaml")
     assert stage_names(Settings(design))[:-1] == list(swept["paper"].report["timings_s"])
     assert stage_names(Settings(design, "paper")) == [
-        "kinematics", "paper procedure", "sub-workspaces", "symmetry", "singularity maps",
-        "pictures", "writing files"]
+        "kinematics", "home motions", "paper procedure", "sub-workspaces", "symmetry",
+        "singularity maps", "pictures", "writing files"]
 
 
 def test_a_stage_must_come_after_what_it_needs():

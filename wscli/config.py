@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import (
@@ -19,6 +19,7 @@ from pydantic import (
     ConfigDict,
     Field,
     ValidationError,
+    field_validator,
     model_validator,
 )
 
@@ -44,36 +45,125 @@ def _ordered(pair: tuple[float, float]) -> tuple[float, float]:
 
 
 Range = Annotated[tuple[Finite, Finite], AfterValidator(_ordered)]
+LEGS = 3
+
+
+def _number(value: Any, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{what} (got {value!r})")
+    if not math.isfinite(value):
+        raise ValueError("must be a finite number")
+    return float(value)
+
+
+def _per_leg_length(value: Any) -> float | tuple[float, float, float]:
+    """One positive length for all three legs, or a list of three (legs 1, 2, 3)."""
+    if isinstance(value, (list, tuple)):
+        if len(value) != LEGS:
+            raise ValueError(f"expected one number or a list of {LEGS} (legs 1, 2, 3), got "
+                             f"{len(value)} values")
+        out = []
+        for j, v in enumerate(value):
+            try:
+                x = _number(v, "must be a number")
+            except ValueError as exc:
+                raise _FieldError(str(j), str(exc)) from None
+            if not x > 0.0:
+                raise _FieldError(str(j), "Input should be greater than 0")
+            out.append(x)
+        return tuple(out)
+    x = _number(value, "must be a number or a list of three numbers")
+    if not x > 0.0:
+        raise ValueError("Input should be greater than 0")
+    return x
+
+
+def _pair(value: Any) -> tuple[float, float]:
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise ValueError(f"expected [min, max] (got {value!r})")
+    lo, hi = (_number(v, "must be a number") for v in value)
+    return _ordered((lo, hi))
+
+
+def _per_leg_range(value: Any):
+    """One [min, max] pair for all three legs, or a list of three pairs (legs 1, 2, 3)."""
+    if isinstance(value, (list, tuple)) and len(value) == LEGS and all(
+            isinstance(v, (list, tuple)) for v in value):
+        out = []
+        for j, v in enumerate(value):
+            try:
+                out.append(_pair(v))
+            except ValueError as exc:
+                raise _FieldError(str(j), str(exc)) from None
+        return tuple(out)
+    if isinstance(value, (list, tuple)) and any(isinstance(v, (list, tuple)) for v in value):
+        raise ValueError(f"expected one [min, max] pair or a list of {LEGS} pairs (legs 1, 2, "
+                         f"3), got {len(value)}")
+    return _pair(value)
+
+
+def per_leg(value) -> list:
+    """A per-leg field's value (as validated) for each of the three legs: a length or a
+    [min, max] pair given once stands for all three."""
+    return list(value) if isinstance(value, tuple) and len(value) == LEGS else [value] * LEGS
+
+
+PerLegLength = Annotated[Any, AfterValidator(_per_leg_length)]
+PerLegRange = Annotated[Any, AfterValidator(_per_leg_range)]
 
 
 class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
+class InnerBase(_Section):
+    """The fixed pose of the inner base {n20} in the outer platform {n11}: a translation along
+    the z axis of {n11} and a turn about it (paper Eq. 4b is the identity)."""
+
+    offset_z: Finite = 0.0  # [m]
+    twist_deg: Finite = 0.0  # in (-180, 180]
+
+    @field_validator("twist_deg")
+    @classmethod
+    def _twist(cls, v: float) -> float:
+        if not -180.0 < v <= 180.0:
+            raise ValueError(f"must lie in (-180, 180], got {v}")
+        return v
+
+
 class Geometry(_Section):
-    """Circumradii of the four platform triangles and the RRS link lengths [m] (Eq. 3a, 3b)."""
+    """Circumradii of the four platform triangles and the RRS link lengths [m] (Eq. 3a, 3b).
+
+    d1 and d2 take one length or three (legs 1, 2, 3)."""
 
     E1: Length  # outer base {n10}
     e1: Length  # outer platform {n11}
     E2: Length  # inner base {n20}, fixed to {n11}
     e2: Length  # inner platform {n21}, the terminal (chair) frame
-    d1: Length  # lower RRS link A_1j -> C_1j
-    d2: Length  # upper RRS link C_1j -> B_1j
+    d1: PerLegLength  # lower RRS link A_1j -> C_1j
+    d2: PerLegLength  # upper RRS link C_1j -> B_1j
+    inner_base: InnerBase | None = None  # None: the paper's, {n20} = {n11}
 
 
 class Limits(_Section):
-    """Actuator limits: theta_j1 (Eq. 14) in degrees, r_2j (Eq. 15) in metres."""
+    """Actuator limits: theta_j1 (Eq. 14) in degrees, r_2j (Eq. 15) in metres; each one
+    [min, max] pair or three (legs 1, 2, 3)."""
 
-    theta_deg: Range
-    r: Range
+    theta_deg: PerLegRange
+    r: PerLegRange
 
     @model_validator(mode="after")
     def _physical(self) -> Limits:
-        lo, hi = self.theta_deg
-        if lo <= 0.0 or hi >= 180.0:
-            raise _FieldError("theta_deg", f"limits must lie inside (0, 180), got [{lo}, {hi}]")
-        if self.r[0] <= 0.0:
-            raise _FieldError("r", f"lengths must be positive, got min {self.r[0]}")
+        three = isinstance(self.theta_deg[0], tuple)
+        for j, (lo, hi) in enumerate(per_leg(self.theta_deg)):
+            if lo <= 0.0 or hi >= 180.0:
+                where = f"theta_deg.{j}" if three else "theta_deg"
+                raise _FieldError(where, f"limits must lie inside (0, 180), got [{lo}, {hi}]")
+        three = isinstance(self.r[0], tuple)
+        for j, (lo, _) in enumerate(per_leg(self.r)):
+            if lo <= 0.0:
+                raise _FieldError(f"r.{j}" if three else "r",
+                                  f"lengths must be positive, got min {lo}")
         return self
 
 
@@ -126,15 +216,22 @@ class Design(_Section):
 
     @model_validator(mode="after")
     def _home_within_limits(self) -> Design:
-        for field, lo_hi in (("theta_deg", self.limits.theta_deg), ("r", self.limits.r)):
-            lo, hi = lo_hi
+        for field, limits in (("theta_deg", self.limits.theta_deg), ("r", self.limits.r)):
             values = getattr(self.home, field)
-            for j, v in enumerate(values):
+            for j, (v, (lo, hi)) in enumerate(zip(values, per_leg(limits), strict=True)):
                 if not lo <= v <= hi:
                     raise _FieldError(
                         f"home.{field}.{j}", f"{v} is outside limits.{field} [{lo}, {hi}]"
                     )
         return self
+
+    def as_dict(self) -> dict:
+        """The design as plain JSON data (report.json's ``config``); an inner base left at
+        the paper's is not written, so a design file that does not name it reads as before."""
+        out = self.model_dump(mode="json")
+        if out["geometry"]["inner_base"] is None:
+            del out["geometry"]["inner_base"]
+        return out
 
 
 class _FieldError(ValueError):

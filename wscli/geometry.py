@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wscli.config import Design
+from wscli.config import Design, per_leg
 
 #: Leg angles phi_j of legs j = 1, 2, 3 [rad] (Eq. 3a).
 PHI = np.deg2rad([-30.0, 90.0, 210.0])
@@ -17,39 +17,58 @@ AXES = np.array([[0.5, 0.5 * np.sqrt(3.0), 0.0], [1.0, 0.0, 0.0], [-0.5, 0.5 * n
 Z_AXIS = np.array([0.0, 0.0, 1.0])
 
 
+def _legs(value) -> np.ndarray:
+    return np.array(value, dtype=float) * np.ones(3)
+
+
 @dataclass(frozen=True)
 class Machine:
-    """A design in SI units: every length in metres, every angle in radians."""
+    """A design in SI units: every length in metres, every angle in radians. Per-leg values
+    are (3,) arrays, legs 1, 2, 3 (equal entries where the design gives one value)."""
 
     name: str
     E1: float
     e1: float
     E2: float
     e2: float
-    d1: float
-    d2: float
-    theta_limits: tuple[float, float]
-    r_limits: tuple[float, float]
+    d1: np.ndarray  # (3,) lower RRS links
+    d2: np.ndarray  # (3,) upper RRS links
+    theta_limits: tuple[np.ndarray, np.ndarray]  # (3,) lower, (3,) upper [rad]
+    r_limits: tuple[np.ndarray, np.ndarray]  # (3,) lower, (3,) upper [m]
     home_theta: np.ndarray  # (3,) [rad]
     home_r: np.ndarray  # (3,) [m]
     mounting: str  # "below": the inner platform hangs below {n20}; "above"
+    inner_offset: float = 0.0  # {n20} in {n11}: along z [m] ...
+    inner_twist: float = 0.0  # ... and turned about z [rad]
+
+    def __post_init__(self):
+        # Per-leg values always as (3,) float arrays, whatever a caller passes.
+        for name in ("d1", "d2", "home_theta", "home_r"):
+            object.__setattr__(self, name, _legs(getattr(self, name)))
+        for name in ("theta_limits", "r_limits"):
+            lo, hi = getattr(self, name)
+            object.__setattr__(self, name, (_legs(lo), _legs(hi)))
 
     @classmethod
     def from_design(cls, design: Design) -> Machine:
-        g = design.geometry
+        g, lim = design.geometry, design.limits
+        base = g.inner_base
+        theta, r = np.array(per_leg(lim.theta_deg)), np.array(per_leg(lim.r))
         return cls(
             name=design.name,
             E1=g.E1,
             e1=g.e1,
             E2=g.E2,
             e2=g.e2,
-            d1=g.d1,
-            d2=g.d2,
-            theta_limits=tuple(np.deg2rad(design.limits.theta_deg)),
-            r_limits=tuple(design.limits.r),
+            d1=per_leg(g.d1),
+            d2=per_leg(g.d2),
+            theta_limits=(np.deg2rad(theta[:, 0]), np.deg2rad(theta[:, 1])),
+            r_limits=(r[:, 0], r[:, 1]),
             home_theta=np.deg2rad(np.array(design.home.theta_deg)),
             home_r=np.array(design.home.r, dtype=float),
             mounting=design.mounting,
+            inner_offset=0.0 if base is None else float(base.offset_z),
+            inner_twist=0.0 if base is None else float(np.deg2rad(base.twist_deg)),
         )
 
     @property
@@ -60,14 +79,48 @@ class Machine:
     @property
     def lower(self) -> np.ndarray:
         """(6,) lower actuator limits."""
-        return np.array([self.theta_limits[0]] * 3 + [self.r_limits[0]] * 3)
+        return np.concatenate([self.theta_limits[0], self.r_limits[0]])
 
     @property
     def upper(self) -> np.ndarray:
         """(6,) upper actuator limits."""
-        return np.array([self.theta_limits[1]] * 3 + [self.r_limits[1]] * 3)
+        return np.concatenate([self.theta_limits[1], self.r_limits[1]])
+
+    @property
+    def inner_base_offset(self) -> np.ndarray:
+        """(3,) origin of {n20} in {n11} [m]."""
+        return np.array([0.0, 0.0, self.inner_offset])
+
+    @property
+    def inner_base_rotation(self) -> np.ndarray:
+        """(3, 3) rotation of {n20} in {n11}: Rz(twist)."""
+        c, s = np.cos(self.inner_twist), np.sin(self.inner_twist)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    @property
+    def inner_base_is_identity(self) -> bool:
+        """{n20} = {n11}, as in the paper (Eq. 4b)."""
+        return self.inner_offset == 0.0 and self.inner_twist == 0.0
 
     @property
     def shared_joints(self) -> bool:
-        """True when A_2j and B_1j coincide (E2 == e1), as in the paper's design."""
-        return bool(np.isclose(self.E2, self.e1, rtol=0.0, atol=1e-12))
+        """True when A_2j and B_1j coincide (E2 == e1 and {n20} = {n11}), as in the paper's
+        design: the inverse kinematics of paper Section 3.1 applies."""
+        return bool(np.isclose(self.E2, self.e1, rtol=0.0, atol=1e-12)
+                    and self.inner_base_is_identity)
+
+    @property
+    def equal_legs(self) -> bool:
+        """Every leg has the same links, limits and home values (three-fold symmetry)."""
+        per = [self.d1, self.d2, *self.theta_limits, *self.r_limits, self.home_theta,
+               self.home_r]
+        return all(np.all(v == v[0]) for v in per)
+
+    @property
+    def mirror_legs(self) -> bool:
+        """Legs 1 and 3 are alike and the inner base is not twisted (or turned by 180 deg),
+        so mirroring x -> -x (the plane through leg 2) maps the machine onto itself."""
+        per = [self.d1, self.d2, *self.theta_limits, *self.r_limits, self.home_theta,
+               self.home_r]
+        twist = abs(np.sin(self.inner_twist)) < 1e-12
+        return twist and all(v[0] == v[2] for v in per)

@@ -275,7 +275,7 @@ def _wrap(text: str, width: int) -> str:
 
 def actuator_map(maps: dict, report: dict, dpi: int = DPI) -> bytes:
     """Slices of the outer theta box: assembled on the home branch, fold closeness, legs."""
-    t, t3 = maps["act_theta_deg"], maps["act_theta3_deg"]
+    t, t2, t3 = maps["act_theta_deg"], maps["act_theta2_deg"], maps["act_theta3_deg"]
     k = len(t3)
     fig, axes = plt.subplots(2, k, figsize=(4.2 * k, 7.6), squeeze=False)
     fig.subplots_adjust(left=0.07, right=0.84, bottom=0.08, top=0.9, wspace=0.35, hspace=0.35)
@@ -290,11 +290,11 @@ def actuator_map(maps: dict, report: dict, dpi: int = DPI) -> bytes:
         for j in range(k):
             ax = axes[row, j]
             # rows of data[j] are theta_2, columns theta_1: transpose for _image
-            _image(ax, t, t, np.where(maps["act_assembled"][j], np.nan, 0.0).T,
+            _image(ax, t, t2, np.where(maps["act_assembled"][j], np.nan, 0.0).T,
                    cmap=ListedColormap(["#d9d9d9"]))
-            im = _image(ax, t, t, data[j].T, cmap=cmap, vmin=0.0, vmax=vmax)
+            im = _image(ax, t, t2, data[j].T, cmap=cmap, vmin=0.0, vmax=vmax)
             if not maps["act_assembled"][j].all():
-                ax.contour(t, t, maps["act_assembled"][j].astype(float), levels=[0.5],
+                ax.contour(t, t2, maps["act_assembled"][j].astype(float), levels=[0.5],
                            colors="k", linewidths=0.8)
             if j == int(np.argmin(np.abs(t3 - home[2]))):  # the slice nearest home
                 ax.plot(home[0], home[1], "w+", ms=8, mew=1.5)

@@ -23,7 +23,7 @@ def assembled_fraction(sim: Simulator) -> dict:
     for name, fk, (lo, hi) in (("outer", sim.bulk_outer_fk, machine.theta_limits),
                                ("inner", sim.bulk_inner_fk, machine.r_limits)):
         out[name] = float(fk(lattice(lo, hi, ASSEMBLY_LATTICE)).assembled.mean())
-        corners = np.array([[lo if (c >> k) & 1 == 0 else hi for k in range(3)]
+        corners = np.array([[lo[k] if (c >> k) & 1 == 0 else hi[k] for k in range(3)]
                             for c in range(8)])
         ok = fk(corners).assembled
         scale = np.rad2deg if name == "outer" else (lambda x: x)

@@ -19,10 +19,13 @@ EXTREME_DIRECTIONS = {"highest": (0, 0, 1), "lowest": (0, 0, -1), "+x": (1, 0, 0
                       "-x": (-1, 0, 0), "+y": (0, 1, 0), "-y": (0, -1, 0)}
 
 
-def _limit_labels(q: np.ndarray, lo: float, hi: float, on_fold: bool = False) -> list[str]:
+def _limit_labels(q: np.ndarray, lo, hi, on_fold: bool = False) -> list[str]:
+    """Per leg: at its min, its max, inside (or on the fold, for an outer pose there)."""
+    lo, hi = np.broadcast_to(lo, (3,)), np.broadcast_to(hi, (3,))
     span = hi - lo
-    labels = ["min" if abs(v - lo) < 1e-9 * span + 1e-12 else
-              "max" if abs(v - hi) < 1e-9 * span + 1e-12 else "inside" for v in q]
+    labels = ["min" if abs(v - a) < 1e-9 * s + 1e-12 else
+              "max" if abs(v - b) < 1e-9 * s + 1e-12 else "inside"
+              for v, a, b, s in zip(q, lo, hi, span, strict=True)]
     if on_fold:
         labels = [x if x != "inside" else "fold" for x in labels]
     return labels

@@ -28,7 +28,11 @@ box.
 plane is parallel to its outer leg plane, and o2 can only lie on the z axis (a line, no
 volume; there both mechanisms trade vertical motion, a continuum of solutions). The same holds
 for one leg when R0 turns about that leg's axis R_j: the set is then flat. Such orientations are
-reported as degenerate and not mapped; the default orientation is a 10 deg pitch.
+reported as degenerate and not mapped; the default orientation is a 10 deg pitch. Where the
+inner base joints A_2j are not the outer platform joints (E2 != e1, an offset or twisted inner
+base) the argument does not hold and every orientation is mapped; a level chair is still
+reached by a continuum of actuator sets, and each map point takes the one of them farthest
+inside the limits (:func:`wscli.kinematics.ik.home_ik`).
 """
 
 from __future__ import annotations
@@ -82,7 +86,7 @@ def conditioning(m: Machine, jac: SPMJacobian, length: float) -> np.ndarray:
     """1/kappa of the dimensionless inverse Jacobian diag(d1 I, I) J diag(I, I / L); 0 where J
     does not exist (a coupling singularity). (N,) in [0, 1]."""
     J = np.array(jac.J, dtype=float)
-    J[:, :3] *= m.d1
+    J[:, :3] *= m.d1[:, None]
     J[:, :, 3:] /= length
     out = np.zeros(len(J))
     ok = np.isfinite(J).all(axis=(1, 2))
@@ -200,7 +204,7 @@ def task_maps(sim: Simulator, euler_xyx_deg, length: float, resolution: int, hei
     constant-orientation workspace, and the global conditioning index over a 3-D grid."""
     R0 = matrix_from_euler_xyx(np.deg2rad(np.asarray(euler_xyx_deg, dtype=float)))
     out = TaskMaps(tuple(float(x) for x in euler_xyx_deg), float(length))
-    legs = degenerate_legs(R0)
+    legs = degenerate_legs(R0) if sim.machine.shared_joints else []
     if legs:
         out.degenerate = (
             f"at this orientation the inner revolute plane of leg(s) "
@@ -276,11 +280,13 @@ def _touches_edge(mask: np.ndarray) -> bool:
 class ActuatorMaps:
     """Slices of the outer theta box at fixed theta_3 values.
 
-    theta_deg : (n,) grid of theta_1 and theta_2; theta3_deg : (k,); assembled : (k, n, n)
+    theta_deg, theta2_deg : (n,) grids of theta_1 and theta_2; theta3_deg : (k,); assembled :
+    (k, n, n)
     bool; fold : (k, n, n) 1/kappa of the 3-RRS Phi_x (NaN where not assembled); type_1 :
     (k, n, n) the leg indicator."""
 
     theta_deg: np.ndarray
+    theta2_deg: np.ndarray
     theta3_deg: np.ndarray
     assembled: np.ndarray
     fold: np.ndarray
@@ -292,9 +298,10 @@ def actuator_maps(sim: Simulator, resolution: int, slices: int, length: float) -
     fold (1/kappa of Phi_x -> 0) each assembled point is."""
     m = sim.machine
     lo, hi = m.theta_limits
-    t = np.linspace(lo, hi, resolution)
-    t3 = np.linspace(lo, hi, slices)
-    g = np.stack(np.meshgrid(t3, t, t, indexing="ij"), axis=-1).reshape(-1, 3)[:, [2, 1, 0]]
+    t = np.linspace(lo, hi, resolution)  # (resolution, 3): each leg's own range
+    t3 = np.linspace(lo[2], hi[2], slices)
+    g = np.stack(np.meshgrid(t3, t[:, 1], t[:, 0], indexing="ij"), axis=-1).reshape(-1, 3)[
+        :, [2, 1, 0]]
     # g[:, 0] = theta_1 (fastest), g[:, 1] = theta_2, g[:, 2] = theta_3
     fk = sim.bulk_outer_fk(g)
     ok = fk.assembled
@@ -305,8 +312,8 @@ def actuator_maps(sim: Simulator, resolution: int, slices: int, length: float) -
         fold[ok] = inverse_conditioning(jac.Phi_x, length)
         type_1[ok] = leg_indicator(m, jac.Phi_q)
     shape = (slices, resolution, resolution)  # [theta_3, theta_2, theta_1]
-    return ActuatorMaps(np.rad2deg(t), np.rad2deg(t3), ok.reshape(shape),
-                        fold.reshape(shape), type_1.reshape(shape))
+    return ActuatorMaps(np.rad2deg(t[:, 0]), np.rad2deg(t[:, 1]), np.rad2deg(t3),
+                        ok.reshape(shape), fold.reshape(shape), type_1.reshape(shape))
 
 
 def home_joints(sim: Simulator) -> dict[str, np.ndarray]:
@@ -320,7 +327,7 @@ def home_joints(sim: Simulator) -> dict[str, np.ndarray]:
         "A1": m.E1 * RADIAL,
         "C1": elbow_points(m, m.home_theta[None])[0],
         "B1": o1 + m.e1 * RADIAL @ R1.T,
-        "A2": o1 + m.E2 * RADIAL @ R1.T,
+        "A2": o1 + (m.inner_base_offset + m.E2 * RADIAL @ m.inner_base_rotation.T) @ R1.T,
         "B2": o2 + m.e2 * RADIAL @ R.T,
         "o1": o1,
         "o2": o2,
@@ -339,7 +346,8 @@ def to_arrays(task: TaskMaps, act: ActuatorMaps, joints: dict) -> dict[str, np.n
                     f"slice{k}_u": s.u, f"slice{k}_v": s.v,
                     f"slice{k}_status": s.status.astype(np.int8)})
         out.update({f"slice{k}_{name}": v.astype(np.float32) for name, v in s.values.items()})
-    out.update({"act_theta_deg": act.theta_deg, "act_theta3_deg": act.theta3_deg,
+    out.update({"act_theta_deg": act.theta_deg, "act_theta2_deg": act.theta2_deg,
+                "act_theta3_deg": act.theta3_deg,
                 "act_assembled": act.assembled, "act_fold": act.fold.astype(np.float32),
                 "act_type_1": act.type_1.astype(np.float32)})
     out.update({f"home_{k}": np.asarray(v) for k, v in joints.items()})

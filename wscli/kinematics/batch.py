@@ -53,7 +53,7 @@ if numba is not None:
     @njit
     def _circle(kind, p0, p1, p2, q):
         """(cr, cz, R, dcr, dcz, dR) of one leg's circle (as the circle families):
-        (p0, p1, p2) = (E1, d1, d2) outer, (e2, -, -) inner."""
+        (p0, p1, p2) = (E1, d1_j, d2_j) outer, (e2, -, -) inner."""
         if kind == OUTER:
             cr, cz = p0 - p1 * np.cos(q), p1 * np.sin(q)
             return cr, cz, p2, cz, p0 - cr, 0.0
@@ -112,9 +112,9 @@ if numba is not None:
                 e1 = g3 * d0 + g4 * d1 + g5 * d2
                 e2 = g6 * d0 + g7 * d1 + g8 * d2
             else:  # dpsi = -F_psi^-1 F_q dq at the current point (triangle.tangent)
-                cr0, cz0, R0, dcr0, dcz0, dR0 = _circle(kind, p0, p1, p2, qa0 + k * d0)
-                cr1, cz1, R1, dcr1, dcz1, dR1 = _circle(kind, p0, p1, p2, qa1 + k * d1)
-                cr2, cz2, R2, dcr2, dcz2, dR2 = _circle(kind, p0, p1, p2, qa2 + k * d2)
+                cr0, cz0, R0, dcr0, dcz0, dR0 = _circle(kind, p0, p1[0], p2[0], qa0 + k * d0)
+                cr1, cz1, R1, dcr1, dcz1, dR1 = _circle(kind, p0, p1[1], p2[1], qa1 + k * d1)
+                cr2, cz2, R2, dcr2, dcz2, dR2 = _circle(kind, p0, p1[2], p2[2], qa2 + k * d2)
                 (_, _, _, a0, a1, a2, b0, b1, b2, r0, z0, r1, z1, r2,
                  z2) = _equations(cr0, cz0, R0, c0, s0, cr1, cz1, R1, c1, s1, cr2, cz2, R2, c2,
                                   s2, side)
@@ -135,9 +135,9 @@ if numba is not None:
             cp1, sp1 = _rotate(c1, s1, e1)
             cp2, sp2 = _rotate(c2, s2, e2)
             c0, s0, c1, s1, c2, s2 = cp0, sp0, cp1, sp1, cp2, sp2
-            cr0, cz0, R0, _, _, _ = _circle(kind, p0, p1, p2, qa0 + (k + 1) * d0)
-            cr1, cz1, R1, _, _, _ = _circle(kind, p0, p1, p2, qa1 + (k + 1) * d1)
-            cr2, cz2, R2, _, _, _ = _circle(kind, p0, p1, p2, qa2 + (k + 1) * d2)
+            cr0, cz0, R0, _, _, _ = _circle(kind, p0, p1[0], p2[0], qa0 + (k + 1) * d0)
+            cr1, cz1, R1, _, _, _ = _circle(kind, p0, p1[1], p2[1], qa1 + (k + 1) * d1)
+            cr2, cz2, R2, _, _, _ = _circle(kind, p0, p1[2], p2[2], qa2 + (k + 1) * d2)
             converged = False
             a0 = a1 = a2 = b0 = b1 = b2 = 0.0
             for it in range(iterations + 1):  # triangle.newton
@@ -191,10 +191,11 @@ if numba is not None:
                 o[i, a_] = nan
                 for b_ in range(3):
                     Rm[i, a_, b_] = nan
-            if min(q0, q1, q2) < lower or max(q0, q1, q2) > upper:
+            if (q0 < lower[0] or q1 < lower[1] or q2 < lower[2] or q0 > upper[0]
+                    or q1 > upper[1] or q2 > upper[2]):
                 retry[i] = True
                 continue
-            t0, t1, t2 = (q0 - lower) / h, (q1 - lower) / h, (q2 - lower) / h
+            t0, t1, t2 = (q0 - lower[0]) / h[0], (q1 - lower[1]) / h[1], (q2 - lower[2]) / h[2]
             i0 = min(max(int(np.floor(t0 + 0.5)), 0), n - 1)
             i1 = min(max(int(np.floor(t1 + 0.5)), 0), n - 1)
             i2 = min(max(int(np.floor(t2 + 0.5)), 0), n - 1)
@@ -284,7 +285,7 @@ if numba is not None:
                 if kind == OUTER:
                     plane = ax[j] * Bx + ay[j] * By
                     dx, dy, dz = Bx - cr * ux[j], By - cr * uy[j], Bz - cz
-                    length = np.sqrt(dx * dx + dy * dy + dz * dz) - link
+                    length = np.sqrt(dx * dx + dy * dy + dz * dz) - link[j]
                 else:
                     dx, dy, dz = Bx - radius * ux[j], By - radius * uy[j], Bz
                     wx = M00 * ax[j] + M01 * ay[j]
@@ -317,9 +318,10 @@ if numba is not None:
                 o2[i, a_] = acc
 
 
-def fast_fk(atlas, kind: int, params: tuple, radius: float, platform: float, link: float,
+def fast_fk(atlas, kind: int, params: tuple, radius: float, platform: float, link,
             q: np.ndarray, hard_corners: int):
-    """Compiled forward kinematics over q : (3, N).
+    """Compiled forward kinematics over q : (3, N). params : (E1, d1, d2) outer, with d1 and
+    d2 (3,) per leg, or (e2,) inner; link : d2 (3,) per leg (outer).
 
     returns o (N, 3), R (N, 3, 3), residual (N,), ok (N,), retry (N,): samples outside the
     actuator box, left for the NumPy path; not-ok samples carry NaN.
@@ -329,10 +331,15 @@ def fast_fk(atlas, kind: int, params: tuple, radius: float, platform: float, lin
     o, R = np.empty((N, 3)), np.empty((N, 3, 3))
     res = np.empty(N)
     ok, retry = np.empty(N, dtype=np.bool_), np.empty(N, dtype=np.bool_)
-    p0, p1, p2 = (tuple(params) + (0.0, 0.0))[:3]
+    p0 = float(params[0])
+    p1, p2 = (np.ascontiguousarray(np.broadcast_to(np.asarray(p, dtype=float), (3,)))
+              for p in (tuple(params) + (0.0, 0.0))[1:3])
+    link = np.ascontiguousarray(np.broadcast_to(np.asarray(link, dtype=float), (3,)))
     side = atlas.family.side
     _fk(kind, p0, p1, p2, radius, platform, link, atlas._rows, atlas.ok,
-        atlas._cell_ok.ravel(), atlas.lower, atlas.upper, atlas.h, atlas.n, atlas.sign, q,
+        atlas._cell_ok.ravel(), np.ascontiguousarray(atlas.lower.ravel()),
+        np.ascontiguousarray(atlas.upper.ravel()), np.ascontiguousarray(atlas.h.ravel()),
+        atlas.n, atlas.sign, q,
         side, TOL.residual_m2 * side * side, TOL.newton_step_rad, TOL.fast_iterations,
         TOL.hard_iterations, hard_corners, TOL.max_newton_step_rad, TOL.jump_ratio,
         TOL.jump_floor_rad, TOL.constraint_m, _UX, _UY, _AX, _AY, o, R, res, ok, retry)
@@ -405,3 +412,146 @@ def ik_roots(coef, mid, half, side: float, phi, bisections: int, max_roots: int 
     rows = np.repeat(np.arange(N), count)
     slot = np.arange(len(rows)) - np.repeat(np.cumsum(count) - count, count)
     return rows, out_t[rows, slot]
+
+
+if numba is not None:
+
+    @njit
+    def _outer_basis(a, b, e1, family, F, Fa, Fb):
+        """ik_general.basis (with derivatives) at one (a, b), into F, Fa, Fb (12,) each."""
+        ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
+        c2a, s2a = ca * ca - sa * sa, 2.0 * sa * ca
+        if family == 0:  # turns about horizontal axes: Rx(a) Ry(b) Rx(a)
+            k = 1.0 + cb
+            F[3], F[4], F[5] = cb, sa * sb, ca * sb
+            F[6], F[7], F[8] = sa * sb, ca * ca - sa * sa * cb, -0.5 * s2a * k
+            F[9], F[10], F[11] = -ca * sb, 0.5 * s2a * k, -sa * sa + ca * ca * cb
+            Fa[3], Fa[4], Fa[5] = 0.0, ca * sb, -sa * sb
+            Fa[6], Fa[7], Fa[8] = ca * sb, -s2a * k, -c2a * k
+            Fa[9], Fa[10], Fa[11] = sa * sb, c2a * k, -s2a * k
+            Fb[3], Fb[4], Fb[5] = -sb, sa * cb, ca * cb
+            Fb[6], Fb[7], Fb[8] = sa * cb, sa * sa * sb, 0.5 * s2a * sb
+            Fb[9], Fb[10], Fb[11] = -ca * cb, -0.5 * s2a * sb, -ca * ca * sb
+        else:  # half-turns: Rx(a) Ry(b) Rx(pi - a)
+            F[3], F[4], F[5] = cb, sa * sb, -ca * sb
+            F[6], F[7], F[8] = sa * sb, -ca * ca - sa * sa * cb, 0.5 * s2a * (cb - 1.0)
+            F[9], F[10], F[11] = -ca * sb, 0.5 * s2a * (cb - 1.0), -sa * sa - ca * ca * cb
+            Fa[3], Fa[4], Fa[5] = 0.0, ca * sb, sa * sb
+            Fa[6], Fa[7], Fa[8] = ca * sb, s2a * (1.0 - cb), c2a * (cb - 1.0)
+            Fa[9], Fa[10], Fa[11] = sa * sb, c2a * (cb - 1.0), -s2a * (1.0 - cb)
+            Fb[3], Fb[4], Fb[5] = -sb, sa * cb, -ca * cb
+            Fb[6], Fb[7], Fb[8] = sa * cb, sa * sa * sb, -0.5 * s2a * sb
+            Fb[9], Fb[10], Fb[11] = -ca * cb, -0.5 * s2a * sb, ca * ca * sb
+        s3 = np.sqrt(3.0)
+        F[0], Fa[0], Fb[0] = 1.0, 0.0, 0.0
+        for G in (F, Fa, Fb):  # X and Y from the plane constraints (ik_general._xy)
+            X = -e1 * G[4]
+            r1 = 0.25 * s3 * G[3] - 0.25 * G[4] + 0.75 * G[6] - 0.25 * s3 * G[7]
+            G[1], G[2] = X, (-2.0 * e1 * r1 - X) / s3
+        if family == 0:  # the closed forms (Eq. 16-18), as ik_general.basis
+            F[1], F[2] = -e1 * sa * sb, 0.5 * e1 * (ca * ca - sa * sa * cb - cb)
+            Fa[1], Fa[2] = -e1 * ca * sb, -0.5 * e1 * s2a * (1.0 + cb)
+            Fb[1], Fb[2] = -e1 * sa * cb, 0.5 * e1 * sb * (1.0 + sa * sa)
+
+    @pnjit
+    def _outer_roots(PC, Fg, a_nodes, b_nodes, e1, family, tol, steps, max_step, out, count):
+        """ik_general.roots per pose: starts at the sign-change cells and at the untouched
+        local minima of |g|, Newton, distinct roots into out (N, max, 2)."""
+        N = PC.shape[0]
+        na, nb = a_nodes.shape[0], b_nodes.shape[0]
+        max_roots = out.shape[1]
+        for n in prange(N):
+            g0 = np.empty((na, nb))
+            g1 = np.empty((na, nb))
+            for i in range(na):
+                for j in range(nb):
+                    s0 = 0.0
+                    s1 = 0.0
+                    for f in range(12):
+                        s0 += PC[n, 0, f] * Fg[f, i, j]
+                        s1 += PC[n, 1, f] * Fg[f, i, j]
+                    g0[i, j], g1[i, j] = s0, s1
+            flag = np.zeros((na - 1, nb - 1), dtype=np.bool_)
+            starts = np.empty(((na - 1) * (nb - 1) + na * nb, 2))
+            k = 0
+            for i in range(na - 1):
+                for j in range(nb - 1):
+                    c0 = ((g0[i, j] > 0) + (g0[i + 1, j] > 0) + (g0[i, j + 1] > 0)
+                          + (g0[i + 1, j + 1] > 0))
+                    c1 = ((g1[i, j] > 0) + (g1[i + 1, j] > 0) + (g1[i, j + 1] > 0)
+                          + (g1[i + 1, j + 1] > 0))
+                    if 0 < c0 < 4 and 0 < c1 < 4:
+                        flag[i, j] = True
+                        starts[k, 0] = 0.5 * (a_nodes[i] + a_nodes[i + 1])
+                        starts[k, 1] = 0.5 * (b_nodes[j] + b_nodes[j + 1])
+                        k += 1
+            for i in range(1, na - 1):
+                for j in range(1, nb - 1):
+                    if flag[i - 1, j - 1] or flag[i - 1, j] or flag[i, j - 1] or flag[i, j]:
+                        continue
+                    v = g0[i, j] * g0[i, j] + g1[i, j] * g1[i, j]
+                    low = True
+                    for di in range(-1, 2):
+                        for dj in range(-1, 2):
+                            if (di != 0 or dj != 0) and not (
+                                    v < g0[i + di, j + dj] ** 2 + g1[i + di, j + dj] ** 2):
+                                low = False
+                    if low:
+                        starts[k, 0], starts[k, 1] = a_nodes[i], b_nodes[j]
+                        k += 1
+            F = np.empty(12)
+            Fa = np.empty(12)
+            Fb = np.empty(12)
+            found = 0
+            for s in range(k):
+                a, b = starts[s, 0], starts[s, 1]
+                ok = False
+                for _ in range(steps + 1):
+                    _outer_basis(a, b, e1, family, F, Fa, Fb)
+                    r0 = r1 = a0 = a1 = b0 = b1 = 0.0
+                    for f in range(12):
+                        r0 += PC[n, 0, f] * F[f]
+                        r1 += PC[n, 1, f] * F[f]
+                        a0 += PC[n, 0, f] * Fa[f]
+                        a1 += PC[n, 1, f] * Fa[f]
+                        b0 += PC[n, 0, f] * Fb[f]
+                        b1 += PC[n, 1, f] * Fb[f]
+                    if abs(r0) < tol and abs(r1) < tol:
+                        ok = True
+                        break
+                    det = a0 * b1 - b0 * a1
+                    da = (b1 * r0 - b0 * r1) / det
+                    db = (a0 * r1 - a1 * r0) / det
+                    if not (np.isfinite(da) and np.isfinite(db)):
+                        break
+                    big = max(abs(da), abs(db))
+                    scale = max_step / big if big > max_step else 1.0
+                    a -= scale * da
+                    b -= scale * db
+                if not ok:
+                    continue
+                new = True
+                for r in range(min(found, max_roots)):
+                    if abs(out[n, r, 0] - a) < 1e-9 and abs(out[n, r, 1] - b) < 1e-9:
+                        new = False
+                if new:
+                    if found < max_roots:
+                        out[n, found, 0], out[n, found, 1] = a, b
+                    found += 1
+            count[n] = found
+
+
+def outer_roots(PC, grid, e1: float, tol: float, steps: int, max_step: float,
+                max_roots: int = 64):
+    """Compiled ik_general.roots: (pose index (K,), a (K,), b (K,))."""
+    N = len(PC)
+    out = np.empty((N, max_roots, 2))
+    count = np.zeros(N, dtype=np.int64)
+    _outer_roots(np.ascontiguousarray(PC, dtype=np.float64), np.ascontiguousarray(grid.F),
+                 np.ascontiguousarray(grid.a), np.ascontiguousarray(grid.b), float(e1),
+                 int(grid.family), float(tol), int(steps), float(max_step), out, count)
+    if np.any(count > max_roots):
+        raise RuntimeError(f"outer_roots: {int(count.max())} roots for one pose")
+    rows = np.repeat(np.arange(N), count)
+    slot = np.arange(len(rows)) - np.repeat(np.cumsum(count) - count, count)
+    return rows, out[rows, slot, 0], out[rows, slot, 1]

@@ -55,25 +55,39 @@ def symmetric_solution(family: CircleFamily, q: float, upper: bool):
     return np.full((3, 1), (rho - cr) / R), np.full((3, 1), dz / R)
 
 
+class _Homotopy:
+    """A circle family whose 'actuators' s_j in [0, 1] carry leg j's links from those of
+    ``start`` (equal legs) to those of ``end`` at fixed actuator values q."""
+
+    def __init__(self, start, end, q: np.ndarray):
+        self.start, self.end, self.q, self.side = start, end, q, end.side
+
+    def circles(self, s: np.ndarray):
+        return self.start.toward(self.end.d1, self.end.d2, s, np.broadcast_to(self.q, s.shape))
+
+
 class BranchAtlas:
     """Home-branch solutions of one mechanism on a grid of its actuator box.
 
     family : the mechanism's circle family
-    lower, upper : actuator limits (the same for the three legs)
+    lower, upper : actuator limits, one value or (3,) per leg
     home : (3,) home actuator values
     upper_mode : which symmetric pose the home branch starts from (:func:`symmetric_solution`)
+
+    lower, upper and the node spacing h are (3, 1) columns (one row per actuator axis).
     """
 
-    def __init__(self, family: CircleFamily, lower: float, upper: float, home: np.ndarray,
+    def __init__(self, family: CircleFamily, lower, upper, home: np.ndarray,
                  upper_mode: bool, nodes: int = TOL.atlas_nodes):
         self.family = family
-        self.lower, self.upper = float(lower), float(upper)
+        self.lower = np.broadcast_to(np.asarray(lower, dtype=float), (3,)).reshape(3, 1)
+        self.upper = np.broadcast_to(np.asarray(upper, dtype=float), (3,)).reshape(3, 1)
         self.n = nodes
         self.h = (self.upper - self.lower) / (nodes - 1)
-        self.axis = np.linspace(self.lower, self.upper, nodes)
+        axes = [np.linspace(self.lower[k, 0], self.upper[k, 0], nodes) for k in range(3)]
         self.home_q = np.asarray(home, dtype=float).reshape(3, 1)
         self.home_cs, self.sign = self._home(upper_mode)
-        grid = np.stack(np.meshgrid(self.axis, self.axis, self.axis, indexing="ij"))
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"))
         self.q = grid.reshape(3, -1)  # (3, n^3), node k at flat index (i n + j) n + l
         self.c = np.full(self.q.shape, np.nan)
         self.s = np.full(self.q.shape, np.nan)
@@ -94,17 +108,28 @@ class BranchAtlas:
     # -- construction ------------------------------------------------------------------
 
     def _home(self, upper_mode: bool):
-        """Continue from the symmetric pose at the mean home value to the home values."""
+        """Continue from the symmetric pose at the mean home value to the home values. Legs
+        with unequal links start on the family of their mean links and are then carried to
+        their own at the home values (:class:`_Homotopy`)."""
+        equal = getattr(self.family, "equal", None)
+        start = self.family if equal is None else equal()
         q_mean = np.full((3, 1), float(self.home_q.mean()))
-        c, s = symmetric_solution(self.family, float(q_mean[0, 0]), upper_mode)
-        c, s, converged, det = newton(c, s, self.family.circles(q_mean), self.family.side)
+        c, s = symmetric_solution(start, float(q_mean[0, 0]), upper_mode)
+        c, s, converged, det = newton(c, s, start.circles(q_mean), start.side)
         if not converged[0] or det[0] == 0.0:
             raise HomeNotAssembled("the symmetric home pose is singular")
         sign = float(np.sign(det[0]))
-        c, s, ok = track(self.family, q_mean, (c, s), self.home_q, sign, steps=64)
+        c, s, ok = track(start, q_mean, (c, s), self.home_q, sign, steps=64)
         if not ok[0]:
             raise HomeNotAssembled(
                 "the home values are not connected to the symmetric home pose without a fold")
+        if start is not self.family:
+            path = _Homotopy(start, self.family, self.home_q)
+            c, s, ok = track(path, np.zeros((3, 1)), (c, s), np.ones((3, 1)), sign, steps=64)
+            if not ok[0]:
+                raise HomeNotAssembled(
+                    "the home values are not connected without a fold to the home pose of the "
+                    "same machine with equal legs (its mean links)")
         return (c, s), sign
 
     def _flat(self, idx: np.ndarray) -> np.ndarray:

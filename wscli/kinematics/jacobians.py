@@ -49,7 +49,7 @@ def outer_jacobians(m: Machine, theta: np.ndarray, o1: np.ndarray, R1: np.ndarra
     e = m.e1 * np.einsum("nik,jk->nji", R1, RADIAL)  # B_1j - o1
     d2 = o1[:, None, :] + e - elbow_points(m, theta)
     st, ct = np.sin(theta), np.cos(theta)
-    dC = m.d1 * (st[..., None] * RADIAL + ct[..., None] * Z_AXIS)  # dC_1j / dtheta_j
+    dC = m.d1[:, None] * (st[..., None] * RADIAL + ct[..., None] * Z_AXIS)  # dC_1j/dtheta_j
     Phi_x = np.concatenate([_rows(d2, e), _rows(np.broadcast_to(AXES, e.shape), e)], axis=1)
     return MechanismJacobians(Phi_x, np.sum(dC * d2, axis=-1))
 
@@ -65,10 +65,12 @@ def inner_jacobians(m: Machine, r: np.ndarray, o2l: np.ndarray, R2: np.ndarray):
     return MechanismJacobians(Phi_x, np.ones(np.shape(r)))
 
 
-def _in_base(jac: MechanismJacobians, R1: np.ndarray) -> np.ndarray:
-    """Inner rows for twists expressed in {n10}: rotate both halves of each row by R1."""
+def _in_base(jac: MechanismJacobians, R20: np.ndarray) -> np.ndarray:
+    """Inner rows for twists expressed in {n10}: rotate both halves of each row by the
+    rotation R20 = R1 Q of {n20} in {n10}."""
     f, moment = jac.Phi_x[..., :3], jac.Phi_x[..., 3:]
-    return np.concatenate([f @ np.swapaxes(R1, 1, 2), moment @ np.swapaxes(R1, 1, 2)], axis=-1)
+    Rt = np.swapaxes(R20, 1, 2)
+    return np.concatenate([f @ Rt, moment @ Rt], axis=-1)
 
 
 @dataclass(frozen=True)
@@ -87,7 +89,8 @@ class SPMJacobian:
 
 
 def spm_jacobian(m: Machine, q: np.ndarray, o1, R1, o2l, R2) -> SPMJacobian:
-    """Inverse Jacobian of the S-PM (Eq. 29-32) from the poses of both mechanisms.
+    """Inverse Jacobian of the S-PM (Eq. 29-32) from the poses of both mechanisms (the inner
+    one in {n20}, which the inner base pose carries into {n11}).
 
     t2 = Ad t1 + t_rel: the outer twist t1 (at o1) carried to o2 plus the inner relative twist.
     J_beta1 t1 = 0 and J_beta2 t_rel = 0 give K t1 = [0; J_beta2 t2]; then
@@ -95,8 +98,13 @@ def spm_jacobian(m: Machine, q: np.ndarray, o1, R1, o2l, R2) -> SPMJacobian:
     """
     outer = outer_jacobians(m, q[:, :3], o1, R1)
     inner = inner_jacobians(m, q[:, 3:], o2l, R2)
-    inner_b = _in_base(inner, R1)  # rows for twists in {n10} at o2
-    arm = np.einsum("nij,nj->ni", R1, o2l)  # o2 - o1
+    if m.inner_base_is_identity:
+        R20, o2_platform = R1, o2l
+    else:  # {n20} sits at (t, Q) in {n11}
+        Q = m.inner_base_rotation
+        R20, o2_platform = R1 @ Q, m.inner_base_offset + o2l @ Q.T
+    inner_b = _in_base(inner, R20)  # rows for twists in {n10} at o2
+    arm = np.einsum("nij,nj->ni", R1, o2_platform)  # o2 - o1
     N = len(q)
     Ad = np.tile(np.eye(6), (N, 1, 1))
     Ad[:, :3, 3:] = -skew(arm)
@@ -148,7 +156,7 @@ class Singularity:
 def leg_indicator(m: Machine, Phi_q: np.ndarray) -> np.ndarray:
     """Type I indicator of the 3-RRS: min_j |sin| of the angle between d1 and d2 (0 with a leg
     stretched or folded). Phi_q : (N, 3) -> (N,)."""
-    return np.min(np.abs(Phi_q), axis=1) / (m.d1 * m.d2)
+    return np.min(np.abs(Phi_q) / (m.d1 * m.d2), axis=1)
 
 
 def singularity(m: Machine, jac: SPMJacobian, length: float) -> Singularity:

@@ -19,24 +19,32 @@ from wscli.kinematics.triangle import Circles
 SQRT3 = np.sqrt(3.0)
 
 
-def elbow_plane(E1: float, d1: float, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def elbow_plane(E1: float, d1, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Elbow C_1j = A_1j + d1 (cos theta (-u_j) + sin theta z) in leg-plane coordinates
-    (rho, z) (Eq. 14); theta of any shape [rad]."""
+    (rho, z) (Eq. 14); theta (3, N) leg-major [rad], d1 a length or (3,) per leg."""
+    d1 = _column(d1)
     return E1 - d1 * np.cos(theta), d1 * np.sin(theta)
+
+
+def _column(per_leg) -> np.ndarray | float:
+    """A per-leg (3,) value as a (3, 1) column, to broadcast over leg-major (3, N) arrays."""
+    v = np.asarray(per_leg, dtype=float)
+    return v.reshape(3, 1) if v.ndim else float(v)
 
 
 @dataclass(frozen=True)
 class OuterFamily:
-    """Circles of the 3-RRS: centre C_1j = A_1j + d1 (cos theta (-u_j) + sin theta z) (Eq. 14)."""
+    """Circles of the 3-RRS: centre C_1j = A_1j + d1_j (cos theta (-u_j) + sin theta z)
+    (Eq. 14), radius d2_j. d1, d2 : (3, 1) per leg."""
 
     E1: float
-    d1: float
-    d2: float
+    d1: np.ndarray
+    d2: np.ndarray
     side: float
 
     @classmethod
     def of(cls, m: Machine) -> OuterFamily:
-        return cls(E1=m.E1, d1=m.d1, d2=m.d2, side=SQRT3 * m.e1)
+        return cls(E1=m.E1, d1=_column(m.d1), d2=_column(m.d2), side=SQRT3 * m.e1)
 
     def circles(self, theta: np.ndarray) -> Circles:
         """theta : (3, N) [rad] -> leg-major circles."""
@@ -44,6 +52,23 @@ class OuterFamily:
         zero = np.zeros(theta.shape)
         # d(cr)/dtheta = d1 sin theta = cz, d(cz)/dtheta = d1 cos theta = E1 - cr.
         return Circles(cr, cz, zero + self.d2, cz, self.E1 - cr, zero)
+
+    def equal(self) -> OuterFamily:
+        """This family with every leg's links replaced by their mean (itself if already so)."""
+        if np.all(self.d1 == self.d1[0]) and np.all(self.d2 == self.d2[0]):
+            return self
+        return OuterFamily(self.E1, np.full((3, 1), self.d1.mean()),
+                           np.full((3, 1), self.d2.mean()), self.side)
+
+    def toward(self, d1, d2, s: np.ndarray, theta: np.ndarray) -> Circles:
+        """Circles of the family with links d1, d2 (3,) moved a share s (3, N) of the way
+        towards the given ones, at fixed theta (3, N), and their rates with s: the homotopy
+        from equal legs to a design's own (see BranchAtlas)."""
+        dd1, dd2 = _column(d1) - self.d1, _column(d2) - self.d2
+        link1, link2 = self.d1 + s * dd1, self.d2 + s * dd2
+        ct, st = np.cos(theta), np.sin(theta)
+        return Circles(self.E1 - link1 * ct, link1 * st, link2, -dd1 * ct, dd1 * st,
+                       dd2 + 0.0 * s)
 
 
 @dataclass(frozen=True)
@@ -116,7 +141,7 @@ def inner_pose(rho: np.ndarray, z: np.ndarray, E2: float) -> tuple[np.ndarray, n
 
 
 def elbow_points(m: Machine, theta: np.ndarray) -> np.ndarray:
-    """C_1j = A_1j + d1 (cos theta_j (-u_j) + sin theta_j z) in {n10} (Eq. 14). (N, 3, 3)."""
+    """C_1j = A_1j + d1_j (cos theta_j (-u_j) + sin theta_j z) in {n10} (Eq. 14). (N, 3, 3)."""
     return plane_points(*elbow_plane(m.E1, m.d1, np.asarray(theta, dtype=float).T))
 
 
@@ -138,7 +163,7 @@ def outer_constraint_residuals(
     dx = B[0] - rho_c * RADIAL[:, 0:1]
     dy = B[1] - rho_c * RADIAL[:, 1:2]
     dz = B[2] - z_c
-    link = np.sqrt(dx * dx + dy * dy + dz * dz) - m.d2
+    link = np.sqrt(dx * dx + dy * dy + dz * dz) - _column(m.d2)
     return np.concatenate([plane, link]).T
 
 

@@ -135,6 +135,21 @@ class Simulator:
         """:meth:`inner_fk` on the compiled path whatever the batch size."""
         return self.inner_fk(r, bulk=True)
 
+    def on_platform(self, inner: Poses) -> Poses:
+        """Inner poses ({n21} in {n20}) carried into the outer platform frame {n11}: o = t +
+        Q o_local, R = Q R2 with (t, Q) the inner base pose (the identity in the paper)."""
+        m = self.machine
+        if m.inner_base_is_identity:
+            return inner
+        Q = m.inner_base_rotation
+        return Poses(m.inner_base_offset + inner.o @ Q.T, Q @ inner.R, inner.assembled,
+                     inner.residual)
+
+    def bulk_inner_fk_on_platform(self, r: np.ndarray) -> Poses:
+        """{n21} in {n11} on the home branch, compiled path (the inner sub-workspace as the
+        outer platform carries it)."""
+        return self.on_platform(self.inner_fk(r, bulk=True))
+
     def _mechanism_fk(self, mech: _Mechanism, q: np.ndarray, bulk: bool = False) -> Poses:
         q = check_batch(q, "theta" if mech is self._outer else "r", 3)
         if _use_compiled(len(q), bulk):
@@ -157,7 +172,8 @@ class Simulator:
         return _flag(o, R, res, ok)
 
     def fk(self, q: np.ndarray, bulk: bool = False) -> TerminalPoses:
-        """Terminal pose by superposition: R = R1 R2, o2 = o1 + R1 o2_local (Eq. 4a, 5b).
+        """Terminal pose by superposition: R = R1 Q R2, o2 = o1 + R1 (t + Q o2_local) (Eq. 4a,
+        5b), with (t, Q) the inner base pose in {n11} (the identity in the paper).
 
         q : (N, 6) actuator sets (theta_1..3 [rad], r_1..3 [m]); bulk as :meth:`outer_fk`
 
@@ -171,11 +187,12 @@ class Simulator:
         """
         q = check_batch(q, "q", 6)
         outer, inner = self.outer_fk(q[:, :3], bulk), self.inner_fk(q[:, 3:], bulk)
+        carried = self.on_platform(inner)  # {n21} in {n11}: o = t + Q o_local, Q R2
         if _use_compiled(len(q), bulk):
-            o2, R = batch.compose(outer.o, outer.R, inner.o, inner.R)
+            o2, R = batch.compose(outer.o, outer.R, carried.o, carried.R)
         else:
-            o2 = outer.o + np.einsum("nij,nj->ni", outer.R, inner.o)
-            R = outer.R @ inner.R
+            o2 = outer.o + np.einsum("nij,nj->ni", outer.R, carried.o)
+            R = outer.R @ carried.R
         return TerminalPoses(o2, R, outer, inner, outer.assembled & inner.assembled)
 
     @cached_property

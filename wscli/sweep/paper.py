@@ -114,8 +114,7 @@ class PaperPoints:
 def points(sim: Simulator, theta_step: float, r_step: float) -> PaperPoints:
     """The 2-face points at the paper's steps [rad, m] and their terminal positions."""
     m = sim.machine
-    lower = np.r_[np.full(3, m.theta_limits[0]), np.full(3, m.r_limits[0])]
-    upper = np.r_[np.full(3, m.theta_limits[1]), np.full(3, m.r_limits[1])]
+    lower, upper = m.lower, m.upper
     step = np.r_[np.full(3, theta_step), np.full(3, r_step)]
     q, faces = two_faces(lower, upper, step)
     fk = sim.fk(q, bulk=True)

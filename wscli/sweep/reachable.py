@@ -101,18 +101,19 @@ def pilot_lipschitz(fk: Callable, lo: float, hi: float, lever: float, n: int = 9
     q = lattice(lo, hi, n)
     base = fk(q)
     ok = base.assembled
-    eps = _PILOT_STEP * (hi - lo)
+    eps = _steps(lo, hi)
+    mid = np.broadcast_to(0.5 * (np.asarray(lo) + np.asarray(hi)), (3,))
     worst = 0.0
     for k in range(3):
         moved = q.copy()
-        moved[:, k] -= eps * np.sign(moved[:, k] - 0.5 * (lo + hi) + 1e-300)
+        moved[:, k] -= eps[k] * np.sign(moved[:, k] - mid[k] + 1e-300)
         other = fk(moved)
         both = ok & other.assembled
         rate = np.linalg.norm(other.o[both] - base.o[both], axis=1)
         if lever:
             rate = rate + lever * np.linalg.norm(other.R[both] - base.R[both], axis=(1, 2))
         if rate.size:
-            worst = max(worst, float(np.percentile(rate, _PILOT_PERCENTILE)) / eps)
+            worst = max(worst, float(np.percentile(rate, _PILOT_PERCENTILE)) / eps[k])
     return _PILOT_SAFETY * worst
 
 
@@ -120,7 +121,7 @@ def sample_mechanism(fk: Callable, lo: float, hi: float, spacing: float, lever: 
                      keep_rotation: bool, edge_factor: int = 1) -> Mapping:
     """Boundary samples of a box whose images are at most ``spacing`` apart [m]."""
     lip = pilot_lipschitz(fk, lo, hi, lever)
-    n = lattice_size(hi - lo, spacing / max(lip, 1e-12))
+    n = lattice_size(float(np.max(np.asarray(hi) - np.asarray(lo))), spacing / max(lip, 1e-12))
     b = boundary(_assembles(fk), lo, hi, n, edge_factor)
     poses = fk(b.q)
     ok = poses.assembled  # fold points assemble by construction; a few may not, re-checked here
@@ -152,16 +153,16 @@ def with_interior(fk: Callable, mapped: Mapping, lo: float, hi: float) -> Mappin
 def regular(fk: Callable, lo: float, hi: float, n: int = 9) -> bool:
     """Whether the Jacobian determinant of q -> o keeps one sign over a lattice of the box."""
     q = lattice(lo, hi, n)
-    eps = _PILOT_STEP * (hi - lo)
+    eps = _steps(lo, hi)
     base = fk(q)
     cols = []
     ok = base.assembled
     for k in range(3):
         moved = q.copy()
-        moved[:, k] += eps
+        moved[:, k] += eps[k]
         out = fk(moved)
         ok = ok & out.assembled
-        cols.append((out.o - base.o) / eps)
+        cols.append((out.o - base.o) / eps[k])
     det = np.linalg.det(np.stack(cols, axis=-1)[ok])
     return bool(np.all(det > 0) or np.all(det < 0))
 
@@ -172,9 +173,14 @@ def limit_status(q: np.ndarray, lo: float, hi: float) -> np.ndarray:
     return np.where(q <= lo + tol, 1, np.where(q >= hi - tol, 2, 0)).astype(np.int8)
 
 
-def _inward_step(status: np.ndarray, k: int, eps: float) -> np.ndarray:
+def _steps(lo, hi) -> np.ndarray:
+    """(3,) finite-difference step per actuator axis: a share of its span."""
+    return np.broadcast_to(_PILOT_STEP * (np.asarray(hi) - np.asarray(lo)), (3,))
+
+
+def _inward_step(status: np.ndarray, k: int, eps: np.ndarray) -> np.ndarray:
     """(N,) signed finite-difference step along axis k that stays inside the box."""
-    return np.where(status[:, k] == 2, -eps, eps)
+    return np.where(status[:, k] == 2, -eps[k], eps[k])
 
 
 def body_twists(fk: Callable, mapped: Mapping, lo: float, hi: float
@@ -187,7 +193,7 @@ def body_twists(fk: Callable, mapped: Mapping, lo: float, hi: float
     status = limit_status(mapped.q, lo, hi)
     status[mapped.on_fold] = -1
     twist = np.zeros((len(mapped.q), 3, 6))
-    eps = _PILOT_STEP * (hi - lo)
+    eps = _steps(lo, hi)
     Rt = np.swapaxes(mapped.R, 1, 2)
     for k in range(3):
         step = _inward_step(status, k, eps)
@@ -205,7 +211,7 @@ def normal_lines(fk: Callable, mapped: Mapping, lo: float, hi: float) -> np.ndar
     the r box its normal twice, on an edge (a crease) the normals of its two faces; NaN at the
     corners and on the fold, where no such pair describes the surface."""
     status = limit_status(mapped.q, lo, hi)
-    eps = _PILOT_STEP * (hi - lo)
+    eps = _steps(lo, hi)
     J = np.empty((len(mapped.q), 3, 3))
     ok = ~mapped.on_fold
     for k in range(3):
@@ -249,7 +255,7 @@ def check_voxel_memory(sim: Simulator, h: float, available: int | None = None) -
     not fit, naming the estimate and the smallest voxel that fits."""
     qt, _ = box_surface(*sim.machine.theta_limits, 9)
     qr, _ = box_surface(*sim.machine.r_limits, 9)
-    outer, inner = sim.bulk_outer_fk(qt), sim.bulk_inner_fk(qr)
+    outer, inner = sim.bulk_outer_fk(qt), sim.bulk_inner_fk_on_platform(qr)
     lo, hi = pair_bounds(outer.o[outer.assembled], outer.R[outer.assembled],
                            inner.o[inner.assembled])
     extent = (hi - lo) * 1.1  # the coarse lattice under-reaches the true bounds a little
@@ -288,20 +294,22 @@ def compute(sim: Simulator, h: float, density: Density = Density(), interior: in
             seed: int = 0, progress: Callable[[str], None] = lambda _: None) -> Workspace:
     """The reachable workspace of o2 at voxel size h [m] (the ``dense`` method)."""
     (tlo, thi), (rlo, rhi) = sim.machine.theta_limits, sim.machine.r_limits
+    # Inner points in the outer platform frame {n11} (Eq. 5b: o2 = o1 + R1 p).
+    inner_fk = sim.bulk_inner_fk_on_platform
     progress("inner samples")
-    inner = sample_mechanism(sim.bulk_inner_fk, rlo, rhi, density.point_spacing * h, 0.0, False,
+    inner = sample_mechanism(inner_fk, rlo, rhi, density.point_spacing * h, 0.0, False,
                              density.edge_factor)
     lever = float(np.linalg.norm(inner.o, axis=1).max())
     progress("outer samples")
     outer = sample_mechanism(sim.bulk_outer_fk, tlo, thi, density.pose_spacing * h, lever, True,
                              density.pose_edge_factor)
-    inner_regular = regular(sim.bulk_inner_fk, rlo, rhi)
+    inner_regular = regular(inner_fk, rlo, rhi)
     if not inner_regular:
         # r -> p folds inside the r box: its critical points can bound the workspace too, so
         # the inside of the r box is sampled as well (no normals there: nothing is skipped).
-        inner = with_interior(sim.bulk_inner_fk, inner, rlo, rhi)
+        inner = with_interior(inner_fk, inner, rlo, rhi)
     twist, status = body_twists(sim.bulk_outer_fk, outer, tlo, thi)
-    line = normal_lines(sim.bulk_inner_fk, inner, rlo, rhi)
+    line = normal_lines(inner_fk, inner, rlo, rhi)
 
     def sets(level: int) -> tuple[PoseSet, PointSet]:
         a = outer.level >= level

@@ -48,8 +48,9 @@ def lattice_indices(n: int, start: int = 0) -> np.ndarray:
     return np.stack(np.meshgrid(i, i, i, indexing="ij"), axis=-1).reshape(-1, 3)
 
 
-def lattice(lo: float, hi: float, n: int) -> np.ndarray:
-    """(n**3, 3) points of the n x n x n lattice of the cube [lo, hi]^3, ends included."""
+def lattice(lo, hi, n: int) -> np.ndarray:
+    """(n**3, 3) points of the n x n x n lattice of the box [lo, hi] (lo, hi: one value or
+    (3,) per axis), ends included."""
     return lo + (hi - lo) * lattice_indices(n) / (n - 1)
 
 
@@ -59,9 +60,9 @@ def levels(idx: np.ndarray) -> np.ndarray:
     return np.where(np.all(idx % 4 == 0, axis=1), 2, np.where(np.all(idx % 2 == 0, axis=1), 1, 0))
 
 
-def box_surface(lo: float, hi: float, n: int, edge_factor: int = 1
-                ) -> tuple[np.ndarray, np.ndarray]:
-    """Lattice points on the surface of the cube [lo, hi]^3: (q (N, 3), level (N,)).
+def box_surface(lo, hi, n: int, edge_factor: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Lattice points on the surface of the box [lo, hi] (one value or (3,) per axis):
+    (q (N, 3), level (N,)).
 
     The 12 edges (where two faces meet, and the surface has a crease) are sampled
     ``edge_factor`` times more densely than the faces.
@@ -103,15 +104,15 @@ def fold_points(assembles: Callable[[np.ndarray], np.ndarray], lo: float, hi: fl
     to its last feasible point.
     """
     ok = assembles(lattice(lo, hi, n)).reshape(n, n, n)
-    step = (hi - lo) / (n - 1)
+    step = np.broadcast_to((np.asarray(hi) - np.asarray(lo)) / (n - 1), (3,))
     good, bad, line_levels = [], [], []
     for axis in range(3):
         a = np.moveaxis(ok, axis, -1)
         change = np.argwhere(a[..., 1:] != a[..., :-1])  # (C, 3): two transverse, one along
-        first = lo + step * change.astype(float)
-        first = np.insert(first[:, :2], axis, first[:, 2], axis=1)  # back to (q1, q2, q3)
+        idx = np.insert(change[:, :2], axis, change[:, 2], axis=1)  # back to (q1, q2, q3)
+        first = lo + step * idx.astype(float)
         second = first.copy()
-        second[:, axis] += step
+        second[:, axis] += step[axis]
         good_first = a[tuple(change.T)][:, None]
         good.append(np.where(good_first, first, second))
         bad.append(np.where(good_first, second, first))
