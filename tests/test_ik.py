@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 from helpers import machine, random_actuators, reference
 
-from wscli.kinematics.ik import IKContinuum, IKUnsupported, solve_ik
+from wscli.kinematics import ik
+from wscli.kinematics import ik_general as general
+from wscli.kinematics.ik import IKContinuum, solve_ik
 from wscli.kinematics.simulator import Simulator
 from wscli.rotations import matrix_from_euler_xyx
 
@@ -62,8 +64,32 @@ def test_far_pose_has_no_solution(sims):
     assert solve_ik(sims["paper"], np.array([3.0, 0.0, 0.4]), R) == []
 
 
-def test_ik_refuses_designs_without_shared_joints():
+@pytest.mark.parametrize("name", ["paper", "long-links"])
+def test_general_solver_finds_what_the_line_kernel_finds(sims, name):
+    """On shared joints (E2 = e1) both reductions apply: the solver by the outer platform pose
+    finds the same solutions as the line kernel of Section 3.1, to 1e-9."""
+    sim = sims[name]
+    q = random_actuators(sim.machine, 40, seed=21)
+    fk = sim.fk(q)
+    for k in np.flatnonzero(fk.assembled):
+        o2, R = fk.o2[k], fk.R[k]
+        lines = ik._lines(o2, R, sim.machine.e2)
+        line = ik._solutions(sim, o2, R, *ik._line_candidates(sim.machine, o2, R, *lines))
+        C, nz = general.coefficients(sim.machine, o2[None], R[None])
+        found = ik._general_candidates(sim, o2[None], R[None], C, nz, ik._full_grid(sim))
+        gen = ik._solutions(sim, o2, R, *found[1:])
+        assert len(line) == len(gen) >= 1
+        for a, b in zip(line, gen, strict=True):
+            np.testing.assert_allclose(a.q, b.q, atol=1e-9)
+            assert (a.home_branch, a.within_limits) == (b.home_branch, b.within_limits)
+
+
+def test_designs_without_shared_joints_are_solved():
+    """E2 != e1: the general solver returns the actuators the pose came from."""
     m = dataclasses.replace(machine("paper"), E2=0.4)
     sim = Simulator(m)
-    with pytest.raises(IKUnsupported, match="E2 == e1"):
-        solve_ik(sim, np.array([0.0, 0.0, 0.4]), matrix_from_euler_xyx([0.1, 0.1, 0.1]))
+    q = random_actuators(m, 20, seed=22)
+    fk = sim.fk(q)
+    for k in np.flatnonzero(fk.assembled)[:10]:
+        sols = solve_ik(sim, fk.o2[k], fk.R[k])
+        assert min(np.abs(s.q - q[k]).max() for s in sols) < 1e-9

@@ -23,6 +23,7 @@ from wscli.checks import check_batch, check_point, check_rotations
 from wscli.errors import WscliError
 from wscli.geometry import AXES, RADIAL, Z_AXIS
 from wscli.kinematics import batch
+from wscli.kinematics import ik_general as general
 from wscli.kinematics.mechanisms import (
     SQRT3,
     frame_from_triangle,
@@ -33,12 +34,20 @@ from wscli.kinematics.simulator import Simulator
 from wscli.tolerances import TOL
 
 
-class IKUnsupported(WscliError):
-    """The design is outside what the inverse kinematics solves."""
-
-
 class IKContinuum(WscliError):
-    """The pose is reached by a continuum of actuator sets: no finite list of solutions."""
+    """The pose is reached by a continuum of actuator sets: no finite list of solutions.
+
+    solutions : for each branch of the continuum, its actuator set farthest inside the limits
+    (:func:`wscli.kinematics.ik_general.best_heights`), ordered as :func:`solve_ik` orders.
+    """
+
+    def __init__(self, message: str, solutions: list | None = None):
+        super().__init__(message)
+        self.solutions = solutions or []
+
+
+CONTINUUM = ("a continuum of actuator sets reaches this pose (a level chair: the outer "
+             "platform can rise and fall with the inner legs following, and the chair stays)")
 
 
 @dataclass(frozen=True)
@@ -60,20 +69,10 @@ class IKSolution:
 
 def _lines(o2: np.ndarray, R: np.ndarray, e2: float):
     """Point p0_j (closest to the origin) and unit direction d_j of each line j of one pose,
-    (3, 3) each, or None. Where an inner revolute plane is parallel to its outer leg plane
-    (R turns R_j into itself, as at the level pose) the joint lies in both planes only if they
-    coincide, and then anywhere in them: a continuum, IKContinuum."""
+    (3, 3) each, or None where an inner revolute plane is parallel to its outer leg plane (R
+    turns R_j into itself): the line does not exist, and the general solver takes the pose."""
     p0, d, ok = _batch_lines(o2[None], R[None], e2)
-    if ok[0]:
-        return p0[0], d[0]
-    B2 = o2 + (R @ (e2 * RADIAL).T).T
-    flat = np.linalg.norm(np.cross(AXES, (R @ AXES.T).T), axis=1) < 1e-9
-    if np.all(np.abs(np.sum(AXES[flat] * B2[flat], axis=1)) < 1e-9):
-        raise IKContinuum(
-            "a continuum of actuator sets reaches this pose (a singular pose: with "
-            "E2 = e1 a level terminal platform can only sit on the z axis, and there "
-            "both mechanisms trade vertical motion)")
-    return None
+    return (p0[0], d[0]) if ok[0] else None
 
 
 def _actuators(m, P: np.ndarray, o2: np.ndarray, R: np.ndarray):
@@ -120,22 +119,31 @@ def solve_ik(sim: Simulator, o2: np.ndarray, R: np.ndarray) -> list[IKSolution]:
     (True, True)
     """
     m = sim.machine
-    if not m.shared_joints:
-        raise IKUnsupported(
-            f"inverse kinematics needs E2 == e1 (shared joints A_2j = B_1j, paper Section 3.1); "
-            f"this design has E2 = {m.E2} m, e1 = {m.e1} m")
     o2 = check_point(o2, "o2")
     R = check_rotations(R, "R")
     if R.shape != (3, 3):
         raise ValueError(f"R: expected shape (3, 3), got shape {R.shape}")
-    side = SQRT3 * m.e1
-    lines = _lines(o2, R, m.e2)
+    C, nz = general.coefficients(m, o2[None], R[None])
+    if np.max(np.abs(nz)) < general.LEVEL:
+        found = _continuum(sim, o2[None], R[None], C)
+        solutions = _solutions(sim, o2, R, *found)
+        if solutions:
+            raise IKContinuum(CONTINUUM, solutions)
+        return []
+    lines = _lines(o2, R, m.e2) if m.shared_joints else None
     if lines is None:
-        return []
-    p0, d = (np.broadcast_to(x, (1, 3, 3)) for x in lines)
+        found = _general_candidates(sim, o2[None], R[None], C, nz, _full_grid(sim))[1:]
+    else:
+        found = _line_candidates(m, o2, R, *lines)
+    return _solutions(sim, o2, R, *found)
+
+
+def _line_candidates(m, o2, R, p0, d):
+    """Solutions of the shared-joint reduction (Section 3.1, Eq. 7-13) for one pose:
+    (q (K, 6), o1, R1, residual) of those whose legs reach and whose residual is small."""
+    side = SQRT3 * m.e1
+    p0, d = (np.broadcast_to(x, (1, 3, 3)) for x in (p0, d))
     _, t = _batch_candidates(p0, d, side, TOL.mode_samples)
-    if len(t) == 0:
-        return []
     K = len(t)
     p0, d = np.broadcast_to(p0, (K, 3, 3)), np.broadcast_to(d, (K, 3, 3))
     t = _batch_polish(t, p0, d, side, steps=8)
@@ -143,7 +151,95 @@ def solve_ik(sim: Simulator, o2: np.ndarray, R: np.ndarray) -> list[IKSolution]:
     q, o1, R1, res, reach = _actuators(m, P, np.broadcast_to(o2, (K, 3)),
                                        np.broadcast_to(R, (K, 3, 3)))
     keep = reach & (res <= TOL.constraint_m)
-    q, o1, R1, res = q[keep], o1[keep], R1[keep], res[keep]
+    return q[keep], o1[keep], R1[keep], res[keep]
+
+
+def _full_grid(sim: Simulator) -> list[general.Grid]:
+    """The (a, b) grids of both whole families of outer poses, made once per simulator."""
+    if not hasattr(sim, "_ik_full_grid"):
+        sim._ik_full_grid = [general.full_grid(sim.machine.e1, f)
+                             for f in (general.TURNS, general.HALF_TURNS)]
+    return sim._ik_full_grid
+
+
+def _home_grid(sim: Simulator) -> list[general.Grid]:
+    """An (a, b) grid over the outer platform poses of the home branch (its atlas nodes, with
+    a margin; all of them turns about horizontal axes, the family of the level home), made
+    once per simulator: where :func:`home_ik` looks."""
+    if not hasattr(sim, "_ik_home_grid"):
+        atlas = sim.outer_atlas
+        poses = sim.outer_fk(atlas.q[:, atlas.ok].T)
+        R1 = poses.R[poses.assembled]
+        a = 0.5 * np.arctan2(2.0 * R1[:, 2, 1], R1[:, 1, 1] + R1[:, 2, 2])
+        sb = np.sin(a) * R1[:, 1, 0] - np.cos(a) * R1[:, 2, 0]
+        b = np.arctan2(sb, R1[:, 0, 0])
+        pad = HOME_GRID_MARGIN
+        sim._ik_home_grid = [general.Grid.over((a.min() - pad, a.max() + pad),
+                                               (b.min() - pad, b.max() + pad), HOME_GRID,
+                                               HOME_GRID, sim.machine.e1)]
+    return sim._ik_home_grid
+
+
+#: Along a continuum, the candidates kept per pose (those farthest inside the limits).
+CONTINUUM_KEEP = 4
+#: Nodes per axis of the (a, b) grid :func:`home_ik` searches on the general path, and the
+#: margin [rad] it adds around the home branch's outer poses.
+HOME_GRID = 25
+HOME_GRID_MARGIN = 0.1
+
+
+def _general_candidates(sim: Simulator, o2, R, C, nz, grids: list[general.Grid]):
+    """Solutions by the outer platform pose (:mod:`wscli.kinematics.ik_general`) for N
+    non-level poses, on the families of ``grids``: (pose index (K,), q (K, 6), o1, R1,
+    residual) of those whose legs reach and whose residual is small."""
+    m = sim.machine
+    P = general.across(nz)  # (N, 2, 3)
+    PC = np.einsum("nij,njf->nif", P, C)
+    found = []
+    for grid in grids:
+        rows, a, b = general.roots(PC, grid, m.e1)
+        a, b = general.wrap(a, b)
+        F = general.basis(a, b, m.e1, family=grid.family)
+        A = np.einsum("kjf,kf->kj", C[rows], F)
+        n = nz[rows]
+        Z = np.sum(n * A, axis=1) / np.sum(n * n, axis=1)
+        o1, R1 = general.outer_pose(a, b, Z, m.e1, grid.family)
+        q, res, reach = general.actuators_from_outer(m, o1, R1, o2[rows], R[rows])
+        keep = reach & (res <= TOL.constraint_m)
+        found.append((rows[keep], q[keep], o1[keep], R1[keep], res[keep]))
+    return tuple(np.concatenate(parts) for parts in zip(*found, strict=True))
+
+
+def _continuum(sim: Simulator, o2, R, C, grids: list[general.Grid] | None = None):
+    """Level poses: for each root (a, b) of the three plane equations, the height of the outer
+    platform farthest inside the limits, on the families of ``grids`` (both whole families by
+    default). (q, o1, R1, residual) for one pose, or with ``grids`` (pose index, q, o1, R1,
+    residual) for many."""
+    m = sim.machine
+    found = []
+    for grid in grids or _full_grid(sim):
+        rows, a, b = general.level_roots(C, grid, m.e1)
+        a, b = general.wrap(a, b)
+        Z, value = general.best_heights(m, a, b, o2[rows], R[rows], grid.family)
+        # Per pose, the candidates farthest inside the limits (a region of roots gives many).
+        order = np.lexsort((-value, rows))
+        rows, a, b, Z, value = rows[order], a[order], b[order], Z[order], value[order]
+        rank = np.arange(len(rows)) - np.searchsorted(rows, rows)
+        ok = np.isfinite(Z) & (rank < CONTINUUM_KEEP)
+        rows, a, b, Z = rows[ok], a[ok], b[ok], Z[ok]
+        o1, R1 = general.outer_pose(a, b, Z, m.e1, grid.family)
+        q, res, reach = general.actuators_from_outer(m, o1, R1, o2[rows], R[rows])
+        keep = reach & (res <= TOL.constraint_m)
+        found.append((rows[keep], q[keep], o1[keep], R1[keep], res[keep]))
+    found = tuple(np.concatenate(parts) for parts in zip(*found, strict=True))
+    return found if grids is not None else found[1:]
+
+
+def _solutions(sim: Simulator, o2, R, q, o1, R1, res) -> list[IKSolution]:
+    """Distinct solutions of one pose, each flagged within the limits and on the home branch
+    (its forward kinematics gives back the pose), home branch first, then within the limits,
+    then nearest home."""
+    m = sim.machine
     # Distinct solutions only (brackets on two branches can find the same root).
     distinct = [k for k in range(len(q))
                 if all(np.max(np.abs(q[k] - q[j])) > TOL.same_mode_rad for j in range(k))]
@@ -310,22 +406,34 @@ def _batch_polish(t, p0, d, side: float, steps: int = 3):
 
 
 def _home_ik_chunk(sim: Simulator, o2, R, samples: int):
+    """Home-branch IK of a chunk of poses: level poses along their continuum, the others by
+    the line kernel (shared joints) or by the outer platform pose (any design)."""
     m = sim.machine
     N = len(o2)
-    side = SQRT3 * m.e1
-    p0, d, ok = _batch_lines(o2, R, m.e2)
     status = np.full(N, NO_SOLUTION)
     q_out = np.full((N, 6), np.nan)
-    idx = np.flatnonzero(ok)
-    if not len(idx):
+    C, nz = general.coefficients(m, o2, R)
+    level = np.max(np.abs(nz), axis=1) < general.LEVEL
+    found = []
+    idx = np.flatnonzero(level)
+    if len(idx):
+        rows, q, *_ = _continuum(sim, o2[idx], R[idx], C[idx], _home_grid(sim))
+        found.append((idx[rows], q))
+    rest = np.flatnonzero(~level)
+    if m.shared_joints and len(rest):
+        p0, d, ok = _batch_lines(o2[rest], R[rest], m.e2)
+        lined = rest[ok]
+        if len(lined):
+            found.append(_line_home_candidates(m, o2, R, lined, p0[ok], d[ok], samples))
+        rest = rest[~ok]  # a leg-axis turn: no line; the general path takes it
+    if len(rest):
+        rows, q, *_ = _general_candidates(sim, o2[rest], R[rest], C[rest], nz[rest],
+                                          _home_grid(sim))
+        found.append((rest[rows], q))
+    if not found:
         return q_out, status
-    rows, t = _batch_candidates(p0[idx], d[idx], side, samples)
-    rows = idx[rows]
-    t = _batch_polish(t, p0[rows], d[rows], side)
-    P = p0[rows] + t[:, :, None] * d[rows]
-    q, _, _, res, reach = _actuators(m, P, o2[rows], R[rows])
-    solution = reach & (res <= TOL.constraint_m)
-    rows, q = rows[solution], q[solution]
+    rows = np.concatenate([f[0] for f in found])
+    q = np.concatenate([f[1] for f in found])
     status[rows] = BEYOND_LIMITS
     within = np.all((q >= m.lower - TOL.limit_slack) & (q <= m.upper + TOL.limit_slack), 1)
     rows, q = rows[within], q[within]
@@ -345,20 +453,30 @@ def _home_ik_chunk(sim: Simulator, o2, R, samples: int):
     return q_out, status
 
 
+def _line_home_candidates(m, o2, R, idx, p0, d, samples: int):
+    """The shared-joint reduction for poses idx whose lines p0, d exist: (pose index (K,),
+    q (K, 6)) of the solutions whose legs reach and whose residual is small."""
+    side = SQRT3 * m.e1
+    rows, t = _batch_candidates(p0, d, side, samples)
+    p0, d = p0[rows], d[rows]
+    rows = idx[rows]
+    t = _batch_polish(t, p0, d, side)
+    P = p0 + t[:, :, None] * d
+    q, _, _, res, reach = _actuators(m, P, o2[rows], R[rows])
+    solution = reach & (res <= TOL.constraint_m)
+    return rows[solution], q[solution]
+
+
 def home_ik(sim: Simulator, o2: np.ndarray, R: np.ndarray,
             samples: int = BATCH_SAMPLES) -> HomeIK:
     """Inverse kinematics of N terminal poses, keeping the home-branch solution within the
-    limits (Eq. 7-15 as :func:`solve_ik`, vectorized over poses).
+    limits (Eq. 7-15 as :func:`solve_ik`, vectorized over poses). A level pose, reached by a
+    continuum, keeps the actuator set of it farthest inside the limits.
 
     o2 : (N, 3) [m]; R : (3, 3) or (N, 3, 3) terminal orientation. Every solution returned
     satisfies all joint constraints to TOL.constraint_m and its forward kinematics on the home
     branch gives back the pose.
     """
-    m = sim.machine
-    if not m.shared_joints:
-        raise IKUnsupported(
-            f"inverse kinematics needs E2 == e1 (shared joints A_2j = B_1j, paper Section 3.1); "
-            f"this design has E2 = {m.E2} m, e1 = {m.e1} m")
     o2 = check_batch(o2, "o2", 3)
     R = check_rotations(R, "R")
     if R.shape not in ((3, 3), (len(o2), 3, 3)):
