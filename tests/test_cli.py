@@ -9,6 +9,7 @@ from helpers import CONFIGS, reference
 from typer.testing import CliRunner
 
 from wscli.cli import app
+from wscli.rotations import matrix_from_euler_xyx, matrix_from_rpy
 
 runner = CliRunner()
 
@@ -42,12 +43,17 @@ def test_fk_json_shape_and_values():
             "--json")
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)
-    assert set(out) == {"assembled", "o1", "R1", "o2", "R", "euler_xyx_deg"}
+    assert set(out) == {"assembled", "o1", "R1", "o2", "R", "euler_xyx_deg", "euler_rpy_deg"}
     assert out["assembled"] is True
     assert np.shape(out["o1"]) == (3,) and np.shape(out["R1"]) == (3, 3)
     assert np.shape(out["o2"]) == (3,) and np.shape(out["R"]) == (3, 3)
     R = np.array(out["R"])
     np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+    # Both angle sets describe R: XYX (Eq. 3c) and roll, pitch, yaw (DESIGN.md s.7).
+    np.testing.assert_allclose(matrix_from_euler_xyx(np.deg2rad(out["euler_xyx_deg"])), R,
+                               atol=1e-12)
+    np.testing.assert_allclose(matrix_from_rpy(np.deg2rad(out["euler_rpy_deg"])), R,
+                               atol=1e-12)
 
 
 def test_fk_home_is_level():

@@ -185,14 +185,22 @@ def test_legs_too_short_to_reach_the_platform(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-def test_ik_refuses_a_design_it_cannot_solve(tmp_path):
+def test_ik_solves_a_design_without_shared_joints(tmp_path):
+    """E2 != e1 (the shared-joint reduction does not apply): the general solver answers on
+    the command line, and its first solution is the actuator set the pose came from."""
     data = _copy()
-    data["geometry"]["E2"] = 0.4  # != e1: the shared-joint reduction does not apply
+    data["geometry"]["E2"] = 0.4
     path = tmp_path / "e2.yaml"
     path.write_text(yaml.safe_dump(data))
-    r = runner.invoke(app, ["ik", str(path), "--position", "0,0,0.4", "--euler-xyx-deg",
-                            "5,5,0"])
-    assert r.exit_code == 2 and "E2" in r.stderr and r.stderr.count("\n") == 1
+    fk = json.loads(runner.invoke(app, ["fk", str(path), "--theta-deg", "105,112,118", "--r",
+                                        "1.2,1.3,1.25", "--json"]).stdout)
+    r = runner.invoke(app, ["ik", str(path), "--position", ",".join(map(repr, fk["o2"])),
+                            "--euler-xyx-deg", ",".join(map(repr, fk["euler_xyx_deg"])),
+                            "--json"])
+    assert r.exit_code == 0, r.output
+    best = json.loads(r.stdout)["solutions"][0]
+    np.testing.assert_allclose(best["theta_deg"], [105, 112, 118], atol=1e-7)
+    np.testing.assert_allclose(best["r"], [1.2, 1.3, 1.25], atol=1e-9)
 
 
 def test_a_voxel_that_would_not_fit_is_refused_with_the_estimate(tmp_path, sims):

@@ -21,8 +21,13 @@ import typer
 from wscli import __version__
 from wscli.config import load_design
 from wscli.errors import EXIT_INTERRUPTED, EXIT_NO_RESULT, ConfigError, UsageError, WscliError
-from wscli.report import vector
-from wscli.rotations import euler_xyx_from_matrix, matrix_from_euler_xyx
+from wscli.report import dofs_line, per_leg, vector
+from wscli.rotations import (
+    euler_xyx_from_matrix,
+    matrix_from_euler_xyx,
+    matrix_from_rpy,
+    rpy_from_matrix,
+)
 from wscli.tolerances import TOL
 
 if TYPE_CHECKING:  # the kinematics (and numba) load only in the commands that need them
@@ -170,11 +175,12 @@ def _numbers(text: str, option: str, count: int = 3) -> np.ndarray:
     return values
 
 
-def _within(values: np.ndarray, lo: float, hi: float, option: str, scale: float = 1.0) -> None:
-    for j, v in enumerate(values):
-        if not lo - TOL.limit_slack <= v <= hi + TOL.limit_slack:
+def _within(values: np.ndarray, lo, hi, option: str, scale: float = 1.0) -> None:
+    """lo, hi : (3,) limits of legs 1, 2, 3."""
+    for j, (v, a, b) in enumerate(zip(values, lo, hi, strict=True)):
+        if not a - TOL.limit_slack <= v <= b + TOL.limit_slack:
             raise UsageError(f"{option}: value {j + 1} = {v * scale:g} is outside the actuator "
-                             f"limits [{lo * scale:g}, {hi * scale:g}]")
+                             f"limits [{a * scale:g}, {b * scale:g}]")
 
 
 def _emit_json(obj: dict) -> None:
@@ -188,16 +194,22 @@ def check(config: ConfigArg = None) -> None:
 
     Example: wscli check configs/long-links.yaml
     """
+    from wscli.kinematics.dofs import dofs
+
     sim = _simulator(config)
     m, home = sim.machine, sim.home
     deg = np.rad2deg
     typer.echo(f"design {m.name}: valid")
     typer.echo(f"  base E1 = {m.E1:.6f} m   outer platform e1 = {m.e1:.6f} m   "
                f"inner base E2 = {m.E2:.6f} m   inner platform e2 = {m.e2:.6f} m")
-    typer.echo(f"  RRS links d1 = {m.d1:.6f} m, d2 = {m.d2:.6f} m   inner mechanism mounted "
-               f"{m.mounting} the outer platform")
-    typer.echo(f"  limits theta [{deg(m.theta_limits[0]):g}, {deg(m.theta_limits[1]):g}] deg,"
-               f" r [{m.r_limits[0]:g}, {m.r_limits[1]:g}] m")
+    typer.echo(f"  RRS links d1 = {per_leg(m.d1, '.6f')} m, d2 = {per_leg(m.d2, '.6f')} m   "
+               f"inner mechanism mounted {m.mounting} the outer platform")
+    if not m.inner_base_is_identity:
+        typer.echo(f"  inner base {{n20}} in {{n11}}: offset z = {m.inner_offset:+.6f} m, "
+                   f"twist {deg(m.inner_twist):+.6g} deg")
+    (tlo, thi), (rlo, rhi) = m.theta_limits, m.r_limits
+    typer.echo(f"  limits theta [{per_leg(deg(tlo), 'g')}, {per_leg(deg(thi), 'g')}] deg,"
+               f" r [{per_leg(rlo, 'g')}, {per_leg(rhi, 'g')}] m")
     typer.echo(f"  home actuators theta = {vector(deg(m.home_theta))} deg, "
                f"r = {vector(m.home_r)} m")
     typer.echo("home pose (XYX Euler angles in degrees):")
@@ -210,6 +222,7 @@ def check(config: ConfigArg = None) -> None:
     typer.echo(f"  share of the branch atlas's nodes on the home branch: outer "
                f"{sim.outer_atlas.node_fraction:.1%}, inner "
                f"{sim.inner_atlas.node_fraction:.1%}")
+    typer.echo(f"  motions at home, to first order: {dofs_line(dofs(sim, m.home, m.e2))}")
 
 
 @app.command()
@@ -244,7 +257,8 @@ def fk(
 
         out = {"assembled": ok, "o1": lst(res.outer.o[0]), "R1": lst(res.outer.R[0]),
                "o2": lst(res.o2[0]), "R": lst(res.R[0]),
-               "euler_xyx_deg": lst(np.rad2deg(euler_xyx_from_matrix(res.R[0])))}
+               "euler_xyx_deg": lst(np.rad2deg(euler_xyx_from_matrix(res.R[0]))),
+               "euler_rpy_deg": lst(np.rad2deg(rpy_from_matrix(res.R[0])))}
         if reason:
             out["reason"] = reason
         _emit_json(out)
@@ -252,6 +266,8 @@ def fk(
         typer.echo(f"terminal o2 = {vector(res.o2[0])} m")
         typer.echo(f"terminal XYX angles = {vector(np.rad2deg(euler_xyx_from_matrix(res.R[0])))}"
                    " deg")
+        typer.echo(f"terminal roll, pitch, yaw = "
+                   f"{vector(np.rad2deg(rpy_from_matrix(res.R[0])))} deg")
         typer.echo(f"outer platform o1 = {vector(res.outer.o[0])} m")
         typer.echo(f"largest joint-constraint residual: "
                    f"{max(res.outer.residual[0], res.inner.residual[0]):.1e} m")
@@ -266,29 +282,42 @@ def fk(
 def ik(
     config: ConfigArg = None,
     position: Annotated[str, typer.Option("--position", help="X,Y,Z of o2 in {n10} [m]")] = ...,
-    euler_xyx_deg: Annotated[str, typer.Option("--euler-xyx-deg",
-                                               help="A,B,L XYX Euler angles [deg]")] = ...,
+    euler_xyx_deg: Annotated[str | None, typer.Option(
+        "--euler-xyx-deg", help="A,B,L XYX Euler angles [deg]", show_default=False)] = None,
+    euler_rpy_deg: Annotated[str | None, typer.Option(
+        "--euler-rpy-deg", help="ROLL,PITCH,YAW about the base axes [deg] (R = Rz Ry Rx)",
+        show_default=False)] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Inverse kinematics: every actuator set that reaches a terminal pose, home branch first.
 
-    Exit code 1 when no solution is on the home branch within the actuator limits.
+    The orientation is given by one of --euler-xyx-deg and --euler-rpy-deg. Where a continuum
+    of actuator sets reaches the pose (a level chair), the set of it farthest inside the
+    limits is listed. Exit code 1 when no solution is on the home branch within the limits.
     Example: wscli ik --position -0.19,0.16,0.45 --euler-xyx-deg 5.8,10.2,2.6
     """
-    from wscli.kinematics.ik import IKContinuum, IKUnsupported, solve_ik
+    from wscli.kinematics.ik import IKContinuum, solve_ik
 
     o2 = _numbers(position, "--position")
-    R = matrix_from_euler_xyx(np.deg2rad(_numbers(euler_xyx_deg, "--euler-xyx-deg")))
+    if (euler_xyx_deg is None) == (euler_rpy_deg is None):
+        raise UsageError("give the orientation by exactly one of --euler-xyx-deg and "
+                         "--euler-rpy-deg")
+    if euler_xyx_deg is not None:
+        R = matrix_from_euler_xyx(np.deg2rad(_numbers(euler_xyx_deg, "--euler-xyx-deg")))
+    else:
+        R = matrix_from_rpy(np.deg2rad(_numbers(euler_rpy_deg, "--euler-rpy-deg")))
     sim = _simulator(config)
     m = sim.machine
-    reason = None
+    reason = note = None
     try:
         sols = solve_ik(sim, o2, R)
     except IKContinuum as exc:
-        sols, reason = [], str(exc)
-    except IKUnsupported as exc:  # a property of the design file: bad input for this command
-        raise ConfigError(_source(config), "geometry.E2", str(exc)) from None
+        sols, note = exc.solutions, str(exc)
     usable = [s for s in sols if s.home_branch and s.within_limits]
+    if note and usable:
+        note += "; listed: the actuator sets of it farthest inside the limits"
+    elif note:
+        reason, note = note + ", but none of it lies within the limits on the home branch", None
     if reason is None and not sols:
         reason = "no solution: no set of leg positions reaches this pose"
     elif reason is None and not usable:
@@ -301,12 +330,17 @@ def ik(
             {"theta_deg": np.rad2deg(s.theta).tolist(), "r": s.r.tolist(),
              "within_limits": s.within_limits, "home_branch": s.home_branch,
              "o1": s.o1.tolist(), "R1": s.R1.tolist()} for s in sols]}
+        if note:
+            out["continuum"] = True
+            out["note"] = note
         if reason:
             out["reason"] = reason
         _emit_json(out)
     else:
         if reason:
             typer.echo(f"error: {reason}", err=True)
+        if note:
+            typer.echo(f"note: {note}")
         for k, s in enumerate(sols):
             flags = ", ".join(f for f, on in (("home branch", s.home_branch),
                                               ("within limits", s.within_limits)) if on)

@@ -33,12 +33,14 @@ from wscli import mesh as meshing
 from wscli.analysis import maps as singularity_maps
 from wscli.analysis.assembly import assembled_fraction
 from wscli.analysis.comparison import compare, missed_fraction
+from wscli.analysis.excursions import level_excursions
 from wscli.analysis.extremes import extreme_points
 from wscli.analysis.sub_workspaces import measure_sub_workspaces
-from wscli.analysis.symmetry import symmetry_report
+from wscli.analysis.symmetry import design_symmetries, symmetry_report
 from wscli.config import Design
 from wscli.geometry import Machine
 from wscli.grid import Grid
+from wscli.kinematics.dofs import dofs
 from wscli.kinematics.simulator import Simulator
 from wscli.report import markdown, notes
 from wscli.sweep import paper as paper_method
@@ -190,6 +192,17 @@ def kinematics(settings: Settings, tell: Tell) -> Kinematics:
     return Kinematics(sim, memory, assembled_fraction(sim))
 
 
+@stage("home motions")
+def home_motions(settings: Settings, tell: Tell, kinematics: Kinematics) -> dict:
+    """The chair's first-order motions at home and how far it surges and sways level."""
+    sim = kinematics.sim
+    tell("degrees of freedom")
+    out = {"dofs": dofs(sim, sim.machine.home, sim.machine.e2)}
+    tell("surge and sway with the orientation held")
+    out["level_excursions"] = level_excursions(sim)
+    return out
+
+
 @dataclass
 class Reachable:
     """The reachable (dense) workspace and the sampling density it was computed with."""
@@ -287,16 +300,20 @@ def sub_workspaces(settings: Settings, tell: Tell, kinematics: Kinematics) -> di
 
 
 @stage("symmetry")
-def symmetry(settings: Settings, tell: Tell, reachable: Reachable | None = None,
+def symmetry(settings: Settings, tell: Tell, kinematics: Kinematics,
+             reachable: Reachable | None = None,
               dense_mesh: Mesh | None = None, paper: Paper | None = None) -> dict:
     parts = []
     if reachable is not None:
         ws = reachable.workspace
-        parts.append(("dense", "workspace", dense_mesh.mesh, ws.solid, ws.grid))
+        parts.append(("dense", "workspace", dense_mesh.mesh, ws.solid, ws.grid,
+                      ws.volume.value_m3))
     if paper is not None:
-        parts.append(("paper", "paper envelope", paper.mesh.mesh, paper.envelope.solid,
-                      paper.grid))
-    return symmetry_report(parts, settings.design.sweep.seed, tell)
+        env = paper.envelope
+        parts.append(("paper", "paper envelope", paper.mesh.mesh, env.solid, paper.grid,
+                      env.volume.value_m3))
+    symmetric = design_symmetries(kinematics.sim.machine)
+    return symmetry_report(parts, symmetric, settings.design.sweep.seed, tell)
 
 
 @dataclass
@@ -327,8 +344,9 @@ class Contents:
 
 
 @stage("report", shown=False)
-def report(settings: Settings, tell: Tell, kinematics: Kinematics, maps: Maps,
-           sub_workspaces: dict, symmetry: dict, reachable: Reachable | None = None,
+def report(settings: Settings, tell: Tell, kinematics: Kinematics, home_motions: dict,
+           maps: Maps, sub_workspaces: dict, symmetry: dict,
+           reachable: Reachable | None = None,
            dense_mesh: Mesh | None = None, paper: Paper | None = None,
            comparison: Comparison | None = None, extremes: dict | None = None) -> Contents:
     """The report in the order of :data:`results.TOP_KEYS`, then the details."""
@@ -377,10 +395,11 @@ def report(settings: Settings, tell: Tell, kinematics: Kinematics, maps: Maps,
         rep["paper_missed_fraction"] = comparison.missed_fraction
         rep["paper"]["comparison"] = comparison.distances
     rep["assembled_fraction"] = kinematics.assembled
+    rep["home"] = home_motions
     rep["sub_workspaces"] = sub_workspaces
     rep["symmetry"] = symmetry
     rep["singularity"] = maps.section
-    rep["config"] = settings.design.model_dump(mode="json")
+    rep["config"] = settings.design.as_dict()
     rep["method"] = settings.method
     rep["memory_estimate"] = kinematics.memory
     rep["version"] = __version__

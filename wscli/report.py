@@ -141,24 +141,42 @@ def reading(rep: dict) -> list[str]:
                 f"{rep['paper']['not_assembled']} of its {rep['paper']['points']} two-face "
                 f"points do not assemble on the home branch, and the 2-faces cannot see the "
                 f"fold's images.")
+    out += _home_reading(rep.get("home"))
     symmetry = rep.get("symmetry", {})
     sym = symmetry.get("dense") or symmetry.get("paper")
-    if sym:
-        low = min(min(sym["mesh_iou"].values()), min(sym["voxel_iou"].values()))
-        gap, gap2 = (1 - min(sym["voxel_iou"].values()), 1 - min(sym["voxel_iou_at_2h"].values()))
+    kept = [t for t, ok in symmetry.get("design_symmetric", {}).items() if ok] if sym and \
+        "design_symmetric" in symmetry else list(symmetry.get("transforms", {}))
+    low = None
+    if sym and kept:
+        names = " and ".join(symmetry["transforms"][t] for t in kept)
+        low = min(min(sym["mesh_iou"][t] for t in kept), min(sym["voxel_iou"][t] for t in kept))
+        gap = 1 - min(sym["voxel_iou"][t] for t in kept)
+        gap2 = 1 - min(sym["voxel_iou_at_2h"][t] for t in kept)
         scales = gap2 > 1.5 * gap
+        lead = ("The design maps onto itself under 120/240-deg turns and the x mirror"
+                if len(kept) == 3 else f"The design maps onto itself {names}")
         out.append(
-            f"**Symmetry.** The design maps onto itself under 120/240-deg turns and the x "
-            f"mirror, so the true IoU is 1; the measured IoUs are at least {low:.3f}. The voxel "
-            f"IoU falls short by {100 * gap:.1f} % at voxel {sym['voxel_m']:g} m and by "
-            f"{100 * gap2:.1f} % at twice that: "
+            f"**Symmetry.** {lead}, so the true IoU is 1; the measured IoUs are at least "
+            f"{low:.3f}. The voxel IoU falls short by {100 * gap:.1f} % at voxel "
+            f"{sym['voxel_m']:g} m and by {100 * gap2:.1f} % at twice that: "
             + ("the shortfall grows with the voxel, so it is the method's own error, not an "
                "asymmetry of the machine." if scales else
                "the shortfall does not grow with the voxel as a discretization error would; "
                "look for an asymmetry (of the home branch or of the sampling)."))
+    if sym and sym.get("asymmetry"):
+        parts = []
+        for t, a in sym["asymmetry"].items():
+            parts.append(f"{symmetry['transforms'][t]}: IoU {sym['voxel_iou'][t]:.3f} at h, "
+                         f"{sym['voxel_iou_at_2h'][t]:.3f} at 2h; {a['not_mapping_m3']:.3g} "
+                         f"m^3 does not map onto itself, against the method's own "
+                         f"{a['method_error_m3']:.2g} m^3")
+        out.append("**The design is not symmetric** under every transform (its legs differ, "
+                   "or its inner base is twisted), and its workspace measurably is not "
+                   "either: " + "; ".join(parts) + ".")
     paper_sym = symmetry.get("paper")
-    if sym is symmetry.get("dense") and paper_sym:
-        low_paper = min(min(paper_sym["mesh_iou"].values()), min(paper_sym["voxel_iou"].values()))
+    if sym is symmetry.get("dense") and paper_sym and low is not None:
+        low_paper = min(min(paper_sym["mesh_iou"][t] for t in kept),
+                        min(paper_sym["voxel_iou"][t] for t in kept))
         if low_paper < low - 0.01:
             out.append(
                 f"The paper-method envelope is less symmetric (IoU down to {low_paper:.3f}), "
@@ -203,6 +221,47 @@ def reading(rep: dict) -> list[str]:
     return out
 
 
+def _home_reading(home: dict | None) -> list[str]:
+    """What the chair can do at home, to first order, and level."""
+    if not home:
+        return []
+    d, exc = home["dofs"], home["level_excursions"]
+    out = []
+    if d["rank"] is not None:
+        none = [n for n, how in d["motions"].items() if how == "none"]
+        coupled = [n for n, how in d["motions"].items() if how == "coupled"]
+        parts = [f"cannot {_join(none)} at all"] if none else []
+        if coupled:
+            parts.append(f"can {_join(coupled)} only together with other motions")
+        text = (f"**At home the chair has {d['rank']} of 6 degrees of freedom** to first order "
+                f"(the Jacobian d(pose)/d(actuators) has rank {d['rank']}).")
+        out.append(text + (" It " + " and ".join(parts) + " there." if parts else ""))
+    dist = {k: (v["distance_m"] or 0.0) for k, v in exc.items()}
+    if max(dist.values()) < 1e-3:
+        out.append("**The chair cannot surge or sway without tilting:** with its home "
+                   "orientation held it reaches no pose off its home position sideways.")
+    else:
+        out.append(f"**With its home orientation held** the chair surges "
+                   f"-{dist['-surge']:.3f} .. +{dist['+surge']:.3f} m and sways "
+                   f"-{dist['-sway']:.3f} .. +{dist['+sway']:.3f} m from home.")
+    return out
+
+
+def _join(words: list[str]) -> str:
+    return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " or " + words[-1]
+
+
+def _value(v, unit: str) -> str:
+    """A design-table value: a number, a per-leg list, or a pair."""
+    if isinstance(v, (int, float)):
+        return f"{v:.6g} {unit}"
+    if v and isinstance(v[0], (list, tuple)):
+        return " / ".join(f"{a:g} .. {b:g}" for a, b in v) + f" {unit} (legs 1/2/3)"
+    if len(v) == 2:
+        return f"{v[0]:g} .. {v[1]:g} {unit}"
+    return " / ".join(f"{x:.6g}" for x in v) + f" {unit} (legs 1/2/3)"
+
+
 def markdown(rep: dict, pictures: list[str]) -> str:
     """The whole page. ``pictures``: the PNG files present in the folder."""
     cfg = rep["config"]
@@ -214,9 +273,13 @@ def markdown(rep: dict, pictures: list[str]) -> str:
     L += [f"- {line}" for line in reading(rep)]
     L += ["", "## Design", "", "| quantity | value |", "|---|---|"]
     for k, v in g.items():
-        L.append(f"| {k} | {v:.6g} m |")
-    L += [f"| theta limits | {lim['theta_deg'][0]:g} .. {lim['theta_deg'][1]:g} deg |",
-          f"| r limits | {lim['r'][0]:g} .. {lim['r'][1]:g} m |",
+        if k == "inner_base":
+            L.append(f"| inner base {{n20}} in {{n11}} | offset z {v['offset_z']:g} m, twist "
+                     f"{v['twist_deg']:g} deg |")
+        else:
+            L.append(f"| {k} | {_value(v, 'm')} |")
+    L += [f"| theta limits | {_value(lim['theta_deg'], 'deg')} |",
+          f"| r limits | {_value(lim['r'], 'm')} |",
           f"| home theta | {_vec(home['theta_deg'], 'g')} deg |",
           f"| home r | {_vec(home['r'], 'g')} m |",
           f"| mounting | {cfg['mounting']} |", ""]
@@ -252,18 +315,50 @@ def markdown(rep: dict, pictures: list[str]) -> str:
         L.append(f"| sub-workspace {name} | {sub['volume_m3']:.4g} +- "
                  f"{sub['volume']['error_m3']:.2g} m^3{flag} |")
     L.append("")
+    home = rep.get("home")
+    if home:
+        d = home["dofs"]
+        L += ["## Degrees of freedom at home", ""]
+        if d["rank"] is not None:
+            L += [f"Rank {d['rank']} of the 6 x 6 Jacobian d(pose)/d(actuators) at home "
+                  f"(crank rates times d1, angular velocity times {d['length_m']:.4g} m); "
+                  f"singular values {', '.join(f'{x:.3g}' for x in d['singular_values'])}.",
+                  "", "| motion | at home, to first order | share in the range |",
+                  "|---|---|---|"]
+            words = {"alone": "alone", "coupled": "only with other motions",
+                     "none": "not at all"}
+            for name, how in d["motions"].items():
+                L.append(f"| {name} | {words[how]} | {d['share_in_range'][name]:.3f} |")
+        L += ["", "With the home orientation held (level excursions from home, to the first "
+              "pose not reachable on the home branch within the limits):", "",
+              "| direction | distance |", "|---|---|"]
+        for k, v in home["level_excursions"].items():
+            L.append(f"| {k} | {_num(v['distance_m'], '.4f')} m |")
+        L.append("")
     sym = rep.get("symmetry")
     if sym:
+        marks = sym.get("design_symmetric", dict.fromkeys(sym["transforms"], True))
         L += ["## Symmetry", "", sym["note"], "",
-              f"Expected value for this design: {sym['expected_iou']:g}.", "",
-              "| workspace | transform | mesh IoU | voxel IoU | voxel IoU at 2h |",
-              "|---|---|---|---|---|"]
+              f"Expected value where the design is symmetric: {sym['expected_iou']:g}.", "",
+              "| workspace | transform | design symmetric | mesh IoU | voxel IoU | "
+              "voxel IoU at 2h |", "|---|---|---|---|---|---|"]
         for key in ("dense", "paper"):
             if key in sym:
                 for t, desc in sym["transforms"].items():
-                    L.append(f"| {key} | {desc} | {sym[key]['mesh_iou'][t]:.4f} | "
+                    L.append(f"| {key} | {desc} | {'yes' if marks[t] else 'no'} | "
+                             f"{sym[key]['mesh_iou'][t]:.4f} | "
                              f"{sym[key]['voxel_iou'][t]:.4f} | "
                              f"{sym[key]['voxel_iou_at_2h'][t]:.4f} |")
+        for key in ("dense", "paper"):
+            if key in sym and sym[key].get("asymmetry"):
+                L += ["", f"{key}: the part that does not map onto itself, extrapolated from h "
+                      f"and 2h, and the method's own error:", "",
+                      "| transform | not mapping | method's error | at h | at 2h |",
+                      "|---|---|---|---|---|"]
+                for t, a in sym[key]["asymmetry"].items():
+                    L.append(f"| {sym['transforms'][t]} | {a['not_mapping_m3']:.4g} m^3 | "
+                             f"{a['method_error_m3']:.2g} m^3 | {a['not_mapping_at_h_m3']:.4g} | "
+                             f"{a['not_mapping_at_2h_m3']:.4g} |")
         for key in ("dense", "paper"):
             if key in sym:
                 L.append(f"\n{key}: centroid {sym[key]['centroid_offset_from_z_axis_m']:.2e} m "
@@ -310,6 +405,27 @@ def markdown(rep: dict, pictures: list[str]) -> str:
     return "\n".join(L)
 
 
+def dofs_line(d: dict) -> str:
+    """The chair's first-order motions at home (``dofs`` of report.json), as a designer names
+    them."""
+    if d["rank"] is None:
+        return f"degrees of freedom not available ({d['note']})"
+    groups = [(how, [n for n, h in d["motions"].items() if h == how])
+              for how in ("alone", "coupled", "none")]
+    words = {"alone": "alone", "coupled": "only combined with others", "none": "not at all"}
+    sv = ", ".join(f"{x:.3g}" for x in d["singular_values"])
+    return (f"rank {d['rank']} of 6 (singular values {sv}); "
+            + "; ".join(f"{words[how]}: {', '.join(names)}" for how, names in groups if names))
+
+
+def per_leg(values, fmt: str = ".6g") -> str:
+    """One value, or three (legs 1/2/3) where they differ."""
+    values = list(values)
+    if all(v == values[0] for v in values):
+        return format(values[0], fmt)
+    return "/".join(format(v, fmt) for v in values) + " (legs 1/2/3)"
+
+
 def vector(v) -> str:
     """A vector as (+x.xxxxxx, ...): rounded first, then + 0.0, so that a rounding-level
     -1e-17 prints as +0.000000, not -0.000000."""
@@ -352,14 +468,22 @@ def summary(rep: dict, target: Path, paths: list[Path]) -> list[str]:
         flag = "" if sub["reliable"] else "  NOT RELIABLE (see notes in report.json)"
         out.append(f"  sub-workspace {name}: {sub['volume_m3']:.4g} +- "
                    f"{sub['volume']['error_m3']:.2g} m^3 ({sub['frame']}){flag}")
+    marks = rep["symmetry"].get("design_symmetric")
     for key in ("dense", "paper"):
         if key in rep["symmetry"]:
             sym = rep["symmetry"][key]
             ious = [*sym["mesh_iou"].values(), *sym["voxel_iou"].values()]
+            what = ("1 for the true workspace of this symmetric design" if not marks else
+                    "the design is symmetric only under "
+                    + (", ".join(t for t, ok in marks.items() if ok) or "none of them"))
             out.append(f"  symmetry ({key}): IoU with 120/240-deg turns and x mirror "
-                       f"{min(ious):.4f} .. {max(ious):.4f} (1 for the true workspace of this "
-                       f"symmetric design), centroid {sym['centroid_offset_from_z_axis_m']:.1e} "
-                       f"m off the z axis")
+                       f"{min(ious):.4f} .. {max(ious):.4f} ({what}), centroid "
+                       f"{sym['centroid_offset_from_z_axis_m']:.1e} m off the z axis")
+    if rep.get("home"):
+        out.append(f"  motions at home: {dofs_line(rep['home']['dofs'])}")
+        exc = rep["home"]["level_excursions"]
+        out.append("  with the home orientation held: " + ", ".join(
+            f"{k} {_num(v['distance_m'], '.3f')} m" for k, v in exc.items()))
     task = rep["singularity"]["task_space"]
     if task["degenerate"]:
         out.append(f"  singularity maps: none at this orientation: {task['degenerate']}")

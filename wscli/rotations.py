@@ -86,3 +86,29 @@ def rotation_vector(R: np.ndarray) -> np.ndarray:
     R : (N, 3, 3) float; returns : (N, 3) float [rad]
     """
     return Rotation.from_matrix(check_rotations(R, "R")).as_rotvec()
+
+
+def matrix_from_rpy(angles: np.ndarray) -> np.ndarray:
+    """R = Rz(yaw) @ Ry(pitch) @ Rx(roll) (DESIGN.md s.7: roll, pitch, yaw about {n10}'s axes).
+
+    angles : (..., 3) float, (roll, pitch, yaw) [rad]; returns (..., 3, 3)
+    """
+    angles = check_vectors(angles, "angles")
+    flat = angles.reshape(-1, 3)
+    R = Rotation.from_euler("ZYX", flat[:, ::-1]).as_matrix()
+    return R.reshape(angles.shape[:-1] + (3, 3))
+
+
+def rpy_from_matrix(R: np.ndarray) -> np.ndarray:
+    """(roll, pitch, yaw) of R = Rz(yaw) Ry(pitch) Rx(roll), pitch in [-90, 90] deg (at
+    pitch +-90 deg roll and yaw are not separable: roll = 0). NaN for a NaN matrix.
+
+    R : (..., 3, 3); returns (..., 3) [rad]
+    """
+    R = check_rotations(R, "R", allow_nan=True)
+    pitch = np.arctan2(-R[..., 2, 0], np.hypot(R[..., 0, 0], R[..., 1, 0]))
+    regular = np.hypot(R[..., 0, 0], R[..., 1, 0]) > _GIMBAL_EPS
+    roll = np.where(regular, np.arctan2(R[..., 2, 1], R[..., 2, 2]), 0.0)
+    yaw = np.where(regular, np.arctan2(R[..., 1, 0], R[..., 0, 0]),
+                   np.arctan2(-R[..., 0, 1], R[..., 1, 1]))
+    return np.stack([roll, pitch, yaw], axis=-1)

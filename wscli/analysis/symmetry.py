@@ -102,6 +102,24 @@ def voxel_iou(solid: np.ndarray, grid: Grid, seed: int = 0) -> dict[str, float]:
     return out
 
 
+def not_mapping(volume: float, iou: float) -> float:
+    """|A \\ TA| from |A| and the IoU of A with its copy TA (|TA| = |A|): with |A n TA| = IoU
+    |A u TA| and |A u TA| = 2 |A| - |A n TA|, it is |A| (1 - IoU) / (1 + IoU)."""
+    return float(volume * (1.0 - iou) / (1.0 + iou))
+
+
+def asymmetry(volume: float, sym: dict, name: str) -> dict:
+    """What of a workspace of ``volume`` does not map onto itself under transform ``name``,
+    told apart from the method's own error: the voxel measure at h and 2h, extrapolated (the
+    method's part grows with the voxel, the design's does not)."""
+    at_h = not_mapping(volume, sym["voxel_iou"][name])
+    at_2h = not_mapping(volume, sym["voxel_iou_at_2h"][name])
+    return {"not_mapping_m3": max(2.0 * at_h - at_2h, 0.0),
+            "method_error_m3": abs(at_2h - at_h),
+            "not_mapping_at_h_m3": at_h, "not_mapping_at_2h_m3": at_2h,
+            "not_mapping_mesh_m3": not_mapping(volume, sym["mesh_iou"][name])}
+
+
 def symmetry(mesh: trimesh.Trimesh, solid: np.ndarray, grid: Grid, what: str,
              seed: int = 0) -> dict:
     """Mesh and voxel IoUs, and the centroid's distance from the z axis, of one workspace."""
@@ -120,20 +138,42 @@ NOTE = ("The design maps onto itself under these transforms (legs at -30, 90, 21
         "values miss of 1 is the method's own error (voxel size, boundary sampling, marching "
         "cubes). Mesh IoU by manifold3d intersection (union by |A| + |B| - |A n B|); voxel IoU "
         "by moving random points of the solid and looking them up in the unmoved grid.")
+NOTE_ASYMMETRIC = (
+    "The design maps onto itself only under the transforms marked symmetric (the turns need "
+    "three equal legs, the mirror equal legs 1 and 3 and an untwisted inner base); for those "
+    "the true IoU is 1 and the shortfall is the method's own error. Under the others the "
+    "workspace need not map onto itself: the volume that does not is measured on the voxel "
+    "solid at h and 2h and extrapolated (the method's own part grows with the voxel, the "
+    "design's does not), with the change from h to 2h as the method's error. Mesh IoU by "
+    "manifold3d intersection (union by |A| + |B| - |A n B|); voxel IoU by moving random "
+    "points of the solid and looking them up in the unmoved grid.")
 
 
-def symmetry_report(parts: list[tuple[str, str, trimesh.Trimesh, np.ndarray, Grid]], seed: int = 0,
-           tell=lambda _: None) -> dict:
-    """The symmetry section of the report: for each (key, name, mesh, solid, grid) of
-    ``parts`` (the dense workspace, the paper envelope) its :func:`symmetry`."""
+def design_symmetries(machine) -> dict[str, bool]:
+    """Which of TRANSFORMS map the design onto itself: the turns when all three legs are
+    alike, the mirror x -> -x when legs 1 and 3 are and the inner base is not twisted."""
+    return {"rotate_120": machine.equal_legs, "rotate_240": machine.equal_legs,
+            "mirror_x": machine.mirror_legs}
+
+
+def symmetry_report(parts: list[tuple[str, str, trimesh.Trimesh, np.ndarray, Grid, float]],
+                    symmetric: dict[str, bool], seed: int = 0, tell=lambda _: None) -> dict:
+    """The symmetry section of the report: for each (key, name, mesh, solid, grid, volume) of
+    ``parts`` (the dense workspace, the paper envelope) its :func:`symmetry`, and for each
+    transform under which the design is not symmetric (``symmetric``) its :func:`asymmetry`."""
     out = {
         "expected_iou": 1.0,
         "transforms": {"rotate_120": "turned 120 deg about z", "rotate_240": "turned 240 deg "
                        "about z", "mirror_x": "mirrored x -> -x (the plane through leg 2)"},
-        "note": NOTE,
+        "note": NOTE if all(symmetric.values()) else NOTE_ASYMMETRIC,
     }
-    for key, name, mesh, solid, grid in parts:
+    if not all(symmetric.values()):
+        out["design_symmetric"] = dict(symmetric)
+    for key, name, mesh, solid, grid, volume in parts:
         tell(name)
         out[key] = symmetry(mesh, solid, grid, name, seed)
         out[key]["voxel_m"] = grid.h
+        broken = [t for t, ok in symmetric.items() if not ok]
+        if broken:
+            out[key]["asymmetry"] = {t: asymmetry(volume, out[key], t) for t in broken}
     return out
