@@ -344,6 +344,14 @@ def mechanism(maps: dict, grids: dict, report: dict, dpi: int = DPI) -> bytes:
             ring = np.vstack([P, P[:1]])
             ax.plot(ring[:, a], ring[:, b], color=colour, lw=1, ls=":")
             ax.plot(P[:, a], P[:, b], "o", color=colour, ms=5, label=label)
+        if np.abs(A2 - B1).max() > 1e-9:  # the inner base is not the outer platform's joints
+            o1, o20 = pts["o1"], A2.mean(axis=0)  # {n20}'s origin: its joints' centroid
+            if np.linalg.norm(o20 - o1) > 1e-9:
+                ax.plot(*np.stack([o1, o20])[:, [a, b]].T, color="#756bb1", lw=3,
+                        label="inner base column")
+            ring = np.vstack([A2, A2[:1]])
+            ax.plot(ring[:, a], ring[:, b], color="#756bb1", lw=1, ls=":")
+            ax.plot(A2[:, a], A2[:, b], "o", color="#756bb1", ms=5, label="inner base {n20}")
         ax.plot(C1[:, a], C1[:, b], "s", color="#969696", ms=4, label="elbows C_1j")
         ax.plot(*pts["o2"][[a, b]], "*", color="#a50f15", ms=11, label="terminal o2")
         ax.set_aspect("equal")
@@ -352,7 +360,7 @@ def mechanism(maps: dict, grids: dict, report: dict, dpi: int = DPI) -> bytes:
         ax.set_title(f"{view} view")
         ax.grid(True, lw=0.3, alpha=0.5)
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", fontsize=8, ncol=5)
+    fig.legend(handles, labels, loc="outside lower center", fontsize=8, ncol=len(labels))
     fig.suptitle(f"{report['name']}: the mechanism at its home pose; light blue: the dense "
                  f"workspace of o2 (silhouette, and its section through the z axis)",
                  fontsize=10)
