@@ -222,3 +222,22 @@ def test_short_leg_workspace_is_measurably_asymmetric(swept):
     from wscli.report import reading
 
     assert any("not symmetric" in line for line in reading(short))
+
+
+@pytest.mark.slow
+def test_every_command_on_a_decoupled_design(tmp_path):
+    """sweep (both methods), render and report on a design without shared joints: the page
+    says how far the level chair surges and sways, and which motion is missing at home."""
+    out = tmp_path / "run"
+    r = runner.invoke(app, ["sweep", str(CONFIGS / "decoupled.yaml"), "--voxel", "0.05",
+                            "--quiet", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["home"]["dofs"]["rank"] == 5
+    assert min(v["distance_m"] for v in rep["home"]["level_excursions"].values()) > 0.05
+    assert not rep["singularity"]["task_space"]["degenerate"]
+    assert "design_symmetric" not in rep["symmetry"]  # raised, not twisted: still symmetric
+    for args in (["render", str(out), "--views", "top", "--dpi", "40"], ["report", str(out)]):
+        assert runner.invoke(app, args).exit_code == 0
+    page = (out / "report.md").read_text()
+    assert "With its home orientation held" in page and "cannot yaw at all" in page
