@@ -25,6 +25,12 @@ class Tolerances:
     #: prediction than jump_ratio * |prediction step| + jump_floor_rad.
     jump_ratio: float = 0.5
     jump_floor_rad: float = 1e-6
+    #: ... or, where that is larger, this times the square of the substep's largest actuator
+    #: change [rad per (rad or m)^2]: Newton's correction of a tangent prediction is second
+    #: order in the step, which matters where the prediction itself is near zero (SPR legs
+    #: near vertical, E2 close to e2, where every step was refused). A jump to another mode is
+    #: far larger, and one to the partner root at a fold is caught by the sign of det F_psi.
+    jump_curvature: float = 4.0
     #: Largest joint-constraint residual of a pose we return [m] (issue: 1e-10 m).
     constraint_m: float = 1e-10
     #: Two assembly modes closer than this in every psi are the same mode [rad].

@@ -97,7 +97,7 @@ if numba is not None:
 
     @njit
     def _track_one(kind, p0, p1, p2, side, tol, step_tol, iterations, max_step, ratio, floor,
-                   sign,
+                   curve, sign,
                    qa0, qa1, qa2, c0, s0, c1, s1, c2, s2, q0, q1, q2, steps, use_g,
                    g0, g1, g2, g3, g4, g5, g6, g7, g8):
         """One sample of triangle.track: from (qa, c, s) to q in ``steps`` substeps; the first
@@ -165,7 +165,9 @@ if numba is not None:
             ahead = (cp0 * c0 + sp0 * s0 > 0.0) and (cp1 * c1 + sp1 * s1 > 0.0) and (
                 cp2 * c2 + sp2 * s2 > 0.0)
             if not (converged and np.isfinite(c0) and np.isfinite(c1) and np.isfinite(c2)
-                    and np.sign(det) == sign and miss <= ratio * pred + floor and ahead):
+                    and np.sign(det) == sign
+                    and miss <= max(ratio * pred + floor, curve * max(d0 * d0, d1 * d1, d2 * d2))
+                    and ahead):
                 return (False, c0, s0, c1, s1, c2, s2, cr0, cz0, R0, cr1, cz1, R1, cr2, cz2,
                         R2)
         return True, c0, s0, c1, s1, c2, s2, cr0, cz0, R0, cr1, cz1, R1, cr2, cz2, R2
@@ -173,7 +175,8 @@ if numba is not None:
     @pnjit
     def _fk(kind, p0, p1, p2, radius, platform, link, rows, node_ok, cell_ok, lower, upper,
             h, n, sign, q, side, tol, step_tol, fast_iterations, hard_iterations, hard_corners,
-            max_step, ratio, floor, constraint_tol, ux, uy, ax, ay, o, Rm, res, ok, retry):
+            max_step, ratio, floor, curve, constraint_tol, ux, uy, ax, ay, o, Rm, res, ok,
+            retry):
         """Home-branch pose, its largest constraint residual, ok and retry (outside the box:
         for the NumPy path) for each q (3, N).
 
@@ -207,8 +210,9 @@ if numba is not None:
                 (good, c0, s0, c1, s1, c2, s2, cr0, cz0, R0, cr1, cz1, R1, cr2, cz2,
                  R2) = _track_one(
                     kind, p0, p1, p2, side, tol, step_tol, fast_iterations, max_step, ratio,
-                    floor, sign, rows[k, 0], rows[k, 1], rows[k, 2], rows[k, 3], rows[k, 6],
-                    rows[k, 4], rows[k, 7], rows[k, 5], rows[k, 8], q0, q1, q2, 1, True,
+                    floor, curve, sign, rows[k, 0], rows[k, 1], rows[k, 2], rows[k, 3],
+                    rows[k, 6], rows[k, 4], rows[k, 7], rows[k, 5], rows[k, 8], q0, q1, q2, 1,
+                    True,
                     rows[k, 9], rows[k, 10], rows[k, 11], rows[k, 12], rows[k, 13],
                     rows[k, 14], rows[k, 15], rows[k, 16], rows[k, 17])
             if not good:
@@ -238,7 +242,7 @@ if numba is not None:
                     (good, c0, s0, c1, s1, c2, s2, cr0, cz0, R0, cr1, cz1, R1, cr2, cz2,
                      R2) = _track_one(
                         kind, p0, p1, p2, side, tol, step_tol, hard_iterations, max_step, ratio,
-                        floor, sign, rows[kk, 0], rows[kk, 1], rows[kk, 2], rows[kk, 3],
+                        floor, curve, sign, rows[kk, 0], rows[kk, 1], rows[kk, 2], rows[kk, 3],
                         rows[kk, 6], rows[kk, 4], rows[kk, 7], rows[kk, 5], rows[kk, 8], q0, q1,
                         q2, steps,
                         False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -342,7 +346,8 @@ def fast_fk(atlas, kind: int, params: tuple, radius: float, platform: float, lin
         atlas.n, atlas.sign, q,
         side, TOL.residual_m2 * side * side, TOL.newton_step_rad, TOL.fast_iterations,
         TOL.hard_iterations, hard_corners, TOL.max_newton_step_rad, TOL.jump_ratio,
-        TOL.jump_floor_rad, TOL.constraint_m, _UX, _UY, _AX, _AY, o, R, res, ok, retry)
+        TOL.jump_floor_rad, atlas.curvature, TOL.constraint_m, _UX, _UY, _AX, _AY, o, R, res,
+        ok, retry)
     return o, R, res, ok, retry
 
 

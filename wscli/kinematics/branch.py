@@ -89,10 +89,20 @@ class BranchAtlas:
         self.home_cs, self.sign = self._home(upper_mode)
         grid = np.stack(np.meshgrid(*axes, indexing="ij"))
         self.q = grid.reshape(3, -1)  # (3, n^3), node k at flat index (i n + j) n + l
-        self.c = np.full(self.q.shape, np.nan)
-        self.s = np.full(self.q.shape, np.nan)
-        self.ok = np.zeros(self.q.shape[1], dtype=bool)
+        # The plain jump test first; where it refuses steps the second-order allowance
+        # accepts (a branch whose tangent prediction is near zero, e.g. SPR legs near vertical)
+        # the atlas and every query use the allowance.
+        self.curvature = 0.0
+        try:
+            self._flood()
+            plain = (self.c, self.s, self.ok)
+        except HomeNotAssembled:
+            plain = None
+        self.curvature = TOL.jump_curvature
         self._flood()
+        if plain is not None and self.ok.sum() <= plain[2].sum():
+            self.curvature = 0.0
+            self.c, self.s, self.ok = plain
         G = np.full((3, 3, self.q.shape[1]), np.nan)
         on = np.flatnonzero(self.ok)
         G[:, :, on] = tangent(self.c[:, on], self.s[:, on], family.circles(self.q[:, on]))
@@ -138,10 +148,13 @@ class BranchAtlas:
 
     def _flood(self) -> None:
         n = self.n
+        self.c = np.full(self.q.shape, np.nan)
+        self.s = np.full(self.q.shape, np.nan)
+        self.ok = np.zeros(self.q.shape[1], dtype=bool)
         start = np.clip(np.rint((self.home_q - self.lower) / self.h), 0, n - 1).astype(int)
         k = self._flat(start)
         c, s, ok = track(self.family, self.home_q, self.home_cs, self.q[:, k], self.sign,
-                         steps=16)
+                         steps=16, curvature=self.curvature)
         if not ok[0]:
             raise HomeNotAssembled("no grid node next to home is on the home branch")
         self.c[:, k], self.s[:, k], self.ok[k] = c, s, True
@@ -158,7 +171,7 @@ class BranchAtlas:
             if fd.size == 0:
                 break
             c, s, ok = track(self.family, self.q[:, fs], (self.c[:, fs], self.s[:, fs]),
-                             self.q[:, fd], self.sign, steps=2)
+                             self.q[:, fd], self.sign, steps=2, curvature=self.curvature)
             # A node reached from several neighbours keeps the first solution.
             fd, first = np.unique(fd[ok], return_index=True)
             self.c[:, fd], self.s[:, fd] = c[:, ok][:, first], s[:, ok][:, first]
@@ -205,7 +218,7 @@ class BranchAtlas:
         rows = self._rows[self._flat(node)].T
         c, s, ok = track(self.family, rows[0:3], (rows[3:6], rows[6:9]), q, self.sign,
                          steps=1, tangent0=rows[9:18].reshape(3, 3, -1),
-                         iterations=TOL.fast_iterations)
+                         iterations=TOL.fast_iterations, curvature=self.curvature)
         if not ok.all():
             bad = np.flatnonzero(~ok)
             cell = np.clip(np.floor((q[:, bad] - self.lower) / self.h), 0, self.n - 2)
@@ -237,7 +250,8 @@ class BranchAtlas:
                 k = self._flat(corners[:, pick[idx], idx])
                 ci, si, good = track(self.family, self.q[:, k], (self.c[:, k], self.s[:, k]),
                                      q[:, idx], self.sign, steps=int(n_steps),
-                                     iterations=TOL.hard_iterations)
+                                     iterations=TOL.hard_iterations,
+                                     curvature=self.curvature)
                 c[:, idx[good]], s[:, idx[good]] = ci[:, good], si[:, good]
                 ok[idx[good]] = True
         return c, s, ok

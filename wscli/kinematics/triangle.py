@@ -193,6 +193,7 @@ def track(
     steps: int = 1,
     tangent0: np.ndarray | None = None,
     iterations: int = TOL.newton_iterations,
+    curvature: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Continue solutions from (q0, cs0) along straight lines to q1, staying on one branch.
 
@@ -202,7 +203,9 @@ def track(
     when the corrector lands far from the prediction (a jump to another assembly mode).
 
     q0, q1 : (3, N); cs0 : unit vectors (c, s), each (3, N); sign : sign of det F_psi on the
-    branch; tangent0 : (3, 3, N) dpsi/dq at the start, if already known.
+    branch; tangent0 : (3, 3, N) dpsi/dq at the start, if already known; curvature : the
+    corrector may also land up to curvature |dq|^2 from the prediction (TOL.jump_curvature,
+    for branches where the prediction itself is near zero; 0: the plain test).
     returns (c, s, ok (N,) bool); c and s are NaN where not ok
     """
     N = q0.shape[1]
@@ -225,7 +228,8 @@ def track(
         # Angle between corrected and predicted points, from the cross and dot products.
         miss = np.max(np.abs(cp * s - sp * c), axis=0)
         ahead = np.min(cp * c + sp * s, axis=0) > 0.0
-        allowed = TOL.jump_ratio * np.max(np.abs(dpsi), axis=0) + TOL.jump_floor_rad
+        allowed = np.maximum(TOL.jump_ratio * np.max(np.abs(dpsi), axis=0) + TOL.jump_floor_rad,
+                             curvature * np.max(dq * dq, axis=0))
         keep = converged & (np.sign(det) == sign) & (miss <= allowed) & ahead
         if not keep.all():
             live, c, s, q0, dq = live[keep], c[:, keep], s[:, keep], q0[:, keep], dq[:, keep]
