@@ -103,7 +103,9 @@ def solve_ik(sim: Simulator, o2: np.ndarray, R: np.ndarray) -> list[IKSolution]:
 
     Solutions whose legs cannot reach their joint are dropped; every solution returned
     satisfies all joint constraints of both mechanisms to TOL.constraint_m, and is on the
-    home branch when forward kinematics of its actuators gives back the pose.
+    home branch when forward kinematics of its actuators gives back the pose (checked within
+    the actuator box and BRANCH_MARGIN_CELLS atlas cells beyond it; a solution farther out is
+    on no branch the machine can follow).
 
     Example, the paper's Section 8 start pose on the bundled paper design:
 
@@ -180,6 +182,9 @@ def _home_grid(sim: Simulator) -> list[general.Grid]:
     return sim._ik_home_grid
 
 
+#: How far beyond the actuator box [atlas cells] solve_ik still checks a solution against
+#: the home branch.
+BRANCH_MARGIN_CELLS = 2
 #: Along a continuum, the candidates kept per pose (those farthest inside the limits).
 CONTINUUM_KEEP = 4
 #: Nodes per axis of the (a, b) grid :func:`home_ik` searches on the general path, and the
@@ -248,9 +253,15 @@ def _solutions(sim: Simulator, o2, R, q, o1, R1, res) -> list[IKSolution]:
         return []
     lo, hi = m.lower, m.upper
     within = np.all((q >= lo - TOL.limit_slack) & (q <= hi + TOL.limit_slack), axis=1)
-    fk = sim.fk(q)
-    home = fk.assembled & (np.linalg.norm(fk.o2 - o2, axis=1) < TOL.same_pose_m) & (
-        np.linalg.norm(fk.R - R, axis=(1, 2)) < TOL.same_pose_rot)
+    # The home branch is tracked over the actuator box (and a little beyond it): a solution
+    # farther out is on no branch the machine can follow, and is not tracked there.
+    margin = BRANCH_MARGIN_CELLS * (hi - lo) / (TOL.atlas_nodes - 1)
+    near = np.all((q >= lo - margin) & (q <= hi + margin), axis=1)
+    home = np.zeros(len(q), dtype=bool)
+    if near.any():
+        fk = sim.fk(q[near])
+        home[near] = fk.assembled & (np.linalg.norm(fk.o2 - o2, axis=1) < TOL.same_pose_m) & (
+            np.linalg.norm(fk.R - R, axis=(1, 2)) < TOL.same_pose_rot)
     solutions = [IKSolution(q[k, :3], q[k, 3:], o1[k], R1[k], bool(within[k]), bool(home[k]),
                             float(res[k])) for k in range(len(q))]
     span = hi - lo
