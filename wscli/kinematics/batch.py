@@ -361,6 +361,31 @@ def compose(o1, R1, o2l, R2):
 
 if numba is not None:
 
+    @pnjit
+    def _carry(o2l, R2, t, Q, o, R):
+        """Inner poses carried into {n11}: o = t + Q o2l, R = Q R2, per sample."""
+        for i in prange(o2l.shape[0]):
+            for a_ in range(3):
+                acc = t[a_]
+                for b_ in range(3):
+                    acc += Q[a_, b_] * o2l[i, b_]
+                    s = 0.0
+                    for k in range(3):
+                        s += Q[a_, k] * R2[i, k, b_]
+                    R[i, a_, b_] = s
+                o[i, a_] = acc
+
+
+def carry(o2l, R2, t, Q):
+    """Compiled Simulator.on_platform: the same as its NumPy expression."""
+    o, R = np.empty_like(o2l), np.empty_like(R2)
+    _carry(np.ascontiguousarray(o2l), np.ascontiguousarray(R2), np.ascontiguousarray(t),
+           np.ascontiguousarray(Q), o, R)
+    return o, R
+
+
+if numba is not None:
+
     @njit
     def _ik_closing(k, t1, side, s2, s3):
         """t_2, t_3 and the closing residual of ik._batch_g for one pose and one t_1."""

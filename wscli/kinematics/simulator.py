@@ -135,20 +135,24 @@ class Simulator:
         """:meth:`inner_fk` on the compiled path whatever the batch size."""
         return self.inner_fk(r, bulk=True)
 
-    def on_platform(self, inner: Poses) -> Poses:
+    def on_platform(self, inner: Poses, bulk: bool = False) -> Poses:
         """Inner poses ({n21} in {n20}) carried into the outer platform frame {n11}: o = t +
-        Q o_local, R = Q R2 with (t, Q) the inner base pose (the identity in the paper)."""
+        Q o_local, R = Q R2 with (t, Q) the inner base pose (the identity in the paper).
+        bulk as :meth:`outer_fk`."""
         m = self.machine
         if m.inner_base_is_identity:
             return inner
-        Q = m.inner_base_rotation
-        return Poses(m.inner_base_offset + inner.o @ Q.T, Q @ inner.R, inner.assembled,
-                     inner.residual)
+        Q, t = m.inner_base_rotation, m.inner_base_offset
+        if _use_compiled(len(inner.o), bulk):
+            o, R = batch.carry(inner.o, inner.R, t, Q)
+        else:
+            o, R = t + inner.o @ Q.T, Q @ inner.R
+        return Poses(o, R, inner.assembled, inner.residual)
 
     def bulk_inner_fk_on_platform(self, r: np.ndarray) -> Poses:
         """{n21} in {n11} on the home branch, compiled path (the inner sub-workspace as the
         outer platform carries it)."""
-        return self.on_platform(self.inner_fk(r, bulk=True))
+        return self.on_platform(self.inner_fk(r, bulk=True), bulk=True)
 
     def _mechanism_fk(self, mech: _Mechanism, q: np.ndarray, bulk: bool = False) -> Poses:
         q = check_batch(q, "theta" if mech is self._outer else "r", 3)
@@ -187,7 +191,7 @@ class Simulator:
         """
         q = check_batch(q, "q", 6)
         outer, inner = self.outer_fk(q[:, :3], bulk), self.inner_fk(q[:, 3:], bulk)
-        carried = self.on_platform(inner)  # {n21} in {n11}: o = t + Q o_local, Q R2
+        carried = self.on_platform(inner, bulk)  # {n21} in {n11}: o = t + Q o_local, Q R2
         if _use_compiled(len(q), bulk):
             o2, R = batch.compose(outer.o, outer.R, carried.o, carried.R)
         else:
