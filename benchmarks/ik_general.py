@@ -67,8 +67,13 @@ def main() -> None:
 
     paper = Simulator(Machine.from_design(load_design(ROOT / "configs" / "paper.yaml")))
     qp = rng.uniform(paper.machine.lower, paper.machine.upper, (args.poses, 6))
-    general_rate = args.poses / _best(lambda: sim.fk(q, bulk=True))
-    paper_rate = args.poses / _best(lambda: paper.fk(qp, bulk=True))
+    # Interleaved rounds, best of each: the first passes in a process run slow (page faults,
+    # the thread pool starting), whichever design comes first.
+    general, first = [], []
+    for _ in range(3):
+        general.append(_best(lambda: sim.fk(q, bulk=True)))
+        first.append(_best(lambda: paper.fk(qp, bulk=True)))
+    general_rate, paper_rate = args.poses / min(general), args.poses / min(first)
 
     out = {
         "benchmark": "ik_general",
