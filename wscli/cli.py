@@ -20,14 +20,15 @@ import typer
 
 from wscli import __version__
 from wscli.config import load_design
-from wscli.errors import EXIT_INTERRUPTED, EXIT_NO_RESULT, ConfigError, UsageError, WscliError
-from wscli.report import dofs_line, per_leg, vector
-from wscli.rotations import (
-    euler_xyx_from_matrix,
-    matrix_from_euler_xyx,
-    matrix_from_rpy,
-    rpy_from_matrix,
+from wscli.errors import (
+    EXIT_INTERRUPTED,
+    EXIT_NO_RESULT,
+    ConfigError,
+    UsageError,
+    WscliError,
+    clip,
 )
+from wscli.report import dofs_line, per_leg, vector
 from wscli.tolerances import TOL
 
 if TYPE_CHECKING:  # the kinematics (and numba) load only in the commands that need them
@@ -166,12 +167,12 @@ def _numbers(text: str, option: str, count: int = 3) -> np.ndarray:
     try:
         values = np.array([float(p) for p in parts])
     except ValueError:
-        raise UsageError(f"{option}: expected {count} comma-separated numbers, got {text!r}"
+        raise UsageError(f"{option}: expected {count} comma-separated numbers, got {clip(text)}"
                          ) from None
     if len(values) != count:
         raise UsageError(f"{option}: expected {count} comma-separated numbers, got {len(values)}")
     if not np.all(np.isfinite(values)):
-        raise UsageError(f"{option}: values must be finite, got {text!r}")
+        raise UsageError(f"{option}: values must be finite, got {clip(text)}")
     return values
 
 
@@ -194,9 +195,10 @@ def check(config: ConfigArg = None) -> None:
 
     Example: wscli check configs/long-links.yaml
     """
+    sim = _simulator(config)  # the design is read and checked before the kinematics load
     from wscli.kinematics.dofs import dofs
+    from wscli.rotations import euler_xyx_from_matrix
 
-    sim = _simulator(config)
     m, home = sim.machine, sim.home
     deg = np.rad2deg
     typer.echo(f"design {m.name}: valid")
@@ -238,6 +240,8 @@ def fk(
 
     Example: wscli fk configs/paper.yaml --theta-deg 100,110,120 --r 1.1,1.2,1.3 --json
     """
+    from wscli.rotations import euler_xyx_from_matrix, rpy_from_matrix
+
     theta = np.deg2rad(_numbers(theta_deg, "--theta-deg"))
     lengths = _numbers(r, "--r")
     sim = _simulator(config)
@@ -296,7 +300,7 @@ def ik(
     limits is listed. Exit code 1 when no solution is on the home branch within the limits.
     Example: wscli ik --position -0.19,0.16,0.45 --euler-xyx-deg 5.8,10.2,2.6
     """
-    from wscli.kinematics.ik import IKContinuum, solve_ik
+    from wscli.rotations import matrix_from_euler_xyx, matrix_from_rpy
 
     o2 = _numbers(position, "--position")
     if (euler_xyx_deg is None) == (euler_rpy_deg is None):
@@ -307,6 +311,8 @@ def ik(
     else:
         R = matrix_from_rpy(np.deg2rad(_numbers(euler_rpy_deg, "--euler-rpy-deg")))
     sim = _simulator(config)
+    from wscli.kinematics.ik import IKContinuum, solve_ik
+
     m = sim.machine
     reason = note = None
     try:
@@ -389,7 +395,7 @@ def sweep(
     from wscli.sweep.reachable import VoxelTooSmall
 
     if method not in METHODS:
-        raise UsageError(f"--method: expected one of {', '.join(METHODS)}, got {method!r}")
+        raise UsageError(f"--method: expected one of {', '.join(METHODS)}, got {clip(method)}")
     if voxel is not None and not (np.isfinite(voxel) and voxel > 0):
         raise UsageError(f"--voxel: expected a positive length in metres, got {voxel:g}")
     design = load_design(config)
@@ -463,7 +469,8 @@ def export(
     from wscli.results import atomic_write
 
     if fmt not in meshing.FORMATS:
-        raise UsageError(f"--format: expected one of {', '.join(meshing.FORMATS)}, got {fmt!r}")
+        raise UsageError(f"--format: expected one of {', '.join(meshing.FORMATS)}, got "
+                         f"{clip(fmt)}")
     if ascii_ and fmt not in ("stl", "ply"):
         raise UsageError(f"--ascii: only for stl and ply, not {fmt}")
     if not mesh_file.is_file():
@@ -500,7 +507,8 @@ def render(
     chosen = [v.strip() for v in views.split(",") if v.strip()]
     bad = [v for v in chosen if v not in drawing.VIEWS]
     if not chosen or bad:
-        raise UsageError(f"--views: expected some of {', '.join(drawing.VIEWS)}, got {views!r}")
+        raise UsageError(f"--views: expected some of {', '.join(drawing.VIEWS)}, got "
+                         f"{clip(views)}")
     if not 30 <= dpi <= 600:
         raise UsageError(f"--dpi: expected 30 to 600, got {dpi}")
     results.read_report(run_dir)  # refuses a folder that is not a result, before any drawing

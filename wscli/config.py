@@ -23,7 +23,7 @@ from pydantic import (
     model_validator,
 )
 
-from wscli.errors import ConfigError
+from wscli.errors import ConfigError, clip, cut
 
 BUNDLED_CONFIG = "paper.yaml"
 
@@ -50,7 +50,7 @@ LEGS = 3
 
 def _number(value: Any, what: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{what} (got {value!r})")
+        raise ValueError(f"{what} (got {clip(value)})")
     if not math.isfinite(value):
         raise ValueError("must be a finite number")
     return float(value)
@@ -80,7 +80,7 @@ def _per_leg_length(value: Any) -> float | tuple[float, float, float]:
 
 def _pair(value: Any) -> tuple[float, float]:
     if not isinstance(value, (list, tuple)) or len(value) != 2:
-        raise ValueError(f"expected [min, max] (got {value!r})")
+        raise ValueError(f"expected [min, max] (got {clip(value)})")
     lo, hi = (_number(v, "must be a number") for v in value)
     return _ordered((lo, hi))
 
@@ -245,7 +245,7 @@ class _FieldError(ValueError):
 
 def _first_error(exc: ValidationError) -> tuple[str, str]:
     err = exc.errors()[0]
-    loc = [str(p) for p in err["loc"]]
+    loc = [cut(str(p)) for p in err["loc"]]  # a key is input too
     ctx_error = err.get("ctx", {}).get("error")
     if isinstance(ctx_error, _FieldError):
         return ".".join([*loc, ctx_error.field]), ctx_error.message
@@ -263,7 +263,7 @@ def _first_error(exc: ValidationError) -> tuple[str, str]:
     for prefix in ("Value error, ", "Assertion failed, "):
         message = message.removeprefix(prefix)
     if kind in ("float_parsing", "float_type", "tuple_type", "string_type", "literal_error"):
-        message = f"{message} (got {err.get('input')!r})"
+        message = f"{message} (got {clip(err.get('input'))})"
     return field, message
 
 
@@ -286,6 +286,10 @@ def load_design(path: str | Path | None = None) -> Design:
     else:
         source = str(path)
         try:
+            size = Path(path).stat().st_size
+            if size > MAX_FILE_BYTES and Path(path).is_file():
+                raise ConfigError(source, "(file)", f"is {size / 2**20:.1f} MiB; a design file "
+                                  f"is at most {MAX_FILE_BYTES // 2**20} MiB")
             text = Path(path).read_text()
         except FileNotFoundError:
             raise ConfigError(source, "(file)", "no such file") from None
@@ -293,10 +297,58 @@ def load_design(path: str | Path | None = None) -> Design:
             raise ConfigError(source, "(file)", "is a directory, not a design file") from None
         except (OSError, UnicodeDecodeError) as exc:
             raise ConfigError(source, "(file)", f"cannot be read: {exc}") from None
+    return parse_design(read_yaml(text, source), source)
+
+
+#: A design file is at most this long, and its YAML at most this many nodes once every alias
+#: is expanded (a chain of aliases can otherwise stand for billions of values).
+MAX_FILE_BYTES = 1 << 20
+MAX_NODES = 100_000
+
+
+def read_yaml(text: str, source: str):
+    """Parse YAML safely (no tags that construct objects) and within bounds: the node graph
+    is composed first, its size with every alias expanded counted (shared nodes once each,
+    so that is quick), and only a document within MAX_NODES is constructed."""
     try:
-        data = yaml.safe_load(text)
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark is not None else "(file)"
         raise ConfigError(source, where, "not valid YAML") from None
-    return parse_design(data, source)
+    except RecursionError:
+        raise ConfigError(source, "(file)", "nested too deeply") from None
+    if node is None:
+        return None
+    if _expanded(node, {}) > MAX_NODES:
+        raise ConfigError(source, "(file)", f"expands to more than {MAX_NODES:,} YAML values "
+                          f"through aliases; a design file needs a few hundred")
+    loader = yaml.SafeLoader("")
+    try:
+        return loader.construct_document(node)
+    except yaml.YAMLError as exc:
+        raise ConfigError(source, "(file)", f"not valid YAML ({exc.problem})") from None
+    finally:
+        loader.dispose()
+
+
+def _expanded(node, seen: dict) -> int:
+    """Nodes under ``node`` with every alias expanded (each shared node counted once per use,
+    computed once), capped just above MAX_NODES."""
+    key = id(node)
+    if key in seen:
+        return seen[key]
+    seen[key] = MAX_NODES + 1  # a node reached again while being counted: a cycle
+    total = 1
+    if isinstance(node, yaml.SequenceNode):
+        children = node.value
+    elif isinstance(node, yaml.MappingNode):
+        children = [n for pair in node.value for n in pair]
+    else:
+        children = []
+    for child in children:
+        total += _expanded(child, seen)
+        if total > MAX_NODES:
+            break
+    seen[key] = min(total, MAX_NODES + 1)
+    return seen[key]

@@ -7,6 +7,21 @@ EXIT_BAD_INPUT = 2  # bad config file or command-line value
 EXIT_INTERRUPTED = 130  # Ctrl-C (SIGINT): the shell's convention, 128 + 2
 
 
+#: Characters of an input value a message may echo at most.
+ECHO_LIMIT = 60
+
+
+def clip(value, limit: int = ECHO_LIMIT) -> str:
+    """repr(value) cut to ``limit`` characters with an ellipsis: a message names what it
+    refuses without echoing all of it (an input may be megabytes)."""
+    return cut(repr(value), limit)
+
+
+def cut(text: str, limit: int = ECHO_LIMIT) -> str:
+    """A text of the input (a field name, say) cut to ``limit`` characters with an ellipsis."""
+    return text if len(text) <= limit else text[: limit - 1] + "\u2026"
+
+
 class WscliError(Exception):
     """Base class: ``str(err)`` is the one line shown to the user."""
 

@@ -1,0 +1,86 @@
+"""Design files that would exhaust the machine are refused at once (issue 16, first part):
+files over 1 MiB, YAML that aliases expand past 100,000 values, and messages that would
+echo a huge value."""
+
+import pytest
+import yaml
+from helpers import CONFIGS
+from typer.testing import CliRunner
+
+from wscli.cli import app
+from wscli.config import MAX_FILE_BYTES, MAX_NODES, load_design
+from wscli.errors import ECHO_LIMIT, ConfigError
+
+runner = CliRunner()
+PAPER = (CONFIGS / "paper.yaml").read_text()
+
+
+def _chain(levels: int, width: int = 9) -> str:
+    """Anchors a0 .. a{levels-1}, each a list of ``width`` aliases of the one before: the last
+    stands for width**levels values."""
+    lines = ["a0: &a0 [" + ", ".join(["x"] * width) + "]"]
+    lines += [f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * width) + "]"
+              for i in range(1, levels)]
+    return "\n".join(lines) + "\n"
+
+
+def _refused(tmp_path, text: str) -> str:
+    path = tmp_path / "design.yaml"
+    path.write_text(text)
+    r = runner.invoke(app, ["check", str(path)])
+    assert r.exit_code == 2, r.output
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["design.yaml"]
+    return r.stderr
+
+
+@pytest.mark.parametrize("where", ["mounting", "name", "geometry.d1", "sweep",
+                                   "maps.euler_xyx_deg", "limits"])
+def test_an_alias_chain_anywhere_is_refused(tmp_path, where):
+    """Nine levels of nine (387 million values) in a field, a section or a nested mapping."""
+    data = yaml.safe_load(PAPER)
+    *head, last = where.split(".")
+    node = data
+    for key in head:
+        node = node[key]
+    node[last] = "BOMB"
+    text = _chain(9) + yaml.safe_dump(data).replace("BOMB", "*a8")
+    err = _refused(tmp_path, text)
+    assert f"more than {MAX_NODES:,} YAML values" in err
+
+
+def test_a_mapping_of_aliases_is_counted_too(tmp_path):
+    text = ("m0: &m0 {a: 1, b: 2, c: 3, d: 4, e: 5, f: 6, g: 7, h: 8}\n"
+            + "".join(f"m{i}: &m{i} {{" + ", ".join(f"k{k}: *m{i - 1}" for k in range(8))
+                      + "}\n" for i in range(1, 8))
+            + PAPER.replace("mounting: below", "mounting: *m7"))
+    assert "YAML values" in _refused(tmp_path, text)
+
+
+def test_a_chain_that_stays_small_is_read(tmp_path):
+    """Aliases as such are fine: three levels of three is 40 values."""
+    path = tmp_path / "design.yaml"
+    path.write_text(_chain(3, 3) + PAPER)
+    with pytest.raises(ConfigError, match="a0: unknown field"):
+        load_design(path)
+
+
+def test_a_file_over_the_size_limit_is_refused_unread(tmp_path):
+    text = PAPER + "#" + "x" * MAX_FILE_BYTES + "\n"
+    assert "a design file is at most 1 MiB" in _refused(tmp_path, text)
+
+
+def test_no_message_echoes_more_than_sixty_characters_of_a_value(tmp_path):
+    huge = "y" * 100_000
+    for text in (PAPER.replace("mounting: below", f"mounting: {huge}"),
+                 PAPER.replace("d1: 0.6 ", f"d1: {huge} "),
+                 PAPER + f"\n? {huge}\n: 1\n"):  # an explicit key: YAML caps implicit ones
+        err = _refused(tmp_path, text)
+        assert len(err) < 250 + ECHO_LIMIT and "\u2026" in err, err[:300]
+    r = runner.invoke(app, ["fk", "--theta-deg", huge, "--r", "1,1,1"])
+    assert r.exit_code == 2 and len(r.stderr) < 200 and "\u2026" in r.stderr
+
+
+def test_yaml_tags_that_construct_objects_are_not_constructed(tmp_path):
+    text = PAPER.replace("mounting: below", "mounting: !!python/object/apply:os.getcwd []")
+    assert "not valid YAML" in _refused(tmp_path, text)
