@@ -10,7 +10,7 @@ import yaml
 from helpers import CONFIGS, SWEEP_VOXEL
 from typer.testing import CliRunner
 
-from wscli.analysis.excursions import RESOLUTION, level_excursions
+from wscli.analysis.excursions import RESOLUTION, held_orientation_excursions
 from wscli.analysis.symmetry import design_symmetries
 from wscli.cli import app
 from wscli.config import load_design
@@ -127,10 +127,10 @@ def test_forward_jacobian_inverts_the_inverse_jacobian(designs):
 def test_level_surge_and_sway(designs):
     """The paper design cannot move sideways level; the decoupled one can, and each end is
     the first pose it cannot reach (to the stated resolution)."""
-    paper = level_excursions(designs["paper"])
+    paper = held_orientation_excursions(designs["paper"])
     assert all(v["distance_m"] < 2 * RESOLUTION for v in paper.values())
     sim = designs["decoupled"]
-    exc = level_excursions(sim)
+    exc = held_orientation_excursions(sim)
     start, R = sim.home.o2[0], sim.home.R[0]
     for name, v in exc.items():
         assert v["distance_m"] > 0.05, name
@@ -234,10 +234,50 @@ def test_every_command_on_a_decoupled_design(tmp_path):
     assert r.exit_code == 0, r.output
     rep = json.loads((out / "report.json").read_text())
     assert rep["home"]["dofs"]["rank"] == 5
-    assert min(v["distance_m"] for v in rep["home"]["level_excursions"].values()) > 0.05
+    assert min(v["distance_m"] for v in rep["home"]["excursions"].values()) > 0.05
     assert not rep["singularity"]["task_space"]["degenerate"]
     assert "design_symmetric" not in rep["symmetry"]  # raised, not twisted: still symmetric
     for args in (["render", str(out), "--views", "top", "--dpi", "40"], ["report", str(out)]):
         assert runner.invoke(app, args).exit_code == 0
     page = (out / "report.md").read_text()
     assert "With its home orientation held" in page and "cannot yaw at all" in page
+
+
+@pytest.mark.parametrize("name", ["paper", "decoupled"])
+def test_a_pose_turned_about_leg_2s_axis_is_a_continuum(designs, name):
+    """Legs 1 and 3 alike and the chair turned about x (leg 2's revolute axis) on x = 0: a
+    curve of actuator sets reaches the pose. solve_ik says so (it used to return one arbitrary
+    point of it, or none), and what it lists reaches the pose."""
+    sim = designs[name]
+    q = np.r_[np.deg2rad([112.86478898, 110.0, 112.86478898]), 1.25, 1.3, 1.25]
+    fk = sim.fk(q[None])
+    assert abs(fk.o2[0, 0]) < 1e-12 and abs(fk.R[0, 0, 1]) < 1e-12  # x = 0, R = Rx(phi)
+    with pytest.raises(ik.IKContinuum) as err:
+        ik.solve_ik(sim, fk.o2[0], fk.R[0])
+    assert err.value.solutions and all(s.residual < 1e-10 for s in err.value.solutions)
+    for s in (s for s in err.value.solutions if s.home_branch):
+        np.testing.assert_allclose(sim.fk(s.q[None]).o2[0], fk.o2[0], atol=1e-9)
+    # A pose well away from that symmetry is an ordinary one.
+    q[2] += 1e-3
+    fk = sim.fk(q[None])
+    sols = ik.solve_ik(sim, fk.o2[0], fk.R[0])
+    assert min(np.abs(s.q - q).max() for s in sols) < 1e-9
+
+
+def test_prose_for_designs_without_any_symmetry_and_unmeasured_excursions():
+    from wscli.report import _home_reading, summary
+
+    rep = json.loads(json.dumps({"name": "x", "assembled_fraction": {"outer": 1, "inner": 1},
+                                 "volume_m3": None, "paper": None, "paper_missed_fraction": None,
+                                 "sub_workspaces": {}, "timings_s": {},
+                                 "singularity": {"task_space": {"degenerate": "none"}},
+                                 "symmetry": {"design_symmetric": dict.fromkeys(
+                                     ("rotate_120", "rotate_240", "mirror_x"), False)}}))
+    assert not any("none of them" in line for line in summary(rep, CONFIGS, []))
+    home = {"dofs": {"rank": None, "note": "n/a"},
+            "excursions": {k: {"distance_m": None} for k in ("+surge", "-surge", "+sway",
+                                                             "-sway")}}
+    assert "were not measured" in " ".join(_home_reading(home))
+    home["excursions"] = {k: {"distance_m": 0.0009, "resolution_m": 1e-4}
+                          for k in home["excursions"]}
+    assert "surges -0.001 .. +0.001 m" in " ".join(_home_reading(home))

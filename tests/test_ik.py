@@ -77,7 +77,8 @@ def test_general_solver_finds_what_the_line_kernel_finds(sims, name):
         line = ik._solutions(sim, o2, R, *ik._line_candidates(sim.machine, o2, R, *lines))
         C, nz = general.coefficients(sim.machine, o2[None], R[None])
         found = ik._general_candidates(sim, o2[None], R[None], C, nz, ik._full_grid(sim))
-        gen = ik._solutions(sim, o2, R, *found[1:])
+        gen = ik._solutions(sim, o2, R, *found[1:5])
+        assert not found[5].any()  # random poses: isolated roots, no continuum
         assert len(line) == len(gen) >= 1
         for a, b in zip(line, gen, strict=True):
             np.testing.assert_allclose(a.q, b.q, atol=1e-9)

@@ -184,6 +184,12 @@ def _within(values: np.ndarray, lo, hi, option: str, scale: float = 1.0) -> None
                              f"limits [{a * scale:g}, {b * scale:g}]")
 
 
+def _ranges(lo, hi) -> str:
+    """[lo, hi], or one range per leg where they differ."""
+    pairs = [f"[{a:g}, {b:g}]" for a, b in zip(lo, hi, strict=True)]
+    return pairs[0] if len(set(pairs)) == 1 else " / ".join(pairs) + " (legs 1/2/3)"
+
+
 def _emit_json(obj: dict) -> None:
     sys.stdout.write(json.dumps(obj) + "\n")
 
@@ -210,8 +216,7 @@ def check(config: ConfigArg = None) -> None:
         typer.echo(f"  inner base {{n20}} in {{n11}}: offset z = {m.inner_offset:+.6f} m, "
                    f"twist {deg(m.inner_twist):+.6g} deg")
     (tlo, thi), (rlo, rhi) = m.theta_limits, m.r_limits
-    typer.echo(f"  limits theta [{per_leg(deg(tlo), 'g')}, {per_leg(deg(thi), 'g')}] deg,"
-               f" r [{per_leg(rlo, 'g')}, {per_leg(rhi, 'g')}] m")
+    typer.echo(f"  limits theta {_ranges(deg(tlo), deg(thi))} deg, r {_ranges(rlo, rhi)} m")
     typer.echo(f"  home actuators theta = {vector(deg(m.home_theta))} deg, "
                f"r = {vector(m.home_r)} m")
     typer.echo("home pose (XYX Euler angles in degrees):")
@@ -224,7 +229,8 @@ def check(config: ConfigArg = None) -> None:
     typer.echo(f"  share of the branch atlas's nodes on the home branch: outer "
                f"{sim.outer_atlas.node_fraction:.1%}, inner "
                f"{sim.inner_atlas.node_fraction:.1%}")
-    typer.echo(f"  motions at home, to first order: {dofs_line(dofs(sim, m.home, m.e2))}")
+    length = load_design(config).maps.characteristic_length or m.e2  # as the maps'
+    typer.echo(f"  motions at home, to first order: {dofs_line(dofs(sim, m.home, length))}")
 
 
 @app.command()
@@ -323,7 +329,8 @@ def ik(
     if note and usable:
         note += "; listed: the actuator sets of it farthest inside the limits"
     elif note:
-        reason, note = note + ", but none of it lies within the limits on the home branch", None
+        reason, note = (note + "; the points of it found lie outside the limits or off the home "
+                        "branch (a continuum is only sampled: others of it may not)"), None
     if reason is None and not sols:
         reason = "no solution: no set of leg positions reaches this pose"
     elif reason is None and not usable:

@@ -33,7 +33,7 @@ from wscli import mesh as meshing
 from wscli.analysis import maps as singularity_maps
 from wscli.analysis.assembly import assembled_fraction
 from wscli.analysis.comparison import compare, missed_fraction
-from wscli.analysis.excursions import level_excursions
+from wscli.analysis.excursions import held_orientation_excursions
 from wscli.analysis.extremes import extreme_points
 from wscli.analysis.sub_workspaces import measure_sub_workspaces
 from wscli.analysis.symmetry import design_symmetries, symmetry_report
@@ -197,9 +197,10 @@ def home_motions(settings: Settings, tell: Tell, kinematics: Kinematics) -> dict
     """The chair's first-order motions at home and how far it surges and sways level."""
     sim = kinematics.sim
     tell("degrees of freedom")
-    out = {"dofs": dofs(sim, sim.machine.home, sim.machine.e2)}
+    length = settings.design.maps.characteristic_length or sim.machine.e2  # as the maps'
+    out = {"dofs": dofs(sim, sim.machine.home, length)}
     tell("surge and sway with the orientation held")
-    out["level_excursions"] = level_excursions(sim)
+    out["excursions"] = held_orientation_excursions(sim)
     return out
 
 

@@ -170,9 +170,10 @@ def reading(rep: dict) -> list[str]:
                          f"{sym['voxel_iou_at_2h'][t]:.3f} at 2h; {a['not_mapping_m3']:.3g} "
                          f"m^3 does not map onto itself, against the method's own "
                          f"{a['method_error_m3']:.2g} m^3")
-        out.append("**The design is not symmetric** under every transform (its legs differ, "
-                   "or its inner base is twisted), and its workspace measurably is not "
-                   "either: " + "; ".join(parts) + ".")
+        broken = " or ".join(symmetry["transforms"][t] for t in sym["asymmetry"])
+        out.append(f"**The design is not symmetric {broken}** (its legs differ, or its inner "
+                   f"base is twisted), and its workspace measurably is not either: "
+                   + "; ".join(parts) + ".")
     paper_sym = symmetry.get("paper")
     if sym is symmetry.get("dense") and paper_sym and low is not None:
         low_paper = min(min(paper_sym["mesh_iou"][t] for t in kept),
@@ -225,7 +226,7 @@ def _home_reading(home: dict | None) -> list[str]:
     """What the chair can do at home, to first order, and level."""
     if not home:
         return []
-    d, exc = home["dofs"], home["level_excursions"]
+    d, exc = home["dofs"], home["excursions"]
     out = []
     if d["rank"] is not None:
         none = [n for n, how in d["motions"].items() if how == "none"]
@@ -236,8 +237,12 @@ def _home_reading(home: dict | None) -> list[str]:
         text = (f"**At home the chair has {d['rank']} of 6 degrees of freedom** to first order "
                 f"(the Jacobian d(pose)/d(actuators) has rank {d['rank']}).")
         out.append(text + (" It " + " and ".join(parts) + " there." if parts else ""))
-    dist = {k: (v["distance_m"] or 0.0) for k, v in exc.items()}
-    if max(dist.values()) < 1e-3:
+    dist = {k: v["distance_m"] for k, v in exc.items()}
+    if any(v is None for v in dist.values()):
+        out.append("**Surge and sway with the home orientation held were not measured:** the "
+                   "inverse kinematics does not reach the home pose itself (see report.json "
+                   "home.excursions).")
+    elif max(dist.values()) < 2 * exc_resolution(exc):
         out.append("**The chair cannot surge or sway without tilting:** with its home "
                    "orientation held it reaches no pose off its home position sideways.")
     else:
@@ -245,6 +250,11 @@ def _home_reading(home: dict | None) -> list[str]:
                    f"-{dist['-surge']:.3f} .. +{dist['+surge']:.3f} m and sways "
                    f"-{dist['-sway']:.3f} .. +{dist['+sway']:.3f} m from home.")
     return out
+
+
+def exc_resolution(exc: dict) -> float:
+    """The resolution [m] the excursion ends were found to (stored with them)."""
+    return min((v.get("resolution_m", 1e-4) for v in exc.values()), default=1e-4)
 
 
 def _join(words: list[str]) -> str:
@@ -329,10 +339,10 @@ def markdown(rep: dict, pictures: list[str]) -> str:
                      "none": "not at all"}
             for name, how in d["motions"].items():
                 L.append(f"| {name} | {words[how]} | {d['share_in_range'][name]:.3f} |")
-        L += ["", "With the home orientation held (level excursions from home, to the first "
+        L += ["", "With the home orientation held (excursions from home, to the first "
               "pose not reachable on the home branch within the limits):", "",
               "| direction | distance |", "|---|---|"]
-        for k, v in home["level_excursions"].items():
+        for k, v in home["excursions"].items():
             L.append(f"| {k} | {_num(v['distance_m'], '.4f')} m |")
         L.append("")
     sym = rep.get("symmetry")
@@ -473,15 +483,16 @@ def summary(rep: dict, target: Path, paths: list[Path]) -> list[str]:
         if key in rep["symmetry"]:
             sym = rep["symmetry"][key]
             ious = [*sym["mesh_iou"].values(), *sym["voxel_iou"].values()]
+            kept = [t for t, ok in (marks or {}).items() if ok]
             what = ("1 for the true workspace of this symmetric design" if not marks else
-                    "the design is symmetric only under "
-                    + (", ".join(t for t, ok in marks.items() if ok) or "none of them"))
+                    f"the design is symmetric only under {', '.join(kept)}" if kept else
+                    "the design has none of these symmetries")
             out.append(f"  symmetry ({key}): IoU with 120/240-deg turns and x mirror "
                        f"{min(ious):.4f} .. {max(ious):.4f} ({what}), centroid "
                        f"{sym['centroid_offset_from_z_axis_m']:.1e} m off the z axis")
     if rep.get("home"):
         out.append(f"  motions at home: {dofs_line(rep['home']['dofs'])}")
-        exc = rep["home"]["level_excursions"]
+        exc = rep["home"]["excursions"]
         out.append("  with the home orientation held: " + ", ".join(
             f"{k} {_num(v['distance_m'], '.3f')} m" for k, v in exc.items()))
     task = rep["singularity"]["task_space"]

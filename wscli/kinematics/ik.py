@@ -48,6 +48,13 @@ class IKContinuum(WscliError):
 
 CONTINUUM = ("a continuum of actuator sets reaches this pose (a level chair: the outer "
              "platform can rise and fall with the inner legs following, and the chair stays)")
+CONTINUUM_TURNED = ("a continuum of actuator sets reaches this pose (a singular pose: the "
+                    "solutions run along a curve, as where the chair is turned about a leg's "
+                    "revolute axis and mirrored legs share the motion)")
+#: Below this ratio of the smallest to the largest singular value of the two equations'
+#: Jacobian in (a, b) a root counts as lying on a curve of roots (a continuum), not as an
+#: isolated solution.
+SINGULAR_ROOT = 1e-6
 
 
 @dataclass(frozen=True)
@@ -133,11 +140,15 @@ def solve_ik(sim: Simulator, o2: np.ndarray, R: np.ndarray) -> list[IKSolution]:
             raise IKContinuum(CONTINUUM, solutions)
         return []
     lines = _lines(o2, R, m.e2) if m.shared_joints else None
-    if lines is None:
-        found = _general_candidates(sim, o2[None], R[None], C, nz, _full_grid(sim))[1:]
-    else:
-        found = _line_candidates(m, o2, R, *lines)
-    return _solutions(sim, o2, R, *found)
+    if lines is not None:
+        return _solutions(sim, o2, R, *_line_candidates(m, o2, R, *lines))
+    _, *found, singular = _general_candidates(sim, o2[None], R[None], C, nz, _full_grid(sim))
+    solutions = _solutions(sim, o2, R, *found)
+    if singular.any() and solutions:
+        # Keep those farthest inside the limits first, as along a level chair's continuum.
+        solutions.sort(key=lambda s: (not s.home_branch, -general.margin(m, s.q)))
+        raise IKContinuum(CONTINUUM_TURNED, solutions[:CONTINUUM_KEEP])
+    return solutions
 
 
 def _line_candidates(m, o2, R, p0, d):
@@ -196,7 +207,9 @@ HOME_GRID_MARGIN = 0.1
 def _general_candidates(sim: Simulator, o2, R, C, nz, grids: list[general.Grid]):
     """Solutions by the outer platform pose (:mod:`wscli.kinematics.ik_general`) for N
     non-level poses, on the families of ``grids``: (pose index (K,), q (K, 6), o1, R1,
-    residual) of those whose legs reach and whose residual is small."""
+    residual, singular) of those whose legs reach and whose residual is small; ``singular``
+    marks roots where the two equations' gradients are parallel, so that the roots form a
+    curve: a continuum of actuator sets (a pose turned about a leg's axis, say)."""
     m = sim.machine
     P = general.across(nz)  # (N, 2, 3)
     PC = np.einsum("nij,njf->nif", P, C)
@@ -204,14 +217,19 @@ def _general_candidates(sim: Simulator, o2, R, C, nz, grids: list[general.Grid])
     for grid in grids:
         rows, a, b = general.roots(PC, grid, m.e1)
         a, b = general.wrap(a, b)
-        F = general.basis(a, b, m.e1, family=grid.family)
+        F, Fa, Fb = general.basis(a, b, m.e1, derivatives=True, family=grid.family)
+        ja, jb = (np.einsum("kif,kf->ki", PC[rows], G) for G in (Fa, Fb))
+        with np.errstate(divide="ignore", invalid="ignore"):  # ~ sigma_min / sigma_max of J
+            ratio = np.abs(ja[:, 0] * jb[:, 1] - ja[:, 1] * jb[:, 0]) / (
+                np.sum(ja * ja, axis=1) + np.sum(jb * jb, axis=1))
+        singular = ~(ratio > SINGULAR_ROOT)  # the roots run along a curve here
         A = np.einsum("kjf,kf->kj", C[rows], F)
         n = nz[rows]
         Z = np.sum(n * A, axis=1) / np.sum(n * n, axis=1)
         o1, R1 = general.outer_pose(a, b, Z, m.e1, grid.family)
         q, res, reach = general.actuators_from_outer(m, o1, R1, o2[rows], R[rows])
         keep = reach & (res <= TOL.constraint_m)
-        found.append((rows[keep], q[keep], o1[keep], R1[keep], res[keep]))
+        found.append((rows[keep], q[keep], o1[keep], R1[keep], res[keep], singular[keep]))
     return tuple(np.concatenate(parts) for parts in zip(*found, strict=True))
 
 
