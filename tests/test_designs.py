@@ -241,6 +241,7 @@ def test_every_command_on_a_decoupled_design(tmp_path):
         assert runner.invoke(app, args).exit_code == 0
     page = (out / "report.md").read_text()
     assert "With its home orientation held" in page and "cannot yaw at all" in page
+    assert "sideways motion comes with tilt" not in page  # not on a design that moves level
 
 
 @pytest.mark.parametrize("name", ["paper", "decoupled"])

@@ -198,8 +198,13 @@ def reading(rep: dict) -> list[str]:
                                              strict=True))
             size += f", against {rep['volume_m3']:.3g} m^3 at any orientation)"
             if max(span[:2]) < 0.1 * wide:
-                size = ("**At a fixed chair orientation the machine hardly translates "
-                        "sideways.** " + size + ": sideways motion comes with tilt")
+                exc = (rep.get("home") or {}).get("excursions", {})
+                level = max((v["distance_m"] or 0.0 for v in exc.values()), default=0.0)
+                tail = (": sideways motion comes with tilt" if level < 2 * exc_resolution(exc)
+                        else f"; with the home orientation it moves up to {level:.3f} m "
+                             f"sideways (above)")
+                size = ("**At this fixed chair orientation the machine hardly translates "
+                        "sideways.** " + size + tail)
         else:
             size += ")"
         out.append(size + ".")
