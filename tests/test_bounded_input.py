@@ -84,3 +84,46 @@ def test_no_message_echoes_more_than_sixty_characters_of_a_value(tmp_path):
 def test_yaml_tags_that_construct_objects_are_not_constructed(tmp_path):
     text = PAPER.replace("mounting: below", "mounting: !!python/object/apply:os.getcwd []")
     assert "not valid YAML" in _refused(tmp_path, text)
+
+
+def _sweep(tmp_path, change: dict, *flags) -> object:
+    data = yaml.safe_load(PAPER)
+    data["sweep"].update(change)
+    path = tmp_path / "design.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return runner.invoke(app, ["sweep", str(path), "--quiet", "--out", str(tmp_path / "out"),
+                               *flags])
+
+
+@pytest.mark.parametrize("change,field", [
+    ({"theta_step_deg": 1e-5}, "sweep.theta_step_deg"),
+    ({"r_step": 1e-6}, "sweep.r_step"),
+    ({"point_cloud": 10**12}, "sweep.point_cloud"),
+    ({"interior_samples": 10**12}, "sweep.interior_samples"),
+])
+def test_sizes_that_cannot_fit_are_refused_before_any_work(tmp_path, change, field):
+    """Exit 2 naming the field (with the estimate and what fits, where memory decides), not
+    MemoryError or a kill; nothing written."""
+    r = _sweep(tmp_path, change)
+    assert r.exit_code == 2, r.output
+    assert f": {field}: " in r.stderr and r.stderr.count("\n") == 1
+    if field != "sweep.interior_samples":
+        assert "budget" in r.stderr and "fit" in r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["design.yaml"]
+
+
+def test_the_memory_limit_flag_sets_the_budget(tmp_path):
+    r = _sweep(tmp_path, {}, "--memory-limit", "0.01")
+    assert r.exit_code == 2 and "budget 10.2 MiB" in r.stderr, r.stderr
+    r = _sweep(tmp_path, {}, "--memory-limit", "-1")
+    assert r.exit_code == 2 and "--memory-limit" in r.stderr
+
+
+def test_the_interior_check_runs_in_chunks(monkeypatch, sims):
+    """Any count runs in bounded memory: in chunks, every sample counted once."""
+    from wscli.sweep import reachable
+
+    monkeypatch.setattr(reachable, "INTERIOR_CHUNK", 7000)
+    ws = reachable.compute(sims["paper"], 0.06, reachable.Density(), interior=20_000)
+    check = ws.stats["interior_check"]
+    assert check == {"samples": 20_000, "assembled": 20_000, "outside_shell": 0}

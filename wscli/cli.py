@@ -387,6 +387,9 @@ def sweep(
     out: Annotated[Path | None, typer.Option(
         "--out", help="Result folder (default: outputs/<name>).", show_default=False)] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress display.")] = False,
+    memory_limit: Annotated[float | None, typer.Option(
+        "--memory-limit", help="Memory budget [GiB] (default: 80 % of the available memory).",
+        show_default=False)] = None,
 ) -> None:
     """Compute the workspace of the terminal platform centre o2 and write the result folder.
 
@@ -394,7 +397,7 @@ def sweep(
     as a closed mesh with its volume; report.json, STL/PLY meshes and point clouds.
     Example: wscli sweep configs/long-links.yaml --voxel 0.015 --out outputs/ll
     """
-    from wscli import results
+    from wscli import memory, results
     from wscli.kinematics.branch import HomeNotAssembled
     from wscli.pipeline import METHODS, Settings, stage_names
     from wscli.pipeline import sweep as run_sweep
@@ -405,6 +408,10 @@ def sweep(
         raise UsageError(f"--method: expected one of {', '.join(METHODS)}, got {clip(method)}")
     if voxel is not None and not (np.isfinite(voxel) and voxel > 0):
         raise UsageError(f"--voxel: expected a positive length in metres, got {voxel:g}")
+    if memory_limit is not None and not (np.isfinite(memory_limit) and memory_limit > 0):
+        raise UsageError(f"--memory-limit: expected a positive number of GiB, got "
+                         f"{memory_limit:g}")
+    memory.set_limit(memory_limit)
     design = load_design(config)
     target = out if out is not None else Path("outputs") / design.name
     results.check_target(target)
@@ -418,6 +425,8 @@ def sweep(
             if voxel is not None:
                 raise UsageError(f"--voxel: {exc}") from None
             raise ConfigError(source, "sweep.voxel", str(exc)) from None
+        except memory.OverBudget as exc:
+            raise ConfigError(source, exc.field, str(exc)) from None
         tell("writing files")
         if _Sigint.seen:  # a library swallowed the Ctrl-C: still an interrupted run
             raise KeyboardInterrupt

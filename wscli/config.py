@@ -183,7 +183,8 @@ class Sweep(_Section):
     # Boundary sampling of the dense method, in voxels (see wscli.sweep.reachable.Density).
     point_spacing_voxels: Annotated[Finite, Field(gt=0.0, le=4.0)] = 1.0
     pose_spacing_voxels: Annotated[Finite, Field(gt=0.0, le=8.0)] = 2.0
-    interior_samples: Annotated[int, Field(ge=0)] = 100_000  # random 6-D check of the shell
+    # Random 6-D check of the shell; it runs in chunks, at most a billion (about 5 min).
+    interior_samples: Annotated[int, Field(ge=0, le=1_000_000_000)] = 100_000
     point_cloud: Annotated[int, Field(ge=0)] = 200_000  # dense points written to PLY
     seed: Annotated[int, Field(ge=0)] = 0
 

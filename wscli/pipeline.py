@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
-from wscli import __version__, results
+from wscli import __version__, memory, results
 from wscli import mesh as meshing
 from wscli.analysis import maps as singularity_maps
 from wscli.analysis.assembly import assembled_fraction
@@ -185,11 +185,56 @@ class Kinematics:
     assembled: dict
 
 
+#: Peak bytes per point of the paper's 2-face grid (its FK, poses, triangles) and per point of
+#: the dense point cloud (the pairs, the points, the PLY bytes), with some slack.
+BYTES_PER_PAPER_POINT = 2048
+BYTES_PER_CLOUD_POINT = 400
+
+
+def check_sizes(settings: Settings, machine: Machine) -> None:
+    """Refuse, before any work, the sizes whose work would not fit the memory budget: the
+    paper's steps and the point cloud (the voxel grid has its own check; the interior check
+    runs in chunks). Each refusal names the field, the estimate and the largest value that
+    fits."""
+    cfg, have = settings.design.sweep, memory.budget()
+    if settings.paper:
+        def points(theta_step_deg: float, r_step: float) -> int:
+            step = np.r_[np.full(3, np.deg2rad(theta_step_deg)), np.full(3, r_step)]
+            return paper_method.two_face_points(machine.lower, machine.upper, step)
+
+        t, r = cfg.theta_step_deg, cfg.r_step
+        coarse_t = float(np.rad2deg(np.max(machine.upper[:3] - machine.lower[:3])))
+        coarse_r = float(np.max(machine.upper[3:] - machine.lower[3:]))
+        if points(t, r) * BYTES_PER_PAPER_POINT > have:
+            # Blame the step that is too fine by itself (the other one at its coarsest).
+            theta = points(t, coarse_r) * BYTES_PER_PAPER_POINT > have or \
+                points(coarse_t, r) * BYTES_PER_PAPER_POINT <= have
+            name, unit, value = (("theta_step_deg", "deg", t) if theta else ("r_step", "m", r))
+            count = (lambda x: points(x, r)) if theta else (lambda x: points(t, x))
+            lo, hi = value, (coarse_t if theta else coarse_r)
+            for _ in range(60):  # the smallest step that fits: the points fall with it
+                mid = float(np.sqrt(lo * hi))
+                lo, hi = (lo, mid) if count(mid) * BYTES_PER_PAPER_POINT <= have else (mid, hi)
+            need = points(t, r) * BYTES_PER_PAPER_POINT
+            raise memory.OverBudget(
+                f"sweep.{name}", f"{value:g} {unit} gives {points(t, r):,} points on the "
+                f"paper's 2-faces, about {memory.gib(need)} (budget {memory.gib(have)}); the "
+                f"smallest step that fits is about {hi:.3g} {unit}")
+    if settings.dense and cfg.point_cloud * BYTES_PER_CLOUD_POINT > have:
+        raise memory.OverBudget(
+            "sweep.point_cloud", f"{cfg.point_cloud:,} points need about "
+            f"{memory.gib(cfg.point_cloud * BYTES_PER_CLOUD_POINT)} (budget "
+            f"{memory.gib(have)}); the most that fit are about "
+            f"{have // BYTES_PER_CLOUD_POINT:,}")
+
+
 @stage("kinematics")
 def kinematics(settings: Settings, tell: Tell) -> Kinematics:
-    sim = Simulator(Machine.from_design(settings.design))
-    memory = reachable_method.check_voxel_memory(sim, settings.voxel)
-    return Kinematics(sim, memory, assembled_fraction(sim))
+    machine = Machine.from_design(settings.design)
+    check_sizes(settings, machine)  # before the simulator: a refusal comes at once
+    sim = Simulator(machine)
+    voxel_memory = reachable_method.check_voxel_memory(sim, settings.voxel)
+    return Kinematics(sim, voxel_memory, assembled_fraction(sim))
 
 
 @stage("home motions")

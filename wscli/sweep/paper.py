@@ -40,6 +40,18 @@ def steps(lo: float, hi: float, step: float) -> np.ndarray:
     return values if np.isclose(values[-1], hi, rtol=0, atol=1e-12) else np.r_[values, hi]
 
 
+def step_count(lo: float, hi: float, step: float) -> int:
+    """len(steps(lo, hi, step)), without making the values (a tiny step would need them all)."""
+    count = int(np.floor((hi - lo) / step + 1e-9)) + 1
+    return count if np.isclose(lo + step * (count - 1), hi, rtol=0, atol=1e-12) else count + 1
+
+
+def two_face_points(lower: np.ndarray, upper: np.ndarray, step: np.ndarray) -> int:
+    """The number of points :func:`two_faces` makes, counted without making them."""
+    n = [step_count(lower[k], upper[k], step[k]) for k in range(6)]
+    return 2**4 * sum(n[i] * n[j] for i, j in combinations(range(6), 2))
+
+
 def two_faces(lower: np.ndarray, upper: np.ndarray, step: np.ndarray
               ) -> tuple[np.ndarray, list[TwoFace]]:
     """All C(6, 2) x 2**4 = 240 two-faces of the actuator box at the paper's steps.

@@ -26,7 +26,7 @@ import numpy as np
 from wscli.errors import WscliError
 from wscli.grid import Grid, Volume, depth, fill, richardson, solid_volumes, with_sampling
 from wscli.kinematics.simulator import Simulator
-from wscli.memory import MEMORY_SHARE, available_memory
+from wscli.memory import budget
 from wscli.rotations import vee
 from wscli.sweep.marking import PointSet, PoseSet, mark_pairs, mark_points, pair_bounds
 from wscli.sweep.samples import (
@@ -261,16 +261,20 @@ def check_voxel_memory(sim: Simulator, h: float, available: int | None = None) -
     extent = (hi - lo) * 1.1  # the coarse lattice under-reaches the true bounds a little
     voxels = float(np.prod(np.ceil(extent / h) + 8))
     need = voxels * BYTES_PER_VOXEL
-    have = available if available is not None else available_memory()
-    if need > MEMORY_SHARE * have:
-        smallest = float(np.cbrt(np.prod(extent) * BYTES_PER_VOXEL / (MEMORY_SHARE * have)))
+    have = budget(available)
+    if need > have:
+        smallest = float(np.cbrt(np.prod(extent) * BYTES_PER_VOXEL / have))
         raise VoxelTooSmall(
             f"{h:g} m needs about {need / 2**30:.1f} GiB for the voxel grid of a "
             f"{extent[0]:.2f} x {extent[1]:.2f} x {extent[2]:.2f} m workspace "
-            f"(available {have / 2**30:.1f} GiB); the smallest voxel that fits is about "
+            f"(budget {have / 2**30:.1f} GiB); the smallest voxel that fits is about "
             f"{1.05 * smallest:.3g} m")
     # (The available memory is not reported: it changes from run to run, the report must not.)
     return {"voxel_grid_bytes": int(need)}
+
+
+#: Random actuator sets of the interior check per batch (about 1 KiB each at the peak of FK).
+INTERIOR_CHUNK = 500_000
 
 
 @dataclass
@@ -348,13 +352,17 @@ def compute(sim: Simulator, h: float, density: Density = Density(), interior: in
 
     progress("interior check")
     rng = np.random.default_rng(seed)
-    q = np.column_stack([rng.uniform(tlo, thi, (interior, 3)),
-                         rng.uniform(rlo, rhi, (interior, 3))])
-    fk = sim.fk(q, bulk=True)
-    o2 = fk.o2[fk.assembled]
     shell_solid = fill(hit)
-    inside = grid.contains(shell_solid, o2)
-    mark_points(grid, hit, o2)
+    assembled = outside_shell = 0
+    # In chunks, so that any count runs in bounded memory (one chunk: the numbers of before).
+    for start in range(0, interior, INTERIOR_CHUNK):
+        n = min(INTERIOR_CHUNK, interior - start)
+        q = np.column_stack([rng.uniform(tlo, thi, (n, 3)), rng.uniform(rlo, rhi, (n, 3))])
+        fk = sim.fk(q, bulk=True)
+        o2 = fk.o2[fk.assembled]
+        assembled += int(fk.assembled.sum())
+        outside_shell += int((~grid.contains(shell_solid, o2)).sum())
+        mark_points(grid, hit, o2)
 
     progress("volumes")
     solid, volumes = solid_volumes(hit, h)
@@ -364,8 +372,8 @@ def compute(sim: Simulator, h: float, density: Density = Density(), interior: in
     volume = with_sampling(*density_levels)
     stats.update({
         "inner_map_regular": inner_regular,
-        "interior_check": {"samples": interior, "assembled": int(fk.assembled.sum()),
-                           "outside_shell": int((~inside).sum())},
+        "interior_check": {"samples": interior, "assembled": assembled,
+                           "outside_shell": outside_shell},
     })
     return Workspace(grid, solid, volume, outer, inner, stats)
 
