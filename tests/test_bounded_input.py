@@ -127,3 +127,69 @@ def test_the_interior_check_runs_in_chunks(monkeypatch, sims):
     ws = reachable.compute(sims["paper"], 0.06, reachable.Density(), interior=20_000)
     check = ws.stats["interior_check"]
     assert check == {"samples": 20_000, "assembled": 20_000, "outside_shell": 0}
+
+
+#: (section.field or --flag, value, expected): every size in the design file and the sweep's
+#: flags, huge and tiny. "run": the sweep completes; otherwise it is refused naming the field.
+SIZES = [
+    ("sweep.theta_step_deg", 1e-9, "sweep.theta_step_deg"),
+    ("sweep.theta_step_deg", 1e3, "run"),
+    ("sweep.r_step", 1e-9, "sweep.r_step"),
+    ("sweep.r_step", 1e3, "run"),
+    ("sweep.voxel", 1e-6, "sweep.voxel"),
+    ("sweep.voxel", 50.0, "sweep.voxel"),
+    ("sweep.point_spacing_voxels", 1e-9, "sweep.point_spacing_voxels"),
+    ("sweep.point_spacing_voxels", 1e9, "sweep.point_spacing_voxels"),
+    ("sweep.pose_spacing_voxels", 1e-9, "sweep.pose_spacing_voxels"),
+    ("sweep.pose_spacing_voxels", 1e9, "sweep.pose_spacing_voxels"),
+    ("sweep.interior_samples", 0, "run"),
+    ("sweep.interior_samples", 10**15, "sweep.interior_samples"),
+    ("sweep.point_cloud", 0, "sweep.point_cloud"),
+    ("sweep.point_cloud", 10**15, "sweep.point_cloud"),
+    ("sweep.seed", 2**62, "run"),
+    ("maps.characteristic_length", 1e-12, "run"),
+    ("maps.characteristic_length", 0.0, "maps.characteristic_length"),
+    *[(f"maps.{k}", v, f"maps.{k}") for k in ("resolution", "heights", "volume_resolution",
+                                               "actuator_resolution", "actuator_slices")
+      for v in (0, 10**9)],
+    ("--voxel", 1e-9, "--voxel"),
+    ("--voxel", 1e9, "--voxel"),
+    ("--memory-limit", 1e-9, "sweep.theta_step_deg"),  # the first size checked
+    ("--memory-limit", 1e9, "run"),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("where,value,expected", SIZES, ids=[f"{w}={v:g}" for w, v, _ in SIZES])
+def test_every_size_runs_within_4_gib_or_is_refused_by_name(tmp_path, where, value, expected):
+    """Under a 4 GiB address-space limit a sweep either completes or exits 2 naming the
+    field: never MemoryError, a kill or a traceback."""
+    import resource
+    import subprocess
+    import sys
+
+    data = yaml.safe_load(PAPER)
+    flags = ["--voxel", "0.08"]
+    if where.startswith("--"):
+        flags = [where, repr(value)] + ([] if where == "--voxel" else flags)
+    else:
+        section, key = where.split(".")
+        data[section][key] = value
+        if where != "sweep.voxel":
+            data["sweep"]["voxel"] = 0.08
+        flags = []
+    path = tmp_path / "design.yaml"
+    path.write_text(yaml.safe_dump(data))
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (4 * 2**30, 4 * 2**30))
+
+    proc = subprocess.run([sys.executable, "-m", "wscli", "sweep", str(path), "--quiet",
+                           "--out", str(tmp_path / "out"), *flags], preexec_fn=limit,
+                          capture_output=True, text=True, timeout=300)
+    assert "Traceback" not in proc.stderr and "MemoryError" not in proc.stderr, proc.stderr
+    if expected == "run":
+        assert proc.returncode == 0, proc.stderr
+    else:
+        assert proc.returncode == 2, (proc.returncode, proc.stderr)
+        assert expected in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr

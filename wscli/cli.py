@@ -411,12 +411,12 @@ def sweep(
     if memory_limit is not None and not (np.isfinite(memory_limit) and memory_limit > 0):
         raise UsageError(f"--memory-limit: expected a positive number of GiB, got "
                          f"{memory_limit:g}")
-    memory.set_limit(memory_limit)
     design = load_design(config)
     target = out if out is not None else Path("outputs") / design.name
     results.check_target(target)
     with _progress(quiet, stage_names(Settings(design, method, voxel))) as tell:
         source = _source(config)
+        memory.set_limit(memory_limit)  # for this run only (the process may run others)
         try:
             res = run_sweep(design, method, voxel, tell)
         except HomeNotAssembled as exc:
@@ -427,6 +427,8 @@ def sweep(
             raise ConfigError(source, "sweep.voxel", str(exc)) from None
         except memory.OverBudget as exc:
             raise ConfigError(source, exc.field, str(exc)) from None
+        finally:
+            memory.set_limit(None)
         tell("writing files")
         if _Sigint.seen:  # a library swallowed the Ctrl-C: still an interrupted run
             raise KeyboardInterrupt

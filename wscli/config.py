@@ -181,11 +181,13 @@ class Sweep(_Section):
     r_step: Annotated[Finite, Field(gt=0.0)] = 0.05  # paper procedure [m]
     voxel: Annotated[Finite, Field(gt=0.0)] = 0.02  # dense voxel edge h [m]
     # Boundary sampling of the dense method, in voxels (see wscli.sweep.reachable.Density).
-    point_spacing_voxels: Annotated[Finite, Field(gt=0.0, le=4.0)] = 1.0
-    pose_spacing_voxels: Annotated[Finite, Field(gt=0.0, le=8.0)] = 2.0
+    # The samples grow as the inverse square of these: below the lower bounds the sampling
+    # alone would take hours and gigabytes for nothing the voxel resolves.
+    point_spacing_voxels: Annotated[Finite, Field(ge=0.25, le=4.0)] = 1.0
+    pose_spacing_voxels: Annotated[Finite, Field(ge=0.5, le=8.0)] = 2.0
     # Random 6-D check of the shell; it runs in chunks, at most a billion (about 5 min).
     interior_samples: Annotated[int, Field(ge=0, le=1_000_000_000)] = 100_000
-    point_cloud: Annotated[int, Field(ge=0)] = 200_000  # dense points written to PLY
+    point_cloud: Annotated[int, Field(ge=1)] = 200_000  # dense points written to PLY
     seed: Annotated[int, Field(ge=0)] = 0
 
 

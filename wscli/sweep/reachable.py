@@ -241,7 +241,8 @@ def normal_lines(fk: Callable, mapped: Mapping, lo: float, hi: float) -> np.ndar
 
 
 class VoxelTooSmall(WscliError):
-    """The voxel size would need more memory than the machine has."""
+    """The voxel size would need more memory than the budget, or is too coarse to resolve
+    the workspace."""
 
     exit_code = 2
 
@@ -255,10 +256,17 @@ def check_voxel_memory(sim: Simulator, h: float, available: int | None = None) -
     not fit, naming the estimate and the smallest voxel that fits."""
     qt, _ = box_surface(*sim.machine.theta_limits, 9)
     qr, _ = box_surface(*sim.machine.r_limits, 9)
-    outer, inner = sim.bulk_outer_fk(qt), sim.bulk_inner_fk_on_platform(qr)
-    lo, hi = pair_bounds(outer.o[outer.assembled], outer.R[outer.assembled],
-                           inner.o[inner.assembled])
+    # NumPy FK and bounds (a few hundred samples): a refusal does not wait for the compiler.
+    outer, inner = sim.outer_fk(qt), sim.on_platform(sim.inner_fk(qr))
+    a, b = outer.assembled, inner.assembled
+    x = outer.o[a][:, None, :] + np.einsum("aij,bj->abi", outer.R[a], inner.o[b])
+    lo, hi = x.reshape(-1, 3).min(axis=0), x.reshape(-1, 3).max(axis=0)
     extent = (hi - lo) * 1.1  # the coarse lattice under-reaches the true bounds a little
+    if h > np.min(extent) / MIN_VOXELS_ACROSS:
+        raise VoxelTooSmall(
+            f"{h:g} m is too coarse: the workspace is about {np.min(extent):.2f} m across at "
+            f"its thinnest and needs at least {MIN_VOXELS_ACROSS} voxels there; the largest "
+            f"voxel is about {np.min(extent) / MIN_VOXELS_ACROSS:.3g} m")
     voxels = float(np.prod(np.ceil(extent / h) + 8))
     need = voxels * BYTES_PER_VOXEL
     have = budget(available)
@@ -273,6 +281,8 @@ def check_voxel_memory(sim: Simulator, h: float, available: int | None = None) -
     return {"voxel_grid_bytes": int(need)}
 
 
+#: Fewest voxels across the workspace's thinnest extent (a coarser grid resolves nothing).
+MIN_VOXELS_ACROSS = 10
 #: Random actuator sets of the interior check per batch (about 1 KiB each at the peak of FK).
 INTERIOR_CHUNK = 500_000
 
