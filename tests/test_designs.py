@@ -282,3 +282,13 @@ def test_prose_for_designs_without_any_symmetry_and_unmeasured_excursions():
     home["excursions"] = {k: {"distance_m": 0.0009, "resolution_m": 1e-4}
                           for k in home["excursions"]}
     assert "surges -0.001 .. +0.001 m" in " ".join(_home_reading(home))
+
+
+def test_a_sub_workspace_below_its_error_is_not_printed_as_a_volume():
+    """A thin set's extrapolated volume can turn negative: the page gives the bound."""
+    from wscli.report import _sub_volume
+
+    assert _sub_volume({"volume_m3": -7.3e-5, "volume": {"error_m3": 4.1e-4}}) == \
+        "below 0.00041 m^3 (its error)"
+    assert _sub_volume({"volume_m3": 0.3716, "volume": {"error_m3": 0.022}}) == \
+        "0.3716 +- 0.022 m^3"

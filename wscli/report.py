@@ -262,6 +262,13 @@ def exc_resolution(exc: dict) -> float:
     return min((v.get("resolution_m", 1e-4) for v in exc.values()), default=1e-4)
 
 
+def _sub_volume(sub: dict) -> str:
+    """A sub-workspace's volume with its error; a value below its error (a thin set, whose
+    extrapolation can even turn negative) as just that bound."""
+    v, e = sub["volume_m3"], sub["volume"]["error_m3"]
+    return f"below {e:.2g} m^3 (its error)" if v < e else f"{v:.4g} +- {e:.2g} m^3"
+
+
 def _join(words: list[str]) -> str:
     return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " or " + words[-1]
 
@@ -327,8 +334,7 @@ def markdown(rep: dict, pictures: list[str]) -> str:
           f"{_pct(af['inner'])} |"]
     for name, sub in rep.get("sub_workspaces", {}).items():
         flag = "" if sub["reliable"] else " (not reliable)"
-        L.append(f"| sub-workspace {name} | {sub['volume_m3']:.4g} +- "
-                 f"{sub['volume']['error_m3']:.2g} m^3{flag} |")
+        L.append(f"| sub-workspace {name} | {_sub_volume(sub)}{flag} |")
     L.append("")
     home = rep.get("home")
     if home:
@@ -481,8 +487,7 @@ def summary(rep: dict, target: Path, paths: list[Path]) -> list[str]:
                    f"90% {c['p90']:.3f} m, max {c['max']:.3f} m")
     for name, sub in rep["sub_workspaces"].items():
         flag = "" if sub["reliable"] else "  NOT RELIABLE (see notes in report.json)"
-        out.append(f"  sub-workspace {name}: {sub['volume_m3']:.4g} +- "
-                   f"{sub['volume']['error_m3']:.2g} m^3 ({sub['frame']}){flag}")
+        out.append(f"  sub-workspace {name}: {_sub_volume(sub)} ({sub['frame']}){flag}")
     marks = rep["symmetry"].get("design_symmetric")
     for key in ("dense", "paper"):
         if key in rep["symmetry"]:
