@@ -66,6 +66,13 @@ def main() -> None:
         single.append(1e3 * (time.perf_counter() - t))
 
     paper = Simulator(Machine.from_design(load_design(ROOT / "configs" / "paper.yaml")))
+    # The paper design's level home: a three-dimensional continuum of actuator sets.
+    t = time.perf_counter()
+    try:
+        ik.solve_ik(paper, paper.home.o2[0], paper.home.R[0])
+    except ik.IKContinuum:
+        pass
+    level_ms = 1e3 * (time.perf_counter() - t)
     qp = rng.uniform(paper.machine.lower, paper.machine.upper, (args.poses, 6))
     # Interleaved rounds, best of each: the first passes in a process run slow (page faults,
     # the thread pool starting), whichever design comes first.
@@ -84,7 +91,8 @@ def main() -> None:
         "home_ik_reachable": float(good.mean()),
         "home_ik_pose_error": pose_error,
         "solve_ik_ms": {"median": round(float(np.median(single)), 2),
-                        "max": round(float(np.max(single)), 2)},
+                        "max": round(float(np.max(single)), 2),
+                        "paper_level_home": round(level_ms, 2)},
         "fk_samples_per_s": {"general": round(general_rate), "paper": round(paper_rate)},
         "fk_ratio": round(general_rate / paper_rate, 3),
         "targets": TARGETS,

@@ -54,8 +54,11 @@ def test_level_pose_is_a_continuum_on_the_axis_and_unreachable_off_it(sims):
     """With E2 = e1 the level terminal sits on the z axis (the parasitic offsets of the two
     modules cancel, DESIGN.md s.4), reached by a continuum of actuator sets."""
     sim = sims["paper"]
-    with pytest.raises(IKContinuum):
+    with pytest.raises(IKContinuum) as err:
         solve_ik(sim, sim.home.o2[0], np.eye(3))
+    # The set it lists first lies as far inside the limits as home does (mid-range: 0.5).
+    best = err.value.solutions[0]
+    assert best.home_branch and general.margin(sim.machine, best.q) > 0.49
     assert solve_ik(sim, sim.home.o2[0] + [0.05, 0.0, 0.0], np.eye(3)) == []
 
 

@@ -150,12 +150,13 @@ def _source(config: Path | None) -> str:
     return str(config) if config else "<bundled paper.yaml>"
 
 
-def _simulator(config: Path | None) -> Simulator:
+def _simulator(config: Path | None, design=None) -> Simulator:
+    """The design's simulator (``design``: the file already read, else it is read here)."""
     from wscli.geometry import Machine
     from wscli.kinematics.branch import HomeNotAssembled
     from wscli.kinematics.simulator import Simulator
 
-    design = load_design(config)
+    design = design if design is not None else load_design(config)
     try:
         return Simulator(Machine.from_design(design))
     except HomeNotAssembled as exc:
@@ -201,7 +202,8 @@ def check(config: ConfigArg = None) -> None:
 
     Example: wscli check configs/long-links.yaml
     """
-    sim = _simulator(config)  # the design is read and checked before the kinematics load
+    design = load_design(config)
+    sim = _simulator(config, design)  # the design is read and checked before the kinematics load
     from wscli.kinematics.dofs import dofs
     from wscli.rotations import euler_xyx_from_matrix
 
@@ -229,7 +231,7 @@ def check(config: ConfigArg = None) -> None:
     typer.echo(f"  share of the branch atlas's nodes on the home branch: outer "
                f"{sim.outer_atlas.node_fraction:.1%}, inner "
                f"{sim.inner_atlas.node_fraction:.1%}")
-    length = load_design(config).maps.characteristic_length or m.e2  # as the maps'
+    length = design.maps.characteristic_length or m.e2  # as the maps'
     typer.echo(f"  motions at home, to first order: {dofs_line(dofs(sim, m.home, length))}")
 
 

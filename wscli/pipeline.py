@@ -72,6 +72,11 @@ class Settings:
     def paper(self) -> bool:
         return self.method in ("both", "paper")
 
+    def characteristic_length(self, machine: Machine) -> float:
+        """L that makes Jacobians dimensionless (omega L is a speed) [m]: maps and the motions
+        at home use the same."""
+        return self.design.maps.characteristic_length or machine.e2
+
 
 # -- the registry ---------------------------------------------------------------------------
 
@@ -242,7 +247,7 @@ def home_motions(settings: Settings, tell: Tell, kinematics: Kinematics) -> dict
     """The chair's first-order motions at home and how far it surges and sways level."""
     sim = kinematics.sim
     tell("degrees of freedom")
-    length = settings.design.maps.characteristic_length or sim.machine.e2  # as the maps'
+    length = settings.characteristic_length(sim.machine)
     out = {"dofs": dofs(sim, sim.machine.home, length)}
     tell("surge and sway with the orientation held")
     out["excursions"] = held_orientation_excursions(sim)
@@ -373,7 +378,7 @@ class Maps:
 @stage("singularity maps")
 def maps(settings: Settings, tell: Tell, kinematics: Kinematics) -> Maps:
     sim, mc = kinematics.sim, settings.design.maps
-    length = mc.characteristic_length or sim.machine.e2
+    length = settings.characteristic_length(sim.machine)
     task = singularity_maps.task_maps(sim, mc.euler_xyx_deg, length, mc.resolution, mc.heights,
                           mc.volume_resolution, settings.design.sweep.seed, tell)
     act = singularity_maps.actuator_maps(sim, mc.actuator_resolution, mc.actuator_slices, length)

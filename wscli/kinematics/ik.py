@@ -235,12 +235,14 @@ def _general_candidates(sim: Simulator, o2, R, C, nz, grids: list[general.Grid])
 
 def _continuum(sim: Simulator, o2, R, C, grids: list[general.Grid] | None = None):
     """Level poses: for each root (a, b) of the three plane equations, the height of the outer
-    platform farthest inside the limits, on the families of ``grids`` (both whole families by
-    default). (q, o1, R1, residual) for one pose, or with ``grids`` (pose index, q, o1, R1,
-    residual) for many."""
+    platform farthest inside the limits, on the families of ``grids`` (by default the home
+    branch's region and both whole families). (q, o1, R1, residual) for one pose, or with
+    ``grids`` (pose index, q, o1, R1, residual) for many."""
     m = sim.machine
     found = []
-    for grid in grids or _full_grid(sim):
+    # One pose: the home branch's region first (its finer grid finds the best there), then the
+    # whole families.
+    for grid in grids or _home_grid(sim) + _full_grid(sim):
         rows, a, b = general.level_roots(C, grid, m.e1)
         a, b = general.wrap(a, b)
         Z, value = general.best_heights(m, a, b, o2[rows], R[rows], grid.family)

@@ -55,6 +55,8 @@ LEVEL = 1e-9
 NEWTON_STEPS = 25
 MAX_STEP = 0.1
 ROOT_TOL = 1e-13
+#: Nodes of a region of level-chair roots kept per pose (see level_roots).
+REGION_NODES = 256
 #: Heights Z sampled along a continuum, then refined around the best, twice.
 HEIGHT_SAMPLES = 121
 HEIGHT_REFINE = 21
@@ -313,6 +315,12 @@ def level_roots(C: np.ndarray, grid: Grid, e1: float, tol: float = 1e-10):
     A2 = np.sum(grid.values(C) ** 2, axis=1)  # (N, na, nb)
     zero = A2 < tol * tol
     n, i, j = np.nonzero(_local_minima(A2) & ~zero[:, 1:-1, 1:-1])
+    # A region of roots stands for itself by about REGION_NODES nodes per pose, on a sub-grid
+    # through the grid's centre (each candidate costs a search over heights).
+    stride = np.maximum(1, np.ceil(np.sqrt(zero.sum(axis=(1, 2)) / REGION_NODES))).astype(int)
+    I, J = np.ogrid[:zero.shape[1], :zero.shape[2]]
+    s = stride[:, None, None]
+    zero &= (I % s == (zero.shape[1] // 2) % s) & (J % s == (zero.shape[2] // 2) % s)
     nz_, iz, jz = np.nonzero(zero)
     n, a, b = (np.concatenate([n, nz_]), np.concatenate([grid.a[i + 1], grid.a[iz]]),
                np.concatenate([grid.b[j + 1], grid.b[jz]]))
