@@ -5,7 +5,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from wscli import mesh as M
-from wscli.grid import Grid, depth, fill, richardson, solid_volumes
+from wscli import surface as S
+from wscli.grid import Grid, coarsen_any, depth, fill
 from wscli.sweep.marking import (
     PointSet,
     PoseSet,
@@ -56,23 +57,31 @@ def shape(request):
     grid = Grid.around(pts.min(axis=0), pts.max(axis=0), h, 3 * h)
     hit = np.zeros(grid.shape, dtype=bool)
     assert mark_points(grid, hit, pts) == 0
-    solid, volumes = solid_volumes(hit, h)
-    return name, exact, grid, pts, solid, richardson(h, volumes)
+    solid = fill(hit)
+    # The sub-voxel surface from these exact surface points, on grids h, 2h and 4h (as for
+    # the paper's triangles: only the voxel limits it).
+    levels = []
+    for k in (1, 2, 4):
+        g = grid.coarser(k)
+        s = fill(coarsen_any(hit, k)) if k > 1 else solid
+        b = S.band(s)
+        levels.append(S.reconstruct(g, s, S.outermost(g, b, pts), b, name, b).volume_m3)
+    return name, exact, grid, pts, solid, S.volume(levels, h)
 
 
 def test_volume_within_the_stated_error(shape):
     name, exact, _, _, _, vol = shape
     assert abs(vol.value_m3 - exact) <= vol.error_m3, (name, vol.value_m3, exact, vol.error_m3)
-    # The calibration claimed in RICHARDSON_NOTE: the actual error stays below 1.5 |R - R'|.
-    assert abs(vol.value_m3 - exact) <= 0.75 * vol.error_m3
-    # ... and the estimate is useful at these resolutions (4h is a third of the thinnest part).
-    assert vol.error_m3 < 0.15 * exact
+    # ... and far better than the voxels (0.75 area h / volume: 4.5 % for the ball at 2 cm;
+    # the box's corners cost it most, 0.1 % at 2 cm).
+    assert abs(vol.value_m3 - exact) < 2e-3 * exact
 
 
 def test_raw_voxel_volume_is_biased_high_by_the_boundary_layer(shape):
     _, exact, grid, _, solid, vol = shape
     raw = solid.sum() * grid.h**3
-    assert raw > exact and vol.voxel_m3[1] > raw  # coarser grids: more bias
+    assert raw > exact > 0.0
+    assert vol.value_m3 < raw  # the sub-voxel surface lies inside the voxel solid
 
 
 def test_mesh_is_closed_outward_and_agrees_with_the_voxels(shape):
@@ -129,9 +138,31 @@ def test_mark_pairs_equals_numpy_without_skipping():
                             np.zeros((300, 3), np.int8))
     points = PointSet.build(rng.uniform(size=(2000, 3)), 0.1, p, np.full((2000, 2, 6), np.nan))
     hit = np.zeros(grid.shape, dtype=bool)
-    marked, out = mark_pairs(grid, hit, poses, points, twists=False)
+    marked, out, _ = mark_pairs(grid, hit, poses, points, twists=False)
     assert marked == 300 * 2000 and out == out_ref
     assert np.array_equal(hit, ref)
+
+
+def test_mark_pairs_keeps_the_outermost_image_of_each_band_voxel():
+    """The kernel's per-thread records, merged, equal the NumPy outermost of all images."""
+    rng = np.random.default_rng(6)
+    o1, R1, p = _random_pairs(rng, 200, 1500)
+    grid = Grid.around(-np.ones(3), np.ones(3), 0.05, 0.0)
+    x = (o1[:, None, :] + np.einsum("aij,bj->abi", R1, p)).reshape(-1, 3)
+    hit = np.zeros(grid.shape, dtype=bool)
+    mark_points(grid, hit, x)
+    b = S.band(fill(hit))
+    zeros6 = np.zeros((200, 3, 6))
+    poses = PoseSet.build(rng.uniform(size=(200, 3)), 0.1, o1, R1, zeros6,
+                          np.zeros((200, 3), np.int8))
+    points = PointSet.build(rng.uniform(size=(1500, 3)), 0.1, p, np.full((1500, 2, 6), np.nan))
+    _, _, rec = mark_pairs(grid, np.zeros(grid.shape, dtype=bool), poses, points,
+                           twists=False, band=b)
+    ref = S.outermost(grid, b, x)
+    has = np.isfinite(ref.height)
+    assert np.array_equal(np.isfinite(rec.height), has) and has.sum() > 1000
+    assert np.allclose(rec.height[has], ref.height[has], atol=1e-12)
+    assert np.allclose(rec.point[has], ref.point[has], atol=1e-12)
 
 
 def test_depth_skipping_does_not_change_the_solid():
@@ -154,7 +185,7 @@ def test_depth_skipping_does_not_change_the_solid():
     seed = np.zeros(grid.shape, dtype=bool)
     mark_pairs(grid, seed, *sets(np.arange(0, 400, 4), np.arange(0, 3000, 4)), twists=False)
     assert fill(seed).sum() < fill(full).sum()  # the sparse pass alone falls short
-    marked, _ = mark_pairs(grid, seed, *everything, depth(fill(seed), grid.h),
+    marked, _, _ = mark_pairs(grid, seed, *everything, depth(fill(seed), grid.h),
                              twists=False)
     assert 0 < marked < 0.9 * 400 * 3000  # something was skipped, something was not
     assert np.array_equal(fill(seed), fill(full))
@@ -180,11 +211,18 @@ def test_mark_triangles_hits_every_voxel_a_plane_crosses():
     h = 0.05
     grid = Grid(np.zeros(3), h, (20, 20, 20))
     v = np.array([[0.0, 0.0, 0.52], [0.999, 0.0, 0.52], [0.999, 0.999, 0.52], [0.0, 0.999, 0.52]])
+    tris = np.array([[0, 1, 2], [0, 2, 3]])
     hit = np.zeros(grid.shape, dtype=bool)
-    out, pts = mark_triangles(grid, hit, v, np.array([[0, 1, 2], [0, 2, 3]]), True)
-    assert out == 0
+    out, none = mark_triangles(grid, hit, v, tris)
+    assert out == 0 and none is None
     assert hit[:, :, 10].all() and hit.sum() == 400
-    assert np.allclose(pts[:, 2], 0.52)
+    # With a band: one outermost point per band voxel the plane crosses, on the plane.
+    solid = np.zeros(grid.shape, dtype=bool)
+    solid[:, :, :11] = True
+    b = S.band(solid)
+    out, rec = mark_triangles(grid, np.zeros(grid.shape, dtype=bool), v, tris, band=b)
+    slots, pts = rec.points()
+    assert len(slots) == 400 and np.allclose(pts[:, 2], 0.52)
 
 
 def test_box_surface_levels_nest():

@@ -42,6 +42,29 @@ def from_solid(solid: np.ndarray, grid: Grid, what: str = "mesh") -> trimesh.Tri
     return mesh
 
 
+def from_field(f: np.ndarray, grid: Grid, what: str = "mesh") -> trimesh.Trimesh:
+    """The level 0 surface of an implicit function sampled at the voxel centres (negative
+    inside) as a closed triangle mesh with outward normals [m] (:mod:`wscli.surface`)."""
+    if not (f < 0).any():
+        raise MeshError(f"{what}: the solid is empty")
+    top = float(max(f.max(), grid.h))
+    padded = np.pad(f.astype(np.float32), 1, constant_values=top)
+    # A value of exactly 0 puts a vertex on a grid node, shared by the triangles of several
+    # cubes that then degenerate; nudged outward by far less than float32 resolution at 1 m.
+    padded[padded == 0.0] = np.float32(1e-9 * grid.h)
+    verts, faces, _, _ = measure.marching_cubes(padded, level=0.0, spacing=(grid.h,) * 3,
+                                                method="lewiner")
+    verts = verts + grid.origin - 0.5 * grid.h
+    # Marching cubes makes one vertex per cube edge crossed: already merged. Merging by
+    # position instead would join two crossings a hair apart on a sub-voxel surface and
+    # break the surface there.
+    mesh = trimesh.Trimesh(verts, faces, process=False)
+    if mesh.volume < 0:
+        mesh.invert()
+    check(mesh, what)
+    return mesh
+
+
 def check(mesh: trimesh.Trimesh, what: str = "mesh") -> None:
     """Raise MeshError unless the mesh is watertight, consistently wound, of positive volume."""
     if not mesh.is_watertight:
@@ -67,17 +90,15 @@ def describe(mesh: trimesh.Trimesh) -> dict:
     }
 
 
-def describe_solid(mesh: trimesh.Trimesh, solid: np.ndarray, grid: Grid) -> dict:
-    """:func:`describe` of the mesh of a voxel solid, with the voxel volume it should match."""
-    d = describe(mesh)
-    voxel = float(solid.sum()) * grid.h**3
-    d["voxel_volume_m3"] = voxel
+def describe_surface(surface, solid: np.ndarray, grid: Grid, volume) -> dict:
+    """:func:`describe` of a sub-voxel surface (:mod:`wscli.surface`), with the voxel solid it
+    refines and the check that its volume is the reported one (``volume``, a Volume)."""
+    d = describe(surface.mesh)
     d["voxel_m"] = grid.h
-    # Marching cubes at level 0.5 cuts the corners of the voxel staircase: the mesh volume is a
-    # little below the voxel count, by at most about 0.25 x area x h.
-    d["mesh_minus_voxel_m3"] = d["volume_m3"] - voxel
-    d["agreement_bound_m3"] = 0.25 * d["area_m2"] * grid.h
-    d["agrees_with_voxels"] = bool(abs(d["volume_m3"] - voxel) <= d["agreement_bound_m3"])
+    d["voxel_solid_m3"] = float(solid.sum()) * grid.h**3
+    d["surface"] = dict(surface.info)
+    d["mesh_minus_reported_m3"] = d["volume_m3"] - volume.value_m3
+    d["agrees_with_reported"] = bool(abs(d["mesh_minus_reported_m3"]) <= volume.error_m3)
     return d
 
 

@@ -12,6 +12,7 @@ import numba
 import numpy as np
 
 from wscli.grid import Grid
+from wscli.surface import Band, Outermost
 
 _njit = numba.njit(cache=True, nogil=True)
 _pnjit = numba.njit(cache=True, nogil=True, parallel=True)
@@ -30,6 +31,43 @@ def _mark_points(points, origin, h, hit):
         else:
             outside += 1
     return outside
+
+
+@_njit
+def _mark_points_outermost(points, origin, h, hit, slot, normal, best, best_at):
+    """Serial (the record must not depend on thread timing): mark, and keep each band
+    voxel's outermost point along its normal."""
+    nx, ny, nz = hit.shape
+    outside = 0
+    for n in range(points.shape[0]):
+        i = int(np.floor((points[n, 0] - origin[0]) / h))
+        j = int(np.floor((points[n, 1] - origin[1]) / h))
+        k = int(np.floor((points[n, 2] - origin[2]) / h))
+        if 0 <= i < nx and 0 <= j < ny and 0 <= k < nz:
+            hit[i, j, k] = True
+            s = slot[i, j, k]
+            if s >= 0:
+                t = normal[s, 0] * points[n, 0] + normal[s, 1] * points[n, 1] \
+                    + normal[s, 2] * points[n, 2]
+                if t > best[s]:
+                    best[s] = t
+                    best_at[s, 0] = points[n, 0]
+                    best_at[s, 1] = points[n, 1]
+                    best_at[s, 2] = points[n, 2]
+        else:
+            outside += 1
+    return outside
+
+
+def mark_points_outermost(grid: Grid, hit: np.ndarray, points: np.ndarray, band: Band
+                          ) -> tuple[int, Outermost]:
+    """:func:`mark_points`, and the outermost of the points in each band voxel (the compiled
+    :func:`wscli.surface.outermost`). Returns (points outside the grid, the record)."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    best, best_at = np.full(band.size, -np.inf), np.zeros((band.size, 3))
+    out = _mark_points_outermost(pts, grid.origin.astype(np.float64), grid.h, hit, band.slot,
+                                 np.ascontiguousarray(band.normal, np.float64), best, best_at)
+    return int(out), Outermost(best, best_at)
 
 
 def mark_points(grid: Grid, hit: np.ndarray, points: np.ndarray) -> int:
@@ -100,14 +138,20 @@ def _skip(o1, R1, p, ca, cb, a_spread, a_turn, b_spread, a_T, a_dT, a_status, b_
 @_pnjit
 def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_spread, a_turn,
                 a_T, a_dT, a_status, b_centre, b_spread, b_L, b_Lmax, b_dL, slack, depth,
-                origin, h, margin, hit):
+                origin, h, margin, hit, slot, normal, best, best_at):
     """Mark o1[a] + R1[a] p[b] over all pairs, group pair by group pair, coarse then fine.
 
     Groups are numbered coarse first, then fine: a coarse group g spans fine groups
     a_coarse[g] .. a_coarse[g + 1] (numbered from 0 among the fine ones), a fine group f spans
     samples a_fine[f] .. a_fine[f + 1]; per-group arrays hold the C coarse entries, then the F
     fine ones. Returns (pairs marked, points outside the grid).
+
+    Where ``slot`` is not empty, a point landing in a band voxel (slot >= 0) is also compared
+    with that voxel's outermost point so far along its normal: each thread keeps its own
+    record (best : (threads, B) heights, best_at : (threads, B, 3) points, in voxel units),
+    so no two threads write the same entry.
     """
+    track = slot.shape[0] > 0
     nx, ny, nz = hit.shape
     fx, fy, fz = float(nx), float(ny), float(nz)
     inv = 1.0 / h
@@ -115,6 +159,7 @@ def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_sprea
     marked = np.zeros(na, dtype=np.int64)
     outside = np.zeros(na, dtype=np.int64)
     for ga in numba.prange(na):
+        tid = numba.get_thread_id()
         for gb in range(nb):
             if _skip(o1, R1, p, a_centre[ga], b_centre[gb], a_spread[ga], a_turn[ga],
                      b_spread[gb], a_T[ga], a_dT[ga],
@@ -143,7 +188,18 @@ def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_sprea
                             y = oy + b10 * q0 + b11 * q1 + b12 * q2
                             z = oz + b20 * q0 + b21 * q1 + b22 * q2
                             if 0.0 <= x < fx and 0.0 <= y < fy and 0.0 <= z < fz:
-                                hit[int(x), int(y), int(z)] = True
+                                i, j, k = int(x), int(y), int(z)
+                                hit[i, j, k] = True
+                                if track:
+                                    s = slot[i, j, k]
+                                    if s >= 0:
+                                        t = (normal[s, 0] * x + normal[s, 1] * y
+                                             + normal[s, 2] * z)
+                                        if t > best[tid, s]:
+                                            best[tid, s] = t
+                                            best_at[tid, s, 0] = x
+                                            best_at[tid, s, 1] = y
+                                            best_at[tid, s, 2] = z
                             else:
                                 outside[ga] += 1
                     marked[ga] += (ea - sa) * (eb - sb)
@@ -174,9 +230,12 @@ def pair_bounds(o1: np.ndarray, R1: np.ndarray, p: np.ndarray) -> tuple[np.ndarr
 
 
 @_njit
-def _raster(v, tris, t, spacing, origin, h, hit, where):
-    """Mark the voxels of triangle t's barycentric lattice; returns points outside the grid."""
+def _raster(v, tris, t, spacing, origin, h, hit, slot, normal, best, best_at):
+    """Mark the voxels of triangle t's barycentric lattice; returns points outside the grid.
+    Where ``slot`` is not empty, also keep each band voxel's outermost lattice point along its
+    normal (best, best_at : (B,), (B, 3) [m])."""
     nx, ny, nz = hit.shape
+    track = slot.shape[0] > 0
     outside = 0
     a, b, c = v[tris[t, 0]], v[tris[t, 1]], v[tris[t, 2]]
     longest = max(np.sqrt(((b - a) ** 2).sum()), np.sqrt(((c - a) ** 2).sum()),
@@ -193,47 +252,57 @@ def _raster(v, tris, t, spacing, origin, h, hit, where):
             kk = int(np.floor((z - origin[2]) / h))
             if 0 <= ii < nx and 0 <= jj < ny and 0 <= kk < nz:
                 hit[ii, jj, kk] = True
-                if where.shape[0] > 0:
-                    where[ii, jj, kk, 0] = x
-                    where[ii, jj, kk, 1] = y
-                    where[ii, jj, kk, 2] = z
+                if track:
+                    s = slot[ii, jj, kk]
+                    if s >= 0:
+                        height = normal[s, 0] * x + normal[s, 1] * y + normal[s, 2] * z
+                        if height > best[s]:
+                            best[s] = height
+                            best_at[s, 0] = x
+                            best_at[s, 1] = y
+                            best_at[s, 2] = z
             else:
                 outside += 1
     return outside
 
 
 @_pnjit
-def _mark_triangles(v, tris, spacing, origin, h, hit, where):
+def _mark_triangles(v, tris, spacing, origin, h, hit, slot, normal, best, best_at):
     outside = np.zeros(tris.shape[0], dtype=np.int64)
     for t in numba.prange(tris.shape[0]):
-        outside[t] = _raster(v, tris, t, spacing, origin, h, hit, where)
+        outside[t] = _raster(v, tris, t, spacing, origin, h, hit, slot, normal, best, best_at)
     return outside.sum()
 
 
 @_njit
-def _mark_triangles_serial(v, tris, spacing, origin, h, hit, where):
-    """As :func:`_mark_triangles` in triangle order, so that the point a voxel keeps (the last
-    one written) does not depend on thread timing."""
+def _mark_triangles_serial(v, tris, spacing, origin, h, hit, slot, normal, best, best_at):
+    """As :func:`_mark_triangles` in triangle order, so that the record does not depend on
+    thread timing."""
     outside = 0
     for t in range(tris.shape[0]):
-        outside += _raster(v, tris, t, spacing, origin, h, hit, where)
+        outside += _raster(v, tris, t, spacing, origin, h, hit, slot, normal, best, best_at)
     return outside
 
 
 def mark_triangles(grid: Grid, hit: np.ndarray, vertices: np.ndarray, triangles: np.ndarray,
-                   keep_points: bool = False) -> tuple[int, np.ndarray | None]:
+                   band: Band | None = None) -> tuple[int, Outermost | None]:
     """Mark every voxel a triangle passes through, by sampling each triangle on a barycentric
     lattice finer than half a voxel. vertices : (V, 3) [m]; triangles : (T, 3) indices.
 
-    Returns (lattice points outside the grid, and with ``keep_points`` one point on the
-    triangles per marked voxel as (M, 3) [m], else None).
+    Returns (lattice points outside the grid, and with a ``band`` the outermost lattice point
+    of each band voxel (:class:`wscli.surface.Outermost`), else None).
     """
-    where = np.zeros(grid.shape + (3,) if keep_points else (0, 0, 0, 3), dtype=np.float32)
-    kernel = _mark_triangles_serial if keep_points else _mark_triangles
+    if band is None:
+        slot, normal = np.zeros((0, 0, 0), np.int32), np.zeros((0, 3))
+    else:
+        slot, normal = band.slot, np.ascontiguousarray(band.normal, np.float64)
+    best, best_at = np.full(len(normal), -np.inf), np.zeros((len(normal), 3))
+    kernel = _mark_triangles if band is None else _mark_triangles_serial
     out = int(kernel(np.ascontiguousarray(vertices, dtype=np.float64),
-                              np.ascontiguousarray(triangles, dtype=np.int64), 0.5 * grid.h,
-                              grid.origin.astype(np.float64), grid.h, hit, where))
-    return out, (where[hit] if keep_points else None)
+                     np.ascontiguousarray(triangles, dtype=np.int64), 0.5 * grid.h,
+                     grid.origin.astype(np.float64), grid.h, hit, slot, normal, best,
+                     best_at))
+    return out, (None if band is None else Outermost(best, best_at))
 
 
 @dataclass(frozen=True)
@@ -354,13 +423,16 @@ TWIST_SLACK = 2.0
 
 
 def mark_pairs(grid: Grid, hit: np.ndarray, poses: PoseSet, points: PointSet,
-               depth: np.ndarray | None = None, twists: bool = True) -> tuple[int, int]:
+               depth: np.ndarray | None = None, twists: bool = True,
+               band: Band | None = None) -> tuple[int, int, Outermost | None]:
     """Mark o1[a] + R1[a] p[b] for all pairs of poses and points (Eq. 5b).
 
     depth : distance [m] from each voxel centre to the outside of a solid already known to be
     reached, or None. A group pair is skipped only when all its images fall in voxels of that
     solid, or (``twists``) when a feasible outer motion pushes each of them outward, so it is
-    interior. Returns (pairs marked, points that fell outside the grid).
+    interior. With a ``band``, also the outermost image in each of its voxels
+    (:class:`wscli.surface.Outermost`; skipped pairs are interior, so it misses none).
+    Returns (pairs marked, points that fell outside the grid, the record or None).
     """
     f8 = np.float64
     depth = np.zeros((0, 0, 0)) if depth is None else np.ascontiguousarray(depth, dtype=f8)
@@ -368,14 +440,31 @@ def mark_pairs(grid: Grid, hit: np.ndarray, poses: PoseSet, points: PointSet,
     status = poses.status if twists else np.full_like(poses.status, -1)
     # A skipped image's voxel centre lies within radius + a voxel diagonal of the centre's.
     margin = np.sqrt(3.0) * grid.h
+    threads = numba.get_num_threads()
+    if band is None:
+        slot, normal = np.zeros((0, 0, 0), np.int32), np.zeros((0, 3))
+    else:
+        slot, normal = band.slot, np.ascontiguousarray(band.normal, f8)
+    best = np.full((threads, len(normal)), -np.inf)
+    best_at = np.zeros((threads, len(normal), 3))
     marked, outside = _mark_pairs(
         np.ascontiguousarray(poses.o, f8), np.ascontiguousarray(poses.R, f8),
         np.ascontiguousarray(points.p, f8), a.coarse, a.fine, b.coarse, b.fine, a.centre,
         poses.spread, poses.turn, np.ascontiguousarray(poses.twist, f8),
         np.ascontiguousarray(poses.twist_dev, f8), status, b.centre, points.spread,
         points.line, points.line_max, points.line_dev,
-        TWIST_SLACK, depth, grid.origin.astype(f8), grid.h, margin, hit)
-    return int(marked), int(outside)
+        TWIST_SLACK, depth, grid.origin.astype(f8), grid.h, margin, hit, slot, normal, best,
+        best_at)
+    if band is None:
+        return int(marked), int(outside), None
+    # The outermost over the threads (heights in voxel units, measured from the grid origin).
+    top = np.argmax(best, axis=0)
+    cols = np.arange(len(normal))
+    height = best[top, cols]
+    point = grid.origin + grid.h * best_at[top, cols]
+    rec = Outermost(np.where(np.isfinite(height), np.einsum("ij,ij->i", normal, point),
+                             -np.inf), point)
+    return int(marked), int(outside), rec
 
 
 def mark_pairs_reference(grid: Grid, hit: np.ndarray, o1: np.ndarray, R1: np.ndarray,

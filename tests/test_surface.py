@@ -1,0 +1,182 @@
+"""The sub-voxel boundary surface (wscli.surface) on shapes of known volume: the stated error
+covers the true one, vertices lie on the true boundary, meshes are closed, and a solid that
+is mirror symmetric stays so on a grid aligned with its mirror plane."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from wscli import surface as S
+from wscli.analysis.symmetry import mesh_iou
+from wscli.grid import Grid, fill
+from wscli.sweep.marking import mark_points
+
+#: Samples per voxel face area on the boundary at full density (a lattice of the boundary
+#: strata gives a few per voxel; random points need more to leave no hole in the shell).
+DENSITY = 24
+
+
+def _unit(rng, n):
+    u = rng.normal(size=(n, 3))
+    return u / np.linalg.norm(u, axis=1, keepdims=True)
+
+
+# Each shape: (surface sampler (rng, n) -> (n, 3), signed distance (N, 3) -> (N,), volume,
+# area). The lens is two spherical caps meeting at a sharp rim, like the workspace's.
+def _ball(R=0.5):
+    return (lambda rng, n: R * _unit(rng, n), lambda x: np.linalg.norm(x, axis=1) - R,
+            4 / 3 * np.pi * R**3, 4 * np.pi * R**2)
+
+
+def _box(a=(0.8, 0.6, 0.5)):
+    a = np.array(a)
+    areas = np.array([a[1] * a[2], a[0] * a[2], a[0] * a[1]])
+
+    def sample(rng, n):
+        face = rng.choice(6, n, p=np.repeat(areas, 2) / areas.sum() / 2)
+        x = rng.uniform(-a / 2, a / 2, (n, 3))
+        axis = face // 2
+        x[np.arange(n), axis] = np.where(face % 2, 1, -1) * a[axis] / 2
+        return x
+
+    def sd(x):
+        q = np.abs(x) - a / 2
+        return np.linalg.norm(np.maximum(q, 0), axis=1) + np.minimum(q.max(axis=1), 0)
+
+    return sample, sd, float(np.prod(a)), float(2 * areas.sum())
+
+
+def _torus(R=0.5, r=0.2):
+    def sample(rng, n):
+        u, v = rng.uniform(0, 2 * np.pi, (2, 4 * n))
+        keep = rng.uniform(size=4 * n) < (R + r * np.cos(v)) / (R + r)  # area-uniform
+        u, v = u[keep][:n], v[keep][:n]
+        return np.column_stack([(R + r * np.cos(v)) * np.cos(u),
+                                (R + r * np.cos(v)) * np.sin(u), r * np.sin(v)])
+
+    def sd(x):
+        return np.hypot(np.hypot(x[:, 0], x[:, 1]) - R, x[:, 2]) - r
+
+    return sample, sd, 2 * np.pi**2 * R * r**2, 4 * np.pi**2 * R * r
+
+
+def _lens(R=0.6, d=0.4):
+    cap = R - d
+
+    def sample(rng, n):
+        u = _unit(rng, 4 * n)
+        u = u[R * np.abs(u[:, 2]) > d][:n]
+        side = np.where(rng.uniform(size=len(u)) < 0.5, 1.0, -1.0)
+        x = R * u
+        x[:, 2] = side * (R * np.abs(u[:, 2]) - d)
+        return x
+
+    def sd(x):
+        return np.maximum(np.linalg.norm(x - [0, 0, -d], axis=1),
+                          np.linalg.norm(x - [0, 0, d], axis=1)) - R
+
+    return sample, sd, 2 * np.pi * cap**2 * (3 * R - cap) / 3, 2 * 2 * np.pi * R * cap
+
+
+SHAPES = {"ball": _ball(), "box": _box(), "torus": _torus(), "lens": _lens()}
+
+
+def _surfaces(shape, h, seed=0):
+    """The surface at voxel h from samples at full density, and the self-similar sequence:
+    voxel 2h from a quarter of them (half the spacing on a surface), 4h from a sixteenth,
+    with interior points as the dense method's pairs give. Returns (surface, Volume)."""
+    sample, sd, _, area = shape
+    rng = np.random.default_rng(seed)
+    n = int(DENSITY * area / h**2)
+    boundary = sample(rng, n)
+    box = rng.uniform(-0.8, 0.8, (n, 3))
+    interior = box[sd(box) < 0]
+    grid = Grid.around(boundary.min(axis=0), boundary.max(axis=0), h, 3 * h)
+    levels, fine = [], None
+    for k in (1, 2, 4):
+        pts = np.vstack([boundary[: n // k**2], interior[: len(interior) // k**2]])
+        g = grid.coarser(k)
+        hit = np.zeros(g.shape, dtype=bool)
+        assert mark_points(g, hit, pts) == 0
+        solid = fill(hit)
+        b = S.band(solid)
+        surf = S.reconstruct(g, solid, S.outermost(g, b, pts), b, "test", b)
+        levels.append(surf.volume_m3)
+        fine = fine or surf
+    return fine, S.volume(levels, h)
+
+
+@pytest.mark.parametrize("name", list(SHAPES))
+@pytest.mark.parametrize("h", [0.02, 0.04])
+def test_the_stated_error_covers_the_true_error(name, h):
+    shape = SHAPES[name]
+    surf, vol = _surfaces(shape, h)
+    true = shape[2]
+    assert surf.mesh.is_watertight and surf.mesh.is_winding_consistent
+    assert vol.value_m3 == pytest.approx(surf.volume_m3, rel=1e-12)  # the mesh is the volume
+    assert abs(vol.value_m3 - true) <= vol.error_m3, (vol.value_m3, true, vol.error_m3)
+    # Sub-voxel: far below the voxel solid's own error (about 0.75 area h / volume).
+    assert abs(vol.value_m3 - true) < 0.1 * 0.75 * shape[3] * h
+
+
+@pytest.mark.parametrize("name", list(SHAPES))
+def test_vertices_lie_on_the_true_boundary(name):
+    shape = SHAPES[name]
+    h = 0.02
+    surf, _ = _surfaces(shape, h)
+    dist = np.abs(shape[1](surf.mesh.vertices))
+    assert np.median(dist) < 0.05 * h  # a millimetre at a 2 cm voxel
+    assert np.percentile(dist, 99) < 0.5 * h
+
+
+def test_outermost_keeps_the_outermost_point_of_each_band_voxel():
+    rng = np.random.default_rng(3)
+    grid = Grid(np.zeros(3), 0.1, (8, 8, 8))
+    solid = np.zeros(grid.shape, dtype=bool)
+    solid[2:6, 2:6, 2:6] = True
+    b = S.band(solid)
+    pts = rng.uniform(0.0, 0.8, (20_000, 3))
+    rec = S.outermost(grid, b, pts)
+    # Brute force: per band voxel, the point of largest n . x.
+    idx = grid.index(pts)
+    slot = b.slot[tuple(idx.T)]
+    for s in rng.choice(np.flatnonzero(np.isfinite(rec.height)), 50, replace=False):
+        mine = slot == s
+        heights = pts[mine] @ b.normal[s]
+        assert rec.height[s] == pytest.approx(heights.max())
+        assert np.allclose(rec.point[s], pts[mine][np.argmax(heights)])
+
+
+def test_band_normals_point_outward():
+    grid = Grid(np.full(3, -1.0), 0.05, (40, 40, 40))
+    c = grid.centres(np.argwhere(np.ones(grid.shape, dtype=bool))).reshape(40, 40, 40, 3)
+    solid = np.linalg.norm(c, axis=-1) < 0.6
+    b = S.band(solid)
+    radial = grid.centres(b.index)
+    radial /= np.linalg.norm(radial, axis=1, keepdims=True)
+    assert np.all(np.einsum("ij,ij->i", b.normal, radial) > 0.9)
+
+
+def test_a_mirror_symmetric_solid_stays_symmetric_on_a_mirror_aligned_grid():
+    rng = np.random.default_rng(5)
+    pts = _box((0.7, 0.5, 0.4))[0](rng, 100_000) + [0.0, 0.1, 0.2]
+    pts = pts[pts[:, 0] >= 0]
+    pts = np.vstack([pts, pts * [-1, 1, 1]])  # a sample set closed under x -> -x
+    grid = Grid.around(pts.min(axis=0) + [0.05, 0, 0], pts.max(axis=0), 0.03, 0.3,
+                       mirror_x=True)
+    c = grid.mirror_index()
+    assert c is not None
+    hit = np.zeros(grid.shape, dtype=bool)
+    mark_points(grid, hit, pts)
+    solid = fill(hit)
+    assert np.array_equal(solid[: c + 1], solid[c::-1])
+    assert not solid[c + 1:].any()  # the padding columns past the mirror stay empty
+    b = S.band(solid)
+    surf = S.reconstruct(grid, solid, S.outermost(grid, b, pts), b, "test", b)
+    # The surface follows (ties between equidistant points may break either way, so not to
+    # the last vertex): its mirror IoU, by manifold3d, is 1 within 1e-3.
+    assert mesh_iou(surf.mesh)["mirror_x"] > 0.999
+    mirrored = surf.mesh.vertices * [-1, 1, 1]
+    assert np.median(cKDTree(surf.mesh.vertices).query(mirrored)[0]) < 1e-6
