@@ -227,7 +227,7 @@ def test_union_identity_matches_manifold3d_union():
     """The IoU takes |A u B| = |A| + |B| - |A n B|; check it against the boolean union."""
     box = trimesh.creation.box(extents=(1.0, 0.6, 0.5))
     box.apply_translation([0.25, 0.1, 0.0])
-    a = SY._manifold(box.vertices, box.faces, "box")
+    a = SY.manifold(box.vertices, box.faces, "box")
     b = a.transform(np.hstack([SY.TRANSFORMS["rotate_120"], np.zeros((3, 1))]))
     inter = (a ^ b).volume()
     assert (a + b).volume() == pytest.approx(a.volume() + b.volume() - inter, rel=1e-9)
@@ -237,6 +237,22 @@ def test_broken_mesh_is_refused():
     box = trimesh.creation.box()
     with pytest.raises(SY.BooleanError):
         SY.mesh_iou(trimesh.Trimesh(box.vertices, box.faces[:-1], process=False))
+
+
+def test_the_240_deg_iou_equals_the_120_deg_one_by_booleans():
+    """mesh_iou does not run the 240-deg boolean: A n R240 A = R240 (R120 A n A). Checked here
+    with the boolean on a solid without the symmetry."""
+    import manifold3d as mf
+
+    box = trimesh.creation.box((0.5, 0.3, 0.2))
+    box.apply_translation((0.2, 0.05, 0.0))
+    iou = SY.mesh_iou(box)
+    a = mf.Manifold(mf.Mesh(vert_properties=box.vertices.astype(np.float32),
+                            tri_verts=box.faces.astype(np.uint32)))
+    T = np.hstack([SY.TRANSFORMS["rotate_240"], np.zeros((3, 1))])
+    inter = (a ^ a.transform(T)).volume()
+    assert 0.0 < iou["rotate_120"] < 0.9
+    assert iou["rotate_240"] == pytest.approx(inter / (2 * a.volume() - inter), rel=1e-6)
 
 
 def test_voxel_iou_matches_the_mesh_iou_of_the_same_solid():

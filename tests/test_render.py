@@ -136,8 +136,16 @@ def test_symmetry_of_symmetric_designs_is_near_one_and_scales_with_the_voxel(swe
     sym = swept[name].report["symmetry"]
     for key in ("dense", "paper"):
         s = sym[key]
+        # The paper envelope of long-links is ill-posed (most 2-face points do not
+        # assemble, its surfaces close only at coarse voxels): only roughly symmetric.
+        low = 0.98 if key == "dense" else 0.8
         for t in ("rotate_120", "rotate_240", "mirror_x"):
-            assert 0.85 < s["mesh_iou"][t] <= 1.0 and 0.85 < s["voxel_iou"][t] <= 1.0
+            assert low < s["mesh_iou"][t] <= 1.0 and 0.8 < s["voxel_iou"][t] <= 1.0
+        # The grid is aligned with the mirror plane: the voxel solid is mirror symmetric
+        # (the samples are, up to rounding), and so, nearly, is its surface.
+        assert s["voxel_iou"]["mirror_x"] > 0.999
+        if key == "dense":
+            assert s["mesh_iou"]["mirror_x"] > 0.995
         # |A n TA| = |T^-1 A n A|: the 240-deg IoU equals the 120-deg one exactly.
         assert s["mesh_iou"]["rotate_240"] == pytest.approx(s["mesh_iou"]["rotate_120"],
                                                             abs=1e-6)

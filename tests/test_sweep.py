@@ -37,12 +37,16 @@ def test_report_has_the_keys_scripts_rely_on(res):
 
 def test_meshes_are_closed_and_agree_with_their_voxels(res):
     _, r = res
-    # (Watertight, consistent and of positive volume by construction: mesh.from_solid raises
-    # otherwise, tests/test_hardening.py.) The mesh must match the voxel count it came from.
-    for entry in (r.report["mesh"], r.report["paper"]["mesh"]):
-        assert entry["agrees_with_voxels"]
-    # The extrapolated volume sits below the raw voxel count (the boundary layer removed).
-    assert r.report["volume_m3"] < r.report["mesh"]["voxel_volume_m3"]
+    # (Watertight, consistent and of positive volume by construction: mesh.from_field raises
+    # otherwise, tests/test_hardening.py.) The mesh's own volume is the reported volume.
+    for entry, vol in ((r.report["mesh"], r.report["volume_m3"]),
+                       (r.report["paper"]["mesh"], r.report["paper"]["volume_m3"])):
+        assert entry["agrees_with_reported"] and entry["volume_m3"] == pytest.approx(vol)
+        # The sub-voxel surface lies inside the voxel solid it refines (whose boundary
+        # stands up to a voxel outside the samples).
+        assert entry["volume_m3"] < entry["voxel_solid_m3"]
+    mesh = r.workspace.surface.mesh
+    assert mesh.is_watertight and mesh.is_winding_consistent and mesh.is_volume
 
 
 def test_dense_samples_come_from_poses_with_tiny_residuals(res, sims):
@@ -258,14 +262,17 @@ def test_inner_sub_workspace_volume_within_its_error_of_the_exact_integral(sims)
 
 
 def test_the_two_methods_agree_where_the_paper_procedure_finds_the_boundary(swept):
-    """Paper design: the paper envelope lies inside the dense workspace (up to the chords of
-    its coarse triangles), so its volume is the dense volume less the missed share, within the
-    two stated errors."""
+    """Paper design: the paper envelope and the dense workspace are the same solid (the
+    paper's surfaces bound it here), up to the chords of its coarse triangles: each has less
+    than 2 % outside the other, their volumes agree within the two stated errors, and the
+    booleans' parts add up (|P| = |D| - |D minus P| + |P minus D|)."""
     rep = swept["paper"].report
-    p = rep["paper"]
-    assert p["comparison"]["paper_envelope_outside_dense_fraction"] < 0.02
-    expected = rep["volume_m3"] * (1.0 - rep["paper_missed_fraction"])
-    assert abs(p["volume_m3"] - expected) <= p["volume_error_m3"] + rep["volume_error_m3"]
+    p, c = rep["paper"], rep["paper"]["comparison"]
+    assert c["paper_envelope_outside_dense_fraction"] < 0.02
+    assert rep["paper_missed_fraction"] < 0.02
+    assert abs(p["volume_m3"] - rep["volume_m3"]) <= p["volume_error_m3"] + rep["volume_error_m3"]
+    parts = rep["volume_m3"] - c["dense_outside_paper_m3"] + c["paper_outside_dense_m3"]
+    assert parts == pytest.approx(p["volume_m3"], rel=1e-6)
     assert p["surfaces_close"]
 
 

@@ -32,7 +32,7 @@ from wscli import __version__, memory, results
 from wscli import mesh as meshing
 from wscli.analysis import maps as singularity_maps
 from wscli.analysis.assembly import assembled_fraction
-from wscli.analysis.comparison import compare, missed_fraction
+from wscli.analysis.comparison import compare, missed
 from wscli.analysis.excursions import held_orientation_excursions
 from wscli.analysis.extremes import extreme_points
 from wscli.analysis.sub_workspaces import measure_sub_workspaces
@@ -283,10 +283,10 @@ class Mesh:
 @stage("dense mesh", when=lambda s: s.dense)
 def dense_mesh(settings: Settings, tell: Tell, reachable: Reachable) -> Mesh:
     ws = reachable.workspace
-    mesh = meshing.from_solid(ws.solid, ws.grid, "dense workspace mesh")
+    mesh = ws.surface.mesh
     points, _ = reachable_method.image_points(ws, settings.design.sweep.point_cloud,
                                               settings.design.sweep.seed)
-    return Mesh(mesh, meshing.describe_solid(mesh, ws.solid, ws.grid), {
+    return Mesh(mesh, meshing.describe_surface(ws.surface, ws.solid, ws.grid, ws.volume), {
         results.WORKSPACE_STL: meshing.encode(mesh, "stl"),
         results.WORKSPACE_PLY: meshing.encode(mesh, "ply"),
         results.WORKSPACE_POINTS: meshing.points_ply(points)})
@@ -317,8 +317,9 @@ def paper(settings: Settings, tell: Tell, kinematics: Kinematics,
             else Grid.around(good.min(axis=0), good.max(axis=0), h, 3.0 * h))
     tell("envelope")
     env = paper_method.envelope(pp, grid)
-    mesh = meshing.from_solid(env.solid, grid, "paper envelope mesh")
-    return Paper(pp, env, grid, Mesh(mesh, meshing.describe_solid(mesh, env.solid, grid), {
+    mesh = env.surface.mesh
+    return Paper(pp, env, grid, Mesh(mesh, meshing.describe_surface(env.surface, env.solid,
+                                                                    grid, env.volume), {
         results.PAPER_ENVELOPE_STL: meshing.encode(mesh, "stl"),
         results.PAPER_POINTS: meshing.points_ply(good)}))
 
@@ -335,8 +336,14 @@ class Comparison:
 def comparison(settings: Settings, tell: Tell, reachable: Reachable, dense_mesh: Mesh,
                paper: Paper) -> Comparison:
     ws = reachable.workspace
-    return Comparison(missed_fraction(ws, paper.envelope),
-                      compare(dense_mesh.mesh, paper.envelope, ws, ws.grid))
+    m = missed(dense_mesh.mesh, paper.mesh.mesh)
+    out = compare(dense_mesh.mesh, paper.envelope, ws.grid,
+                  m["paper_envelope_outside_dense_fraction"])
+    out["dense_outside_paper_m3"] = m["dense_outside_paper_m3"]
+    out["paper_outside_dense_m3"] = m["paper_outside_dense_m3"]
+    out["method"] = ("volumes outside the other solid by a manifold3d intersection of the two "
+                     "sub-voxel surfaces")
+    return Comparison(m["missed_fraction"], out)
 
 
 @stage("extremes", when=lambda s: s.dense)

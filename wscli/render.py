@@ -9,6 +9,8 @@ measuring.
 from __future__ import annotations
 
 import io
+import multiprocessing as mp
+import os
 import textwrap
 from pathlib import Path
 
@@ -370,33 +372,66 @@ def mechanism(maps: dict, grids: dict, report: dict, dpi: int = DPI) -> bytes:
 # -- a whole folder -----------------------------------------------------------------------
 
 
-def pictures(report: dict, meshes: dict, grids: dict, maps: dict, views=VIEWS,
-             dpi: int = DPI) -> dict[str, bytes]:
-    """Every picture of one result, by file name."""
-    out = {}
+def _jobs(report: dict, meshes: dict, grids: dict, maps: dict, views, dpi: int) -> list:
+    """Every picture of one result as (file name, function, arguments)."""
+    jobs = []
     dense = report.get("dense")
     if "workspace" in meshes:
         v = report["volume_m3"]
         title = (f"{report['name']}: dense workspace of o2, volume {v:.4f} +- "
                  f"{report['volume_error_m3']:.4f} m^3" if dense else report["name"])
-        out[results.WORKSPACE_VIEWS] = workspace_views(meshes["workspace"], title, views, dpi)
+        jobs.append((results.WORKSPACE_VIEWS, workspace_views,
+                     (meshes["workspace"], title, views, dpi)))
     if "paper_envelope" in meshes and report.get("paper"):
         p = report["paper"]
-        out[results.PAPER_ENVELOPE_VIEWS] = workspace_views(
+        jobs.append((results.PAPER_ENVELOPE_VIEWS, workspace_views, (
             meshes["paper_envelope"], f"{report['name']}: paper-method envelope, volume "
-            f"{p['volume_m3']:.4f} +- {p['volume_error_m3']:.4f} m^3", views, dpi)
+            f"{p['volume_m3']:.4f} +- {p['volume_error_m3']:.4f} m^3", views, dpi)))
     if grids:
-        out[results.SECTIONS] = sections(grids, report, dpi)
+        jobs.append((results.SECTIONS, sections, (grids, report, dpi)))
     if maps:
         if "degenerate" in maps:
-            out[results.DEGENERATE_MAP] = degenerate_map(str(maps["degenerate"]), report, dpi)
+            jobs.append((results.DEGENERATE_MAP, degenerate_map,
+                         (str(maps["degenerate"]), report, dpi)))
         else:
             for ind in maps["indicators"]:
-                out[results.singularity_map(str(ind))] = singularity_map(maps, str(ind), report,
-                                                                         dpi)
-        out[results.ACTUATOR_MAP] = actuator_map(maps, report, dpi)
-        out[results.MECHANISM_HOME] = mechanism(maps, grids, report, dpi)
-    return out
+                jobs.append((results.singularity_map(str(ind)), singularity_map,
+                             (maps, str(ind), report, dpi)))
+        jobs.append((results.ACTUATOR_MAP, actuator_map, (maps, report, dpi)))
+        jobs.append((results.MECHANISM_HOME, mechanism, (maps, grids, report, dpi)))
+    return jobs
+
+
+#: The pictures of the running :func:`pictures` call, for its forked workers (which inherit
+#: them instead of receiving copies of the meshes and grids).
+_PENDING: list = []
+
+
+def _draw(i: int) -> bytes:
+    _, fn, args = _PENDING[i]
+    return fn(*args)
+
+
+def pictures(report: dict, meshes: dict, grids: dict, maps: dict, views=VIEWS,
+             dpi: int = DPI, workers: int | None = None) -> dict[str, bytes]:
+    """Every picture of one result, by file name.
+
+    Drawn by ``workers`` processes (default: one per core, at most two; matplotlib holds
+    the interpreter lock, so threads would not help), forked where the platform can fork,
+    in this process otherwise. The bytes are the same either way."""
+    global _PENDING
+    jobs = _jobs(report, meshes, grids, maps, views, dpi)
+    n = min(2, os.cpu_count() or 1) if workers is None else workers
+    if n < 2 or len(jobs) < 2 or "fork" not in mp.get_all_start_methods():
+        return {name: fn(*args) for name, fn, args in jobs}
+    _PENDING = jobs
+    try:
+        with mp.get_context("fork").Pool(n) as pool:
+            # The most expensive (the two 3-D views) first, so the two workers end together.
+            drawn = pool.map(_draw, range(len(jobs)), chunksize=1)
+    finally:
+        _PENDING = []
+    return {name: data for (name, _, _), data in zip(jobs, drawn, strict=True)}
 
 
 def render_folder(run: Path, views=VIEWS, dpi: int = DPI) -> dict[str, bytes]:

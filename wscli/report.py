@@ -56,13 +56,16 @@ def notes(report: dict) -> list[str]:
     dense = report.get("dense")
     if dense:
         v = dense["volume"]
+        seq, ratio = v["sequence"]["volume_m3"], v["observed_ratio"]
         out.append(
             f"Dense volume {v['value_m3']:.4g} m^3 +- {v['error_m3']:.2g} "
-            f"({100 * v['relative_error']:.2f} %): Richardson extrapolation over voxel sizes "
-            f"{', '.join(f'{x:g}' for x in v['voxel_m'])} m (voxel error "
-            f"{v['voxel_error_m3']:.2g} m^3), corrected for what the boundary sampling may still "
-            f"miss, judged from quarter, half and full density (sampling error "
-            f"{v['sampling_error_m3']:.2g} m^3).")
+            f"({100 * v['relative_error']:.2f} %): the volume of the sub-voxel boundary "
+            f"surface (workspace.stl encloses exactly this). The same surface at voxel "
+            f"{2 * dense['voxel_m']:g} m from half the sampling density encloses "
+            f"{seq[1]:.4g} m^3, at {4 * dense['voxel_m']:g} m from a quarter {seq[2]:.4g} "
+            f"m^3" + (f" (ratio of successive changes {ratio:.2f}; 0.5 is first order, 0.25 "
+                      f"second)" if ratio is not None else "")
+            + "; the error is what that sequence leaves (see dense.volume.method).")
         ic = dense["interior_check"]
         out.append(f"{ic['outside_shell']} of {ic['assembled']} random assembled 6-D samples "
                    f"fell outside the boundary-sampled solid (0 means no missed boundary was "
@@ -311,9 +314,9 @@ def markdown(rep: dict, pictures: list[str]) -> str:
         v = dense["volume"]
         L += [f"| dense volume | {v['value_m3']:.4f} +- {v['error_m3']:.4f} m^3 "
               f"({_pct(v['relative_error'])}) |",
-              f"| of which voxel error / sampling error | {v['voxel_error_m3']:.4f} / "
-              f"{v['sampling_error_m3']:.4f} m^3 |",
-              f"| voxel | {dense['voxel_m']:g} m |",
+              f"| at voxel 2h, half the sampling / 4h, a quarter | "
+              f"{v['sequence']['volume_m3'][1]:.4f} / {v['sequence']['volume_m3'][2]:.4f} m^3 |",
+              f"| voxel | {dense['voxel_m']:g} m (the boundary surface is sub-voxel) |",
               f"| mesh | {rep['mesh']['faces']} faces, watertight {rep['mesh']['watertight']}, "
               f"area {rep['mesh']['area_m2']:.3f} m^2 |",
               f"| bounding box | {_vec(rep['bbox_min'])} .. {_vec(rep['bbox_max'])} m |",
@@ -464,12 +467,13 @@ def summary(rep: dict, target: Path, paths: list[Path]) -> list[str]:
         d, mesh = rep["dense"], rep["mesh"]
         v = d["volume"]
         out.append(f"  dense workspace volume: {rep['volume_m3']:.4f} +- "
-                   f"{rep['volume_error_m3']:.4f} m^3 ({v['relative_error']:.2%}; voxel part "
-                   f"{v['voxel_error_m3']:.4f}, sampling part {v['sampling_error_m3']:.4f})")
-        out.append(f"  dense mesh at voxel {d['voxel_m']:g} m: {mesh['faces']} faces, "
-                   f"watertight {mesh['watertight']}, area {mesh['area_m2']:.3f} m^2, encloses "
-                   f"{mesh['volume_m3']:.4f} m^3 (the voxel solid, before removing its "
-                   f"boundary-layer bias)")
+                   f"{rep['volume_error_m3']:.4f} m^3 ({v['relative_error']:.2%}; "
+                   f"{v['sequence']['volume_m3'][1]:.4f} m^3 at voxel 2h from half the "
+                   f"sampling)")
+        out.append(f"  dense mesh (sub-voxel surface, voxel {d['voxel_m']:g} m): "
+                   f"{mesh['faces']} faces, watertight {mesh['watertight']}, area "
+                   f"{mesh['area_m2']:.3f} m^2, encloses {mesh['volume_m3']:.4f} m^3 (the "
+                   f"reported volume)")
         out.append(f"  bounding box {vector(rep['bbox_min'])} .. {vector(rep['bbox_max'])} m, "
                    f"centroid {vector(rep['centroid'])} m")
         ic = d["interior_check"]

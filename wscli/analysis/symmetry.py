@@ -14,6 +14,9 @@ the unmoved grid (the samples move, the grid does not, so no resampling error en
 
 from __future__ import annotations
 
+import multiprocessing as mp
+import os
+
 import manifold3d as mf
 import numpy as np
 import trimesh
@@ -48,18 +51,18 @@ POINTS_PER_VOXEL = 4
 MERGE_TOLERANCE_M = 1e-7
 
 
-def _manifold(vertices: np.ndarray, faces: np.ndarray, what: str) -> mf.Manifold:
+def manifold(vertices: np.ndarray, faces: np.ndarray, what: str) -> mf.Manifold:
     mesh = mf.Mesh(vert_properties=np.ascontiguousarray(vertices, dtype=np.float32),
                    tri_verts=np.ascontiguousarray(faces, dtype=np.uint32))
-    whole = _checked(mf.Manifold(mesh), what)
-    merged = _checked(whole.simplify(MERGE_TOLERANCE_M), f"{what} (coplanar faces merged)")
+    whole = checked(mf.Manifold(mesh), what)
+    merged = checked(whole.simplify(MERGE_TOLERANCE_M), f"{what} (coplanar faces merged)")
     if abs(merged.volume() - whole.volume()) > 1e-6 * whole.volume():
         raise BooleanError(f"{what}: merging coplanar faces changed the volume from "
                            f"{whole.volume():.9g} to {merged.volume():.9g} m^3")
     return merged
 
 
-def _checked(solid: mf.Manifold, what: str, may_be_empty: bool = False) -> mf.Manifold:
+def checked(solid: mf.Manifold, what: str, may_be_empty: bool = False) -> mf.Manifold:
     """The solid, if manifold3d reports no error and it has positive volume (or is empty,
     where an empty result is a true answer: two valid inputs that do not overlap)."""
     if solid.status() != mf.Error.NoError:
@@ -71,21 +74,61 @@ def _checked(solid: mf.Manifold, what: str, may_be_empty: bool = False) -> mf.Ma
     return solid
 
 
+def _intersection(mesh: trimesh.Trimesh, name: str, what: str) -> tuple[float, float]:
+    """(|A n TA|, |A|) of a closed mesh A and its copy under transform ``name``."""
+    a = manifold(mesh.vertices, mesh.faces, what)
+    # manifold3d's transform keeps a mirrored copy's normals outward.
+    b = checked(a.transform(np.hstack([TRANSFORMS[name], np.zeros((3, 1))])),
+                f"{what} ({name})")
+    inter = checked(a ^ b, f"{what}: intersection with {name}", True).volume()
+    if not 0.0 <= inter <= min(a.volume(), b.volume()) * (1 + 1e-9):
+        raise BooleanError(f"{what}: intersection with {name} has volume {inter:.6g} m^3, "
+                           f"outside [0, {min(a.volume(), b.volume()):.6g}]")
+    return float(inter), float(a.volume())
+
+
+#: The booleans measured: A n R240 A = R240 (R120 A n A) (R240 R120 = I) has the volume of
+#: the 120-deg one exactly, so that boolean is not run (tests check it with the boolean).
+MEASURED = ("rotate_120", "mirror_x")
+
+_PENDING: list = []
+
+
+def _run(i: int) -> tuple[float, float]:
+    return _intersection(*_PENDING[i])
+
+
+def mesh_ious(meshes: list[tuple[trimesh.Trimesh, str]], workers: int | None = None
+              ) -> list[dict[str, float]]:
+    """IoU of each closed mesh (with its name) with each transformed copy, by manifold3d
+    booleans. manifold3d holds the interpreter lock and runs one boolean on one core, so
+    with two or more cores the booleans run in forked processes, two at a time (the
+    numbers do not depend on it). |A u TA| = |A| + |TA| - |A n TA|, |TA| = |A|: the union's
+    boolean would double the time for the same number (a test checks the identity)."""
+    global _PENDING
+    jobs = [(mesh, name, what) for mesh, what in meshes for name in MEASURED]
+    n = min(2, os.cpu_count() or 1) if workers is None else workers
+    if n < 2 or len(jobs) < 2 or "fork" not in mp.get_all_start_methods():
+        done = [_intersection(*job) for job in jobs]
+    else:
+        _PENDING = jobs
+        try:
+            with mp.get_context("fork").Pool(n) as pool:
+                done = pool.map(_run, range(len(jobs)), chunksize=1)
+        finally:
+            _PENDING = []
+    out = []
+    for k in range(len(meshes)):
+        iou = {name: inter / (2.0 * vol - inter)
+               for name, (inter, vol) in zip(MEASURED, done[k * len(MEASURED):], strict=False)}
+        iou["rotate_240"] = iou["rotate_120"]
+        out.append({name: iou[name] for name in TRANSFORMS})
+    return out
+
+
 def mesh_iou(mesh: trimesh.Trimesh, what: str = "mesh") -> dict[str, float]:
     """IoU of a closed mesh with each transformed copy, by manifold3d booleans."""
-    a = _manifold(mesh.vertices, mesh.faces, what)
-    out = {}
-    for name, T in TRANSFORMS.items():
-        # manifold3d's transform keeps a mirrored copy's normals outward.
-        b = _checked(a.transform(np.hstack([T, np.zeros((3, 1))])), f"{what} ({name})")
-        inter = _checked(a ^ b, f"{what}: intersection with {name}", True).volume()
-        if not 0.0 <= inter <= min(a.volume(), b.volume()) * (1 + 1e-9):
-            raise BooleanError(f"{what}: intersection with {name} has volume {inter:.6g} m^3, "
-                               f"outside [0, {min(a.volume(), b.volume()):.6g}]")
-        # |A u B| = |A| + |B| - |A n B|: the union's boolean would double the time for the
-        # same number (tests check the identity against manifold3d's union).
-        out[name] = float(inter / (a.volume() + b.volume() - inter))
-    return out
+    return mesh_ious([(mesh, what)])[0]
 
 
 def voxel_iou(solid: np.ndarray, grid: Grid, seed: int = 0) -> dict[str, float]:
@@ -121,11 +164,12 @@ def asymmetry(volume: float, sym: dict, name: str) -> dict:
 
 
 def symmetry(mesh: trimesh.Trimesh, solid: np.ndarray, grid: Grid, what: str,
-             seed: int = 0) -> dict:
-    """Mesh and voxel IoUs, and the centroid's distance from the z axis, of one workspace."""
+             seed: int = 0, iou: dict | None = None) -> dict:
+    """Mesh and voxel IoUs, and the centroid's distance from the z axis, of one workspace
+    (``iou``: its mesh IoUs, if already measured)."""
     c = mesh.center_mass
     return {
-        "mesh_iou": mesh_iou(mesh, what),
+        "mesh_iou": mesh_iou(mesh, what) if iou is None else iou,
         "voxel_iou": voxel_iou(solid, grid, seed),
         # The same at twice the voxel: a shortfall from 1 that about doubles is the voxel's.
         "voxel_iou_at_2h": voxel_iou(*coarsen_majority(solid, grid), seed),
@@ -169,9 +213,11 @@ def symmetry_report(parts: list[tuple[str, str, trimesh.Trimesh, np.ndarray, Gri
     }
     if not all(symmetric.values()):
         out["design_symmetric"] = dict(symmetric)
-    for key, name, mesh, solid, grid, volume in parts:
+    tell("booleans")
+    ious = mesh_ious([(mesh, name) for _, name, mesh, *_ in parts])
+    for (key, name, mesh, solid, grid, volume), iou in zip(parts, ious, strict=True):
         tell(name)
-        out[key] = symmetry(mesh, solid, grid, name, seed)
+        out[key] = symmetry(mesh, solid, grid, name, seed, iou)
         out[key]["voxel_m"] = grid.h
         broken = [t for t, ok in symmetric.items() if not ok]
         if broken:

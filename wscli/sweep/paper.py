@@ -15,8 +15,11 @@ from itertools import combinations, product
 
 import numpy as np
 
-from wscli.grid import Grid, Volume, richardson, solid_volumes
+from wscli.grid import Grid, Volume, fill
 from wscli.kinematics.simulator import Simulator
+from wscli.mesh import MeshError
+from wscli.surface import PAPER_NOTE, Outermost, Surface, band, coarser, reconstruct
+from wscli.surface import volume as surface_volume
 from wscli.sweep.marking import mark_triangles
 
 # -- the 2-face grid ------------------------------------------------------------------------
@@ -140,16 +143,23 @@ class Envelope:
     """The region the paper's surfaces enclose, on a voxel grid.
 
     shell : voxels the triangles pass through; solid : filled (finest grid)
-    volume; enclosed_fraction : share of the finest solid not on the shell itself
-    surface_points : (M, 3) points on the triangles, one per shell voxel
+    surface : its sub-voxel boundary surface (:mod:`wscli.surface`); volume : that surface's
+    volume with its error; enclosed_fraction : share of the solid not on the shell itself
+    record : the outermost point on the triangles of each band voxel (the surface's samples)
     """
 
     shell: np.ndarray
     solid: np.ndarray
+    surface: Surface
     volume: Volume
     enclosed_fraction: float
-    surface_points: np.ndarray
+    record: Outermost
     outside_grid: int
+
+    @property
+    def surface_points(self) -> np.ndarray:
+        """(M, 3) points on the triangles, at most one per band voxel [m]."""
+        return self.record.points()[1]
 
 
 #: The surfaces are said to enclose a region when filling adds at least this share of the
@@ -158,12 +168,22 @@ ENCLOSES = 0.05
 
 
 def envelope(pp: PaperPoints, grid: Grid) -> Envelope:
-    """Voxelize the triangulated 2-face surfaces on ``grid`` and fill them."""
+    """Voxelize the triangulated 2-face surfaces on ``grid``, fill them, and trace the filled
+    region's sub-voxel boundary on the triangles' outermost points."""
     shell = np.zeros(grid.shape, dtype=bool)
-    outside, surface = mark_triangles(grid, shell, np.nan_to_num(pp.o2), pp.triangles,
-                                        keep_points=True)
-    solid, volumes = solid_volumes(shell, grid.h)
-    volume = richardson(grid.h, volumes)
+    vertices = np.nan_to_num(pp.o2)
+    outside, _ = mark_triangles(grid, shell, vertices, pp.triangles)
+    solid = fill(shell)
+    if not solid.any():
+        raise MeshError("paper envelope: the surfaces enclose nothing")
+    b = band(solid)
+    _, record = mark_triangles(grid, shell.copy(), vertices, pp.triangles, band=b)
+    fine = reconstruct(grid, solid, record, b, "paper envelope mesh", b)
+    # The triangles are the procedure's surfaces exactly: only the voxel size limits the
+    # surface, so the sequence keeps the samples and coarsens the grid.
+    lower = [coarser(grid, solid, record, k, "paper envelope mesh") for k in (2, 4)]
+    volume = surface_volume([fine.volume_m3] + [s.volume_m3 for s in lower], grid.h,
+                            PAPER_NOTE, density=(1.0, 1.0, 1.0))
     filled = solid.sum()
     enclosed = float((filled - shell.sum()) / filled) if filled else 0.0
-    return Envelope(shell, solid, volume, enclosed, surface, outside)
+    return Envelope(shell, solid, fine, volume, enclosed, record, outside)

@@ -23,12 +23,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wscli import surface
 from wscli.errors import WscliError
-from wscli.grid import Grid, Volume, depth, fill, richardson, solid_volumes, with_sampling
+from wscli.grid import Grid, Volume, depth, fill
 from wscli.kinematics.simulator import Simulator
 from wscli.memory import budget
 from wscli.rotations import vee
-from wscli.sweep.marking import PointSet, PoseSet, mark_pairs, mark_points, pair_bounds
+from wscli.sweep.marking import (
+    PointSet,
+    PoseSet,
+    mark_pairs,
+    mark_points,
+    mark_points_outermost,
+    pair_bounds,
+)
 from wscli.sweep.samples import (
     boundary,
     box_surface,
@@ -294,6 +302,7 @@ class Workspace:
     grid; solid (filled, finest grid); volume : extrapolated, with its error; outer, inner :
     the samples
     stats : counts for the report
+    surface : the sub-voxel boundary surface, whose volume is ``volume``
     """
 
     grid: Grid
@@ -302,6 +311,7 @@ class Workspace:
     outer: Mapping
     inner: Mapping
     stats: dict
+    surface: surface.Surface
 
 
 def compute(sim: Simulator, h: float, density: Density = Density(), interior: int = 100_000,
@@ -338,22 +348,31 @@ def compute(sim: Simulator, h: float, density: Density = Density(), interior: in
     lo, hi = pair_bounds(coarse_poses.o, coarse_poses.R, coarse_points.p)
     pad = 4.0 * max(density.point_spacing, density.pose_spacing) * h + 2.0 * h
     stats: dict = {"pairs": {}}
+    mirror_x = sim.machine.mirror_legs
     for _attempt in range(4):
-        grid = Grid.around(lo, hi, h, pad)
+        grid = Grid.around(lo, hi, h, pad, mirror_x=mirror_x)
         hit = np.zeros(grid.shape, dtype=bool)
-        known = None
-        hits, outside = {}, 0
+        known, b = None, None
+        solids, records, outside = {}, {}, 0
         for lvl in (2, 1, 0):
             progress(f"marking pairs, pass {3 - lvl} of 3")
             poses, points = passes[lvl]
-            # The quarter-density pass marks everything: it is the solid the others build on.
-            done, out = mark_pairs(grid, hit, poses, points, known, twists=lvl < 2)
+            # The quarter-density pass marks everything: it is the solid the others build on,
+            # and its boundary the band in which the later passes keep the outermost images.
+            done, out, records[lvl] = mark_pairs(grid, hit, poses, points, known,
+                                                 twists=lvl < 2, band=b)
             outside += out
             stats["pairs"][f"density_1/{2**lvl}"] = {"pairs": len(poses.o) * len(points.p),
                                                     "marked": done}
-            if lvl:  # the sparser passes' hits give the sampling error; their solid, depth
-                hits[lvl] = hit.copy()
-                known = depth(fill(hit), h)
+            if lvl:  # the sparser passes give the sampling error; their solid, depth
+                solids[lvl] = fill(hit)
+                known = depth(solids[lvl], h)
+            if lvl == 2:
+                # The band, and the quarter density's record in it (a cheap pass: 1/256 of
+                # the pairs), for the order of convergence in the sampling density.
+                b = surface.band(solids[2])
+                *_, records[2] = mark_pairs(grid, hit, poses, points, None, twists=False,
+                                            band=b)
         if outside == 0:
             break
         pad *= 2.0
@@ -374,18 +393,24 @@ def compute(sim: Simulator, h: float, density: Density = Density(), interior: in
         outside_shell += int((~grid.contains(shell_solid, o2)).sum())
         mark_points(grid, hit, o2)
 
-    progress("volumes")
-    solid, volumes = solid_volumes(hit, h)
-    density_levels = [richardson(h, volumes)]
-    for lvl in (1, 2):
-        density_levels.append(richardson(h, solid_volumes(hits[lvl], h)[1]))
-    volume = with_sampling(*density_levels)
+    progress("boundary surface")
+    solid = fill(hit)
+    final = surface.band(solid)
+    fine = surface.reconstruct(grid, solid, records[0], b, "dense workspace mesh", final)
+    # The self-similar sequence of the error: voxel 2h at half the sampling density, 4h at
+    # a quarter (the same samples per voxel).
+    lower = [surface.coarser(grid, solids[lvl], records[lvl], 2**lvl,
+                             f"dense workspace mesh (1/{2**lvl} sampling density)")
+             for lvl in (1, 2)]
+    volume = surface.volume([fine.volume_m3] + [s.volume_m3 for s in lower], h)
     stats.update({
         "inner_map_regular": inner_regular,
         "interior_check": {"samples": interior, "assembled": assembled,
                            "outside_shell": outside_shell},
+        "surface": fine.info,
+        "voxel_solid_m3": float(solid.sum()) * h**3,
     })
-    return Workspace(grid, solid, volume, outer, inner, stats)
+    return Workspace(grid, solid, volume, outer, inner, stats, fine)
 
 
 def image_points(d: Workspace, count: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -403,7 +428,8 @@ def image_points(d: Workspace, count: int, seed: int = 0) -> tuple[np.ndarray, n
 class BoxWorkspace:
     """The image of one mechanism's actuator box (a sub-workspace), on its own voxel grid.
 
-    grid; solid (finest); volume; samples : boundary samples; stats
+    grid; solid (finest); volume : its sub-voxel surface's; samples : boundary samples;
+    stats; surface
     """
 
     grid: Grid
@@ -411,6 +437,7 @@ class BoxWorkspace:
     volume: Volume
     samples: Mapping
     stats: dict
+    surface: surface.Surface
 
 
 #: A sub-workspace's voxel: its smallest bounding-box extent over this many voxels, but no
@@ -430,24 +457,31 @@ def box_workspace(fk: Callable, lo: float, hi: float, interior: int = 20_000, se
     is_regular = regular(fk, lo, hi)
     if not is_regular:
         samples = with_interior(fk, samples, lo, hi)
-    grid = Grid.around(samples.o.min(axis=0), samples.o.max(axis=0), h, 2.0 * h)
-    # Half and full sampling density, for the sampling part of the error (a quarter of the
-    # density leaves gaps in the shell at this spacing, so it says nothing here).
-    half_hit = np.zeros(grid.shape, dtype=bool)
-    mark_points(grid, half_hit, samples.o[samples.level >= 1])
-    hit = half_hit.copy()
-    mark_points(grid, hit, samples.o[samples.level == 0])
+    grid = Grid.around(samples.o.min(axis=0), samples.o.max(axis=0), h, 4.0 * h)
+    # The sub-voxel surface, and the self-similar sequence of its error: voxel 2h from half
+    # the sampling density, 4h from a quarter (surface.volume).
+    levels, solid, fine = [], None, None
+    for lvl in (0, 1, 2):
+        g = grid.coarser(2**lvl)
+        pts = samples.o[samples.level >= lvl]
+        hit = np.zeros(g.shape, dtype=bool)
+        mark_points(g, hit, pts)
+        filled = fill(hit)
+        b = surface.band(filled)
+        _, record = mark_points_outermost(g, hit, pts, b)
+        surf = surface.reconstruct(g, filled, record, b, f"sub-workspace (voxel {g.h:g} m)", b)
+        levels.append(surf.volume_m3)
+        if lvl == 0:
+            solid, fine = filled, surf
+    volume = surface.volume(levels, h)
     rng = np.random.default_rng(seed)
     inside = fk(rng.uniform(lo, hi, (interior, 3)))
     o = inside.o[inside.assembled]
-    outside = int((~grid.contains(fill(hit), o)).sum())
-    solid, volumes = solid_volumes(hit, h)
-    half = richardson(h, solid_volumes(half_hit, h)[1])
-    volume = with_sampling(richardson(h, volumes), half)
+    outside = int((~grid.contains(solid, o)).sum())
     stats = {"voxel_m": h, "lattice_per_axis": samples.n, "samples": len(samples.q),
              "interior_lattice_per_axis": None if is_regular else min(samples.n,
                                                                       INTERIOR_LATTICE),
              "fold_samples": int(samples.on_fold.sum()), "map_regular": is_regular,
              "interior_check": {"samples": interior, "assembled": int(inside.assembled.sum()),
                                 "outside_shell": outside}}
-    return BoxWorkspace(grid, solid, volume, samples, stats)
+    return BoxWorkspace(grid, solid, volume, samples, stats, fine)
