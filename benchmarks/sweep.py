@@ -1,14 +1,22 @@
-"""``wscli sweep`` end to end on each bundled design: wall time, peak memory, time per stage.
+"""``wscli sweep`` end to end on each bundled design: wall time, peak memory, time per stage,
+and how close its volume and its mesh are to the truth.
 
 Prints one JSON line. Run: python benchmarks/sweep.py [CONFIG ...] [--repeat N]
+[--no-reference]
 
 Each run is a separate process (``wscli sweep CONFIG --quiet --out TMP``), so its peak
-resident memory is its own. The first run of a design may include numba's compilation when
-the on-disk cache is cold (a fresh install); it is reported as ``first_run_s`` and the
-figures are the best of the following ``--repeat`` runs. Targets: the workspace (issue 3)
-under 30 s, under 4 GiB, volume error estimate under 1 % of the volume; the analysis stage
-(issue 4: symmetry, singularity maps, pictures) under 30 s. The workspace time is the wall
-time less the analysis stages.
+resident memory is its own, and its wall time is what a user waits for (interpreter start
+and imports included). The first run compiles the kernels into an empty numba cache (as on a
+fresh install) and is reported as ``first_run_s``; the other figures are the best of the
+following ``--repeat`` runs, with the kernels cached.
+
+Targets (issue 15, 2 cores): warm sweep at most 12 s on the paper design and 25 s on
+long-links, first run at most 30 s; stated volume error at most 0.5 %, and the true error
+within it, measured against a reference computed here: the same method at half the voxel
+(its own error stated too; the check is |V - V_ref| <= err + err_ref); the median distance
+from the mesh's vertices to the true boundary at most 2 mm, found by bisection along the
+vertex normals with an independent membership test (benchmarks/boundary.py). Earlier
+targets kept: peak memory under 4 GiB.
 """
 
 from __future__ import annotations
@@ -26,9 +34,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = [ROOT / "configs" / "paper.yaml", ROOT / "configs" / "long-links.yaml"]
-TARGETS = {"workspace_s": 30.0, "peak_gib": 4.0, "relative_error": 0.01, "analysis_s": 30.0}
-#: The stages of issue 4 ("this stage" of its speed target).
-ANALYSIS_STAGES = ("symmetry", "singularity maps", "pictures")
+TARGETS = {"wall_s": {"paper": 12.0, "long-links": 25.0}, "first_run_s": 30.0,
+           "peak_gib": 4.0, "relative_error": 0.005, "median_vertex_distance_m": 0.002}
 
 
 def child(config: str, out: str) -> None:
@@ -44,57 +51,111 @@ def child(config: str, out: str) -> None:
         sys.stderr.write(json.dumps({"wall_s": wall, "peak_bytes": peak}) + "\n")
 
 
-def run_once(config: Path, out: Path) -> dict:
-    proc = subprocess.run([sys.executable, __file__, "--child", str(config), str(out)],
-                          capture_output=True, text=True, check=False)
+def run_once(config: Path, out: Path, cold: bool = False) -> dict:
+    env = dict(os.environ)
+    with tempfile.TemporaryDirectory() as cache:
+        if cold:
+            env["NUMBA_CACHE_DIR"] = cache  # an empty cache: every kernel compiles
+        start = time.perf_counter()
+        proc = subprocess.run([sys.executable, __file__, "--child", str(config), str(out)],
+                              capture_output=True, text=True, check=False, env=env)
+        wall = time.perf_counter() - start
     if proc.returncode:
         raise SystemExit(f"sweep failed on {config}: {proc.stderr.strip()}")
     stats = json.loads(proc.stderr.strip().splitlines()[-1])
     rep = json.loads((out / "report.json").read_text())
-    return {"wall_s": stats["wall_s"], "peak_gib": stats["peak_bytes"] / 2**30, "report": rep}
+    return {"wall_s": wall, "in_process_s": stats["wall_s"],
+            "peak_gib": stats["peak_bytes"] / 2**30, "report": rep}
+
+
+def reference(config: Path, voxel: float) -> dict:
+    """The dense volume at half the voxel, with its stated error."""
+    from wscli.config import load_design
+    from wscli.geometry import Machine
+    from wscli.kinematics.simulator import Simulator
+    from wscli.sweep import reachable
+
+    design = load_design(config)
+    sim = Simulator(Machine.from_design(design))
+    cfg = design.sweep
+    start = time.perf_counter()
+    ws = reachable.compute(sim, 0.5 * voxel,
+                           reachable.Density(cfg.point_spacing_voxels, cfg.pose_spacing_voxels),
+                           cfg.interior_samples, cfg.seed)
+    return {"voxel_m": 0.5 * voxel, "volume_m3": ws.volume.value_m3,
+            "volume_error_m3": ws.volume.error_m3,
+            "time_s": round(time.perf_counter() - start, 1)}
+
+
+def vertex_distances(config: Path, mesh: Path, voxel: float) -> dict:
+    import trimesh
+    from boundary import boundary_distances
+
+    from wscli.config import load_design
+    from wscli.geometry import Machine
+    from wscli.kinematics.simulator import Simulator
+
+    sim = Simulator(Machine.from_design(load_design(config)))
+    return boundary_distances(sim, trimesh.load(str(mesh)), voxel)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("configs", nargs="*", type=Path, default=DEFAULT)
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--no-reference", action="store_true",
+                    help="skip the finer reference run and the vertex distances")
     ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
         child(*args.child)
         return
+    sys.path.insert(0, str(Path(__file__).parent))
     designs = {}
     with tempfile.TemporaryDirectory() as tmp:
         for config in args.configs:
             out = Path(tmp) / config.stem
-            first = run_once(config, out)
+            first = run_once(config, out, cold=True)
             runs = [run_once(config, out) for _ in range(args.repeat)]
             best = min(runs, key=lambda r: r["wall_s"])
             rep = best["report"]
+            v = rep["dense"]["volume"]
             rel = rep["volume_error_m3"] / rep["volume_m3"]
-            analysis = sum(rep["timings_s"][k] for k in ANALYSIS_STAGES)
             entry = {
                 "wall_s": round(best["wall_s"], 2),
-                "workspace_s": round(best["wall_s"] - analysis, 2),
-                "analysis_s": round(analysis, 2),
                 "wall_s_runs": [round(r["wall_s"], 2) for r in runs],
+                "in_process_s": round(best["in_process_s"], 2),
                 "first_run_s": round(first["wall_s"], 2),
                 "peak_gib": round(max(r["peak_gib"] for r in [first, *runs]), 3),
                 "stages_s": rep["timings_s"],
                 "volume_m3": rep["volume_m3"],
                 "volume_error_m3": rep["volume_error_m3"],
                 "relative_error": rel,
-                "voxel_error_m3": rep["dense"]["volume"]["voxel_error_m3"],
-                "sampling_error_m3": rep["dense"]["volume"]["sampling_error_m3"],
+                "sequence_m3": v["sequence"]["volume_m3"],
+                "observed_ratio": v["observed_ratio"],
+                "mesh_volume_m3": rep["mesh"]["volume_m3"],
                 "voxel_m": rep["dense"]["voxel_m"],
                 "pairs_marked": rep["dense"]["pairs"],
             }
-            entry["targets_met"] = {
-                "workspace_s": entry["workspace_s"] < TARGETS["workspace_s"],
-                "analysis_s": entry["analysis_s"] < TARGETS["analysis_s"],
+            limit = TARGETS["wall_s"].get(rep["name"])
+            met = {
+                "wall_s": None if limit is None else entry["wall_s"] <= limit,
+                "first_run_s": entry["first_run_s"] <= TARGETS["first_run_s"],
                 "peak_gib": entry["peak_gib"] < TARGETS["peak_gib"],
-                "relative_error": rel < TARGETS["relative_error"],
+                "relative_error": rel <= TARGETS["relative_error"],
             }
+            if not args.no_reference:
+                ref = reference(config, entry["voxel_m"])
+                entry["reference"] = ref
+                entry["error_vs_reference_m3"] = rep["volume_m3"] - ref["volume_m3"]
+                met["true_error_within_stated"] = bool(
+                    abs(entry["error_vs_reference_m3"])
+                    <= rep["volume_error_m3"] + ref["volume_error_m3"])
+                d = vertex_distances(config, out / "workspace.stl", entry["voxel_m"])
+                entry["vertex_to_boundary"] = d
+                met["median_vertex_distance_m"] = (d["median_m"] is not None and d["median_m"]
+                                                   <= TARGETS["median_vertex_distance_m"])
+            entry["targets_met"] = met
             designs[rep["name"]] = entry
     print(json.dumps({"benchmark": "sweep", "targets": TARGETS, "designs": designs,
                       "cpus": os.cpu_count(), "machine": platform.machine(),
