@@ -294,3 +294,20 @@ def test_a_stage_must_come_after_what_it_needs():
     with pytest.raises(TypeError, match="nonexistent"):
         pipeline.stage("orphan")(orphan)
     assert "orphan" not in [s.name for s in pipeline.STAGES]
+
+
+def test_mesh_vertices_lie_on_the_true_boundary(res, sims):
+    """Bisection along the vertex normals with a membership test independent of the sweep
+    (benchmarks/boundary.py: a bound-constrained search for actuators that reach the point):
+    the sub-voxel surface is a small fraction of a voxel from the true boundary."""
+    import sys
+
+    sys.path.insert(0, str(CONFIGS.parent / "benchmarks"))
+    from boundary import boundary_distances
+
+    name, r = res
+    d = boundary_distances(sims[name], r.workspace.surface.mesh, H, count=60, seed=1)
+    assert d["crossing_found"] >= 0.8 * d["vertices"]
+    # 6 mm at the tests' coarse 4 cm voxel and sampling (benchmarks/sweep.py: 0.1-0.3 mm at
+    # the default 2 cm, where the target is 2 mm).
+    assert d["median_m"] < 0.15 * H

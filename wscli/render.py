@@ -22,7 +22,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
-from matplotlib.patches import Patch  # noqa: E402
+from matplotlib.patches import Patch, PathPatch  # noqa: E402
+from matplotlib.path import Path as MplPath  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
@@ -46,14 +47,21 @@ _STATUS_GREYS = ("#d9d9d9", "#a6a6a6", "#f2c6a0")
 # -- meshes ---------------------------------------------------------------------------------
 
 
-def decimate(vertices: np.ndarray, faces: np.ndarray, target: int = DRAW_FACES):
+def decimate(vertices: np.ndarray, faces: np.ndarray, target: int = DRAW_FACES,
+             normals: np.ndarray | None = None):
     """Vertex clustering down to about ``target`` faces: vertices merge per cubic cell, faces
-    that collapse are dropped. For drawing only. returns (V (n, 3), F (m, 3))."""
+    that collapse are dropped. With vertex ``normals``, only vertices that face the same way
+    (the same dominant axis and sign) merge: the two sheets of a rim thinner than a cell stay
+    apart instead of folding into spikes. For drawing only. returns (V (n, 3), F (m, 3))."""
     if len(faces) <= target:
         return vertices, faces
     edge = np.mean(np.linalg.norm(vertices[faces[:, 0]] - vertices[faces[:, 1]], axis=1))
     cell = edge * np.sqrt(len(faces) / target)
     key = np.floor((vertices - vertices.min(axis=0)) / cell).astype(np.int64)
+    if normals is not None:
+        axis = np.argmax(np.abs(normals), axis=1)
+        facing = 2 * axis + (normals[np.arange(len(normals)), axis] > 0)
+        key = np.column_stack([key, facing])
     _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
     inverse = inverse.ravel()
     V = np.zeros((len(counts), 3))
@@ -115,7 +123,8 @@ def _iso(ax, V, F, bounds) -> None:
 
 def workspace_views(mesh, title: str, views=VIEWS, dpi: int = DPI) -> bytes:
     """The mesh shaded in the chosen views (iso, top, front, side), equal axis scales."""
-    V, F = decimate(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+    V, F = decimate(np.asarray(mesh.vertices), np.asarray(mesh.faces),
+                    normals=np.asarray(mesh.vertex_normals))
     bounds = (np.asarray(mesh.bounds[0]), np.asarray(mesh.bounds[1]))
     cols = 2 if len(views) > 1 else 1
     rows = int(np.ceil(len(views) / cols))
@@ -161,17 +170,64 @@ def section_planes(report: dict) -> list[tuple[int, float]]:
     return [(2, lo[2] + f * (hi[2] - lo[2])) for f in (0.25, 0.5, 0.75)] + [(0, 0.0), (1, 0.0)]
 
 
-def sections(grids: dict, report: dict, dpi: int = DPI) -> bytes:
-    """Cross-sections of the dense solid (filled, outlined) and the paper envelope (dashed)."""
+def mesh_section(mesh, axis: int, at: float) -> list[np.ndarray]:
+    """The closed loops where the plane (coordinate ``at`` along ``axis``) cuts a mesh, as
+    (n, 2) arrays in the plane's two free coordinates, each oriented for a nonzero fill:
+    outer loops counter-clockwise, holes (inside an odd number of others) clockwise."""
+    normal = np.zeros(3)
+    normal[axis] = 1.0
+    cut = mesh.section(plane_origin=normal * at, plane_normal=normal)
+    if cut is None:
+        return []
+    free = [i for i in range(3) if i != axis]
+    loops = [np.asarray(d)[:, free] for d in cut.discrete if len(d) >= 3]
+    out = []
+    for k, loop in enumerate(loops):
+        x, y = loop[:, 0], loop[:, 1]
+        area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+        depth = sum(MplPath(other).contains_point(loop[0]) for j, other in enumerate(loops)
+                    if j != k)
+        want_ccw = depth % 2 == 0
+        out.append(loop if (area > 0) == want_ccw else loop[::-1])
+    return out
+
+
+def _filled(ax, loops: list[np.ndarray], **kw) -> None:
+    codes, verts = [], []
+    for loop in loops:
+        verts += [*loop, loop[0]]
+        codes += [MplPath.MOVETO] + [MplPath.LINETO] * (len(loop) - 1) + [MplPath.CLOSEPOLY]
+    ax.add_patch(PathPatch(MplPath(np.asarray(verts), codes), **kw))
+
+
+def sections(grids: dict, report: dict, dpi: int = DPI, meshes: dict | None = None) -> bytes:
+    """Cross-sections of the dense workspace (filled, outlined) and the paper envelope
+    (dashed): cuts through their sub-voxel meshes where the folder has them, else the voxel
+    solids' layers."""
     planes = section_planes(report)
+    meshes = meshes or {}
     fig, axes = plt.subplots(1, len(planes), figsize=(4.2 * len(planes), 4.6))
     fig.subplots_adjust(left=0.04, right=0.99, bottom=0.2, top=0.84, wspace=0.3)
     origin, h = grids["origin"], float(grids["h"])
+    lo, hi = np.asarray(report["bbox_min"]), np.asarray(report["bbox_max"])
     for ax, (axis, at) in zip(axes, planes, strict=True):
         free = [a for a in "xyz" if a != "xyz"[axis]]
         drawn = []
-        for key, style, label in (("dense", "-", "dense (true workspace)"),
-                                  ("paper", "--", "paper method envelope")):
+        for key, mesh_key, style, label in (
+                ("dense", "workspace", "-", "dense (true workspace)"),
+                ("paper", "paper_envelope", "--", "paper method envelope")):
+            colour = "#08519c" if key == "dense" else "#d95f0e"
+            if mesh_key in meshes:
+                loops = mesh_section(meshes[mesh_key], axis, at)
+                if not loops:
+                    continue
+                if key == "dense":
+                    _filled(ax, loops, facecolor="#9ecae1", edgecolor="none")
+                for loop in loops:
+                    closed = np.vstack([loop, loop[:1]])
+                    ax.plot(closed[:, 0], closed[:, 1], style, color=colour, lw=1.2)
+                drawn.append(label)
+                continue
             if key not in grids:
                 continue
             sec = _section(grids[key], origin, h, axis, at)
@@ -180,10 +236,13 @@ def sections(grids: dict, report: dict, dpi: int = DPI) -> bytes:
             u, v, layer = sec
             if key == "dense":
                 ax.contourf(u, v, layer.T.astype(float), levels=[0.5, 1.5], colors=["#9ecae1"])
-            ax.contour(u, v, layer.T.astype(float), levels=[0.5],
-                       colors=["#08519c" if key == "dense" else "#d95f0e"], linestyles=style,
-                       linewidths=1.2)
+            ax.contour(u, v, layer.T.astype(float), levels=[0.5], colors=[colour],
+                       linestyles=style, linewidths=1.2)
             drawn.append(label)
+        ia, ib = ("xyz".index(free[0]), "xyz".index(free[1]))
+        pad = 0.05 * float(np.max(hi - lo))
+        ax.set_xlim(lo[ia] - pad, hi[ia] + pad)
+        ax.set_ylim(lo[ib] - pad, hi[ib] + pad)
         ax.set_aspect("equal")
         ax.set_xlabel(f"{free[0]} [m]")
         ax.set_ylabel(f"{free[1]} [m]")
@@ -192,13 +251,14 @@ def sections(grids: dict, report: dict, dpi: int = DPI) -> bytes:
         if not drawn:
             ax.text(0.5, 0.5, "plane misses the workspace", ha="center", transform=ax.transAxes)
     handles = []
-    if "dense" in grids:
+    if "dense" in grids or "workspace" in meshes:
         handles.append(Patch(facecolor="#9ecae1", edgecolor="#08519c",
                              label="dense (true workspace)"))
-    if "paper" in grids:
+    if "paper" in grids or "paper_envelope" in meshes:
         handles.append(plt.Line2D([], [], color="#d95f0e", ls="--", label="paper method"))
     fig.legend(handles=handles, loc="lower center", fontsize=8, ncol=2)
-    fig.suptitle(f"{report['name']}: cross-sections of the workspace (voxel {h:g} m)")
+    how = "cuts through the sub-voxel meshes" if meshes else f"voxel layers, {h:g} m"
+    fig.suptitle(f"{report['name']}: cross-sections of the workspace ({how})")
     return _png(fig, dpi)
 
 
@@ -388,7 +448,7 @@ def _jobs(report: dict, meshes: dict, grids: dict, maps: dict, views, dpi: int) 
             meshes["paper_envelope"], f"{report['name']}: paper-method envelope, volume "
             f"{p['volume_m3']:.4f} +- {p['volume_error_m3']:.4f} m^3", views, dpi)))
     if grids:
-        jobs.append((results.SECTIONS, sections, (grids, report, dpi)))
+        jobs.append((results.SECTIONS, sections, (grids, report, dpi, meshes)))
     if maps:
         if "degenerate" in maps:
             jobs.append((results.DEGENERATE_MAP, degenerate_map,

@@ -317,7 +317,40 @@ def reconstruct(grid: Grid, solid: np.ndarray, record: Outermost, b: Band,
     rec.point[s[ok]] = pts[ok]
     env, normals, info = envelope(grid, rec, final)
     f, more = field(grid, final, env, normals)
-    return Surface(from_field(f, grid, what), {**info, **more})
+    f, specks = despeckle(f, grid.h)
+    return Surface(from_field(f, grid, what), {**info, **more, "specks_removed": specks})
+
+
+#: Connected parts of the inside (or enclosed parts of the outside) with fewer voxel centres
+#: than this are specks, not workspace: where a rim thins below a voxel, its tip breaks into
+#: isolated centres that marching cubes would close into loose bits (and a few tiny voids).
+SPECK_CENTRES = 8
+
+
+def despeckle(f: np.ndarray, h: float) -> tuple[np.ndarray, int]:
+    """The implicit function with its specks' sign flipped (face-connected parts of f < 0,
+    and enclosed parts of f >= 0, of fewer than :data:`SPECK_CENTRES` centres), and how many
+    it flipped."""
+    tiny = np.float32(1e-3 * h)
+    flipped = 0
+    for inside in (True, False):
+        part = f < 0 if inside else f >= 0
+        labels, n = ndimage.label(part)
+        if n == 0:
+            continue
+        sizes = np.bincount(labels.ravel())
+        small = sizes < SPECK_CENTRES
+        small[0] = False
+        if not inside:  # the outside that touches the border is the outside, whatever size
+            for face in (labels[0], labels[-1], labels[:, 0], labels[:, -1], labels[:, :, 0],
+                         labels[:, :, -1]):
+                small[np.unique(face)] = False
+        if inside:  # never the whole solid
+            small[np.argmax(np.where(np.arange(len(sizes)) > 0, sizes, 0))] = False
+        flip = small[labels]
+        flipped += int(small.sum())
+        f = np.where(flip, tiny if inside else -tiny, f)
+    return f, flipped
 
 
 def coarser(grid: Grid, solid: np.ndarray, record: Outermost, k: int, what: str = "surface"
