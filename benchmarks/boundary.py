@@ -28,9 +28,10 @@ TOL_M = 1e-9
 SPAN = 1.5
 RESOLUTION_M = 2e-5
 #: Lattice points per actuator for the starts; starts per point; Gauss-Newton iterations.
-LATTICE = 7
-STARTS = 4
-ITERATIONS = 60
+LATTICE = 9
+STARTS = 16
+ITERATIONS = 150
+BACKTRACK = 6
 
 
 def _images(sim, q):
@@ -70,7 +71,19 @@ def reached(sim, x: np.ndarray, starts: np.ndarray) -> np.ndarray:
         frozen = at_lo | at_hi
         Jf = np.where(frozen[:, None, :], 0.0, J)
         dq = -np.einsum("nij,nj->ni", np.linalg.pinv(Jf), rt)
-        q[todo] = np.clip(qt + dq, lo, hi)
+        # Backtracking: near the fold a full step leaves the home branch (no assembly) or
+        # overshoots (the Jacobian is singular there); halve it until the residual drops.
+        now = np.linalg.norm(rt, axis=1)
+        step = np.ones(len(qt))
+        new = np.clip(qt + dq, lo, hi)
+        for _ in range(BACKTRACK):
+            res_new = np.linalg.norm(_images(sim, new) - target[todo], axis=1)
+            bad = ~(res_new < now)
+            if not bad.any():
+                break
+            step = np.where(bad, 0.5 * step, step)
+            new = np.where(bad[:, None], np.clip(qt + step[:, None] * dq, lo, hi), new)
+        q[todo] = new
     return done.reshape(n, s).any(axis=1)
 
 

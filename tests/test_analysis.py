@@ -278,3 +278,16 @@ def test_global_index_and_volume_settle_with_the_grid(sims):
     assert a["global_conditioning_index"] == pytest.approx(b["global_conditioning_index"],
                                                            rel=0.02)
     assert a["volume_m3"] == pytest.approx(b["volume_m3"], rel=0.05)
+
+
+def test_distance_to_triangles_is_exact_against_brute_force():
+    from wscli.analysis.comparison import distance_to_triangles
+
+    rng = np.random.default_rng(8)
+    # Large triangles of mixed sizes: the nearest centroid is often not the nearest triangle.
+    tri = rng.uniform(0.0, 1.0, (400, 3, 3)) * rng.uniform(0.05, 1.0, (400, 1, 1))
+    pts = rng.uniform(0.0, 1.0, (200, 3))
+    d = distance_to_triangles(pts, tri)
+    ref = [np.linalg.norm(trimesh.triangles.closest_point(tri, np.repeat(p[None], 400, 0)) - p,
+                          axis=1).min() for p in pts]
+    assert np.allclose(d, ref, atol=1e-12)

@@ -183,8 +183,10 @@ class Sweep(_Section):
     # Boundary sampling of the dense method, in voxels (see wscli.sweep.reachable.Density).
     # The samples grow as the inverse square of these: below the lower bounds the sampling
     # alone would take hours and gigabytes for nothing the voxel resolves.
-    point_spacing_voxels: Annotated[Finite, Field(ge=0.25, le=4.0)] = 1.0
-    pose_spacing_voxels: Annotated[Finite, Field(ge=0.5, le=8.0)] = 2.0
+    # Defaults: the sub-voxel surface reaches 0.4 % on both bundled designs at a 2 cm voxel
+    # with these (benchmarks/sweep.py); 1.0 and 2.0 cost 2 to 3 times the pairs for 0.1 %.
+    point_spacing_voxels: Annotated[Finite, Field(ge=0.25, le=4.0)] = 1.5
+    pose_spacing_voxels: Annotated[Finite, Field(ge=0.5, le=8.0)] = 3.0
     # Random 6-D check of the shell; it runs in chunks, at most a billion (about 5 min).
     interior_samples: Annotated[int, Field(ge=0, le=1_000_000_000)] = 100_000
     point_cloud: Annotated[int, Field(ge=1)] = 200_000  # dense points written to PLY

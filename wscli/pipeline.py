@@ -337,7 +337,8 @@ def comparison(settings: Settings, tell: Tell, reachable: Reachable, dense_mesh:
                paper: Paper) -> Comparison:
     ws = reachable.workspace
     m = missed(dense_mesh.mesh, paper.mesh.mesh)
-    out = compare(dense_mesh.mesh, paper.envelope, ws.grid,
+    pp = paper.points
+    out = compare(dense_mesh.mesh, np.nan_to_num(pp.o2)[pp.triangles], ws.grid,
                   m["paper_envelope_outside_dense_fraction"])
     out["dense_outside_paper_m3"] = m["dense_outside_paper_m3"]
     out["paper_outside_dense_m3"] = m["paper_outside_dense_m3"]

@@ -94,6 +94,11 @@ def notes(report: dict) -> list[str]:
     return out
 
 
+def _mm(metres: float) -> str:
+    """A distance in millimetres below 10 cm (where metres to three places hide it)."""
+    return f"{1000 * metres:.1f} mm" if abs(metres) < 0.1 else f"{metres:.3f} m"
+
+
 def reading(rep: dict) -> list[str]:
     """A short plain-language reading of the numbers: what bounds the workspace, whether the
     paper's procedure missed anything, how symmetric it is, where the machine is weak."""
@@ -134,13 +139,13 @@ def reading(rep: dict) -> list[str]:
             out.append(
                 f"**The paper's procedure finds this design's boundary.** Its envelope misses "
                 f"{_pct(missed)} of the true volume, within twice the volume error "
-                f"({_pct(rel)}); the true boundary lies at median {c['median']:.3f} m from "
+                f"({_pct(rel)}); the true boundary lies at median {_mm(c['median'])} from "
                 f"the paper's surfaces.")
         else:
             out.append(
                 f"**The paper's procedure misses part of the workspace:** {_pct(missed)} of the "
                 f"true volume lies outside its envelope, and the true boundary lies up to "
-                f"{c['max']:.3f} m from the paper's surfaces (median {c['median']:.3f} m). "
+                f"{_mm(c['max'])} from the paper's surfaces (median {_mm(c['median'])}). "
                 f"{rep['paper']['not_assembled']} of its {rep['paper']['points']} two-face "
                 f"points do not assemble on the home branch, and the 2-faces cannot see the "
                 f"fold's images.")
@@ -330,8 +335,8 @@ def markdown(rep: dict, pictures: list[str]) -> str:
     if rep.get("paper_missed_fraction") is not None:
         c = paper["comparison"]["distance_dense_boundary_to_paper_surfaces_m"]
         L += [f"| dense volume outside the paper envelope | {_pct(rep['paper_missed_fraction'])} "
-              f"|", f"| dense boundary to paper surfaces | median {c['median']:.3f}, p90 "
-              f"{c['p90']:.3f}, max {c['max']:.3f} m |"]
+              f"|", f"| dense boundary to paper surfaces | median {_mm(c['median'])}, p90 "
+              f"{_mm(c['p90'])}, max {_mm(c['max'])} |"]
     af = rep["assembled_fraction"]
     L += [f"| actuator box assembled (outer / inner) | {_pct(af['outer'])} / "
           f"{_pct(af['inner'])} |"]
@@ -487,8 +492,8 @@ def summary(rep: dict, target: Path, paths: list[Path]) -> list[str]:
     if rep["paper_missed_fraction"] is not None:
         c = rep["paper"]["comparison"]["distance_dense_boundary_to_paper_surfaces_m"]
         out.append(f"  paper method misses {rep['paper_missed_fraction']:.2%} of the dense "
-                   f"volume; dense boundary to paper surfaces: median {c['median']:.3f} m, "
-                   f"90% {c['p90']:.3f} m, max {c['max']:.3f} m")
+                   f"volume; dense boundary to paper surfaces: median {_mm(c['median'])}, "
+                   f"90% {_mm(c['p90'])}, max {_mm(c['max'])}")
     for name, sub in rep["sub_workspaces"].items():
         flag = "" if sub["reliable"] else "  NOT RELIABLE (see notes in report.json)"
         out.append(f"  sub-workspace {name}: {_sub_volume(sub)} ({sub['frame']}){flag}")

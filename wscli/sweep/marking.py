@@ -266,18 +266,11 @@ def _raster(v, tris, t, spacing, origin, h, hit, slot, normal, best, best_at):
     return outside
 
 
-@_pnjit
-def _mark_triangles(v, tris, spacing, origin, h, hit, slot, normal, best, best_at):
-    outside = np.zeros(tris.shape[0], dtype=np.int64)
-    for t in numba.prange(tris.shape[0]):
-        outside[t] = _raster(v, tris, t, spacing, origin, h, hit, slot, normal, best, best_at)
-    return outside.sum()
-
-
 @_njit
-def _mark_triangles_serial(v, tris, spacing, origin, h, hit, slot, normal, best, best_at):
-    """As :func:`_mark_triangles` in triangle order, so that the record does not depend on
-    thread timing."""
+def _mark_triangles(v, tris, spacing, origin, h, hit, slot, normal, best, best_at):
+    """Every triangle's lattice, in triangle order (serial: the record must not depend on
+    thread timing, and a parallel version compiled 3 s longer on a fresh install to save
+    about 0.1 s of the paper procedure)."""
     outside = 0
     for t in range(tris.shape[0]):
         outside += _raster(v, tris, t, spacing, origin, h, hit, slot, normal, best, best_at)
@@ -297,8 +290,7 @@ def mark_triangles(grid: Grid, hit: np.ndarray, vertices: np.ndarray, triangles:
     else:
         slot, normal = band.slot, np.ascontiguousarray(band.normal, np.float64)
     best, best_at = np.full(len(normal), -np.inf), np.zeros((len(normal), 3))
-    kernel = _mark_triangles if band is None else _mark_triangles_serial
-    out = int(kernel(np.ascontiguousarray(vertices, dtype=np.float64),
+    out = int(_mark_triangles(np.ascontiguousarray(vertices, dtype=np.float64),
                      np.ascontiguousarray(triangles, dtype=np.int64), 0.5 * grid.h,
                      grid.origin.astype(np.float64), grid.h, hit, slot, normal, best,
                      best_at))

@@ -71,8 +71,8 @@ class Density:
     boundary point by point, so it needs more points than a smooth face
     """
 
-    point_spacing: float = 1.0
-    pose_spacing: float = 2.0
+    point_spacing: float = 1.5
+    pose_spacing: float = 3.0
     edge_factor: int = 8
     pose_edge_factor: int = 4
 
