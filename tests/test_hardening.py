@@ -413,6 +413,30 @@ def test_a_failure_after_a_swallowed_interrupt_is_the_interrupt():
     assert sig.getsignal(sig.SIGINT) is before  # the previous handler is back
 
 
+def test_a_success_after_a_swallowed_interrupt_is_the_interrupt():
+    """A Ctrl-C that lands where Python only prints it (a finalizer run during an import) and
+    the command goes on to finish: the run still ends as interrupted, exit 130."""
+    import os
+    import signal as sig
+
+    import typer
+
+    from wscli.cli import _guarded
+
+    @_guarded
+    def command():
+        try:
+            os.kill(os.getpid(), sig.SIGINT)
+            time.sleep(0.5)
+        except KeyboardInterrupt:
+            pass
+        return "done"
+
+    with pytest.raises(typer.Exit) as exit_:
+        command()
+    assert exit_.value.exit_code == 130
+
+
 def test_ctrl_c_while_starting_is_an_interrupt_not_a_traceback():
     """Loading the libraries takes a second or so before the command's guard exists; a Ctrl-C
     then still ends as 'error: interrupted', exit 130."""

@@ -124,7 +124,10 @@ def _guarded(command):
 def _run(command, args, kwargs):
     """One command with wscli's errors turned into a line and an exit code."""
     try:
-        return command(*args, **kwargs)
+        out = command(*args, **kwargs)
+        if _Sigint.seen:  # the Ctrl-C landed where Python only prints it (a finalizer run
+            _interrupted()  # by an import, say) and the command went on: still interrupted
+        return out
     except WscliError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(exc.exit_code) from None

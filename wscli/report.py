@@ -163,14 +163,17 @@ def reading(rep: dict) -> list[str]:
         scales = gap2 > 1.5 * gap
         lead = ("The design maps onto itself under 120/240-deg turns and the x mirror"
                 if len(kept) == 3 else f"The design maps onto itself {names}")
+        mesh_low = min(sym["mesh_iou"][t] for t in kept)
         out.append(
-            f"**Symmetry.** {lead}, so the true IoU is 1; the measured IoUs are at least "
-            f"{low:.3f}. The voxel IoU falls short by {100 * gap:.1f} % at voxel "
+            f"**Symmetry.** {lead}, so the true IoU is 1; the sub-voxel mesh's IoUs are at "
+            f"least {mesh_low:.4f}. The voxel solid's fall short by {100 * gap:.1f} % at voxel "
             f"{sym['voxel_m']:g} m and by {100 * gap2:.1f} % at twice that: "
-            + ("the shortfall grows with the voxel, so it is the method's own error, not an "
-               "asymmetry of the machine." if scales else
+            + ("the shortfall grows with the voxel, so it is the method's own error (the "
+               "voxel staircase), not an asymmetry of the machine." if scales else
                "the shortfall does not grow with the voxel as a discretization error would; "
-               "look for an asymmetry (of the home branch or of the sampling)."))
+               "look for an asymmetry (of the home branch or of the sampling).")
+            + (" The grid is aligned with the mirror plane, so the mirror IoUs measure the "
+               "sampling alone." if "mirror_x" in kept else ""))
     if sym and sym.get("asymmetry"):
         parts = []
         for t, a in sym["asymmetry"].items():
