@@ -291,3 +291,13 @@ def test_distance_to_triangles_is_exact_against_brute_force():
     ref = [np.linalg.norm(trimesh.triangles.closest_point(tri, np.repeat(p[None], 400, 0)) - p,
                           axis=1).min() for p in pts]
     assert np.allclose(d, ref, atol=1e-12)
+
+
+def test_forked_calls_return_what_the_calls_return_in_order():
+    from wscli import forked
+
+    calls = [(np.linalg.norm, (np.full(3, float(k)),)) for k in range(7)]
+    expected = [fn(*args) for fn, args in calls]
+    assert forked.run(calls, workers=2) == expected
+    assert forked.run(calls, workers=1) == expected
+    assert forked._PENDING == []  # nothing left behind for the next call

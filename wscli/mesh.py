@@ -28,18 +28,9 @@ def from_solid(solid: np.ndarray, grid: Grid, what: str = "mesh") -> trimesh.Tri
     The surface passes midway between voxel centres inside and outside (level 0.5 of the
     occupancy), so its volume matches the voxel count up to the corners it cuts.
     """
-    if not solid.any():
-        raise MeshError(f"{what}: the solid is empty")
-    padded = np.pad(solid, 1).astype(np.float32)
-    verts, faces, _, _ = measure.marching_cubes(padded, level=0.5, spacing=(grid.h,) * 3,
-                                                method="lewiner")
-    # Padded index 0 is the centre of voxel -1: origin + (i - 1 + 0.5) h.
-    verts = verts + grid.origin - 0.5 * grid.h
-    mesh = trimesh.Trimesh(verts, faces, process=True)
-    if mesh.volume < 0:
-        mesh.invert()
-    check(mesh, what)
-    return mesh
+    # Level 0 of +-h/2 at the centres: midway between inside and outside centres.
+    return from_field(np.where(solid, -0.5, 0.5).astype(np.float32) * np.float32(grid.h),
+                      grid, what)
 
 
 def from_field(f: np.ndarray, grid: Grid, what: str = "mesh") -> trimesh.Trimesh:

@@ -9,8 +9,6 @@ measuring.
 from __future__ import annotations
 
 import io
-import multiprocessing as mp
-import os
 import textwrap
 from pathlib import Path
 
@@ -27,7 +25,7 @@ from matplotlib.path import Path as MplPath  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
-from wscli import results  # noqa: E402
+from wscli import forked, results  # noqa: E402
 
 VIEWS = ("iso", "top", "front", "side")
 DPI = 110
@@ -462,35 +460,13 @@ def _jobs(report: dict, meshes: dict, grids: dict, maps: dict, views, dpi: int) 
     return jobs
 
 
-#: The pictures of the running :func:`pictures` call, for its forked workers (which inherit
-#: them instead of receiving copies of the meshes and grids).
-_PENDING: list = []
-
-
-def _draw(i: int) -> bytes:
-    _, fn, args = _PENDING[i]
-    return fn(*args)
-
-
 def pictures(report: dict, meshes: dict, grids: dict, maps: dict, views=VIEWS,
              dpi: int = DPI, workers: int | None = None) -> dict[str, bytes]:
-    """Every picture of one result, by file name.
-
-    Drawn by ``workers`` processes (default: one per core, at most two; matplotlib holds
-    the interpreter lock, so threads would not help), forked where the platform can fork,
-    in this process otherwise. The bytes are the same either way."""
-    global _PENDING
+    """Every picture of one result, by file name, drawn by ``workers`` forked processes
+    (:mod:`wscli.forked`; matplotlib holds the interpreter lock)."""
     jobs = _jobs(report, meshes, grids, maps, views, dpi)
-    n = min(2, os.cpu_count() or 1) if workers is None else workers
-    if n < 2 or len(jobs) < 2 or "fork" not in mp.get_all_start_methods():
-        return {name: fn(*args) for name, fn, args in jobs}
-    _PENDING = jobs
-    try:
-        with mp.get_context("fork").Pool(n) as pool:
-            # The most expensive (the two 3-D views) first, so the two workers end together.
-            drawn = pool.map(_draw, range(len(jobs)), chunksize=1)
-    finally:
-        _PENDING = []
+    # The most expensive (the two 3-D views) come first, so the two workers end together.
+    drawn = forked.run([(fn, args) for _, fn, args in jobs], workers)
     return {name: data for (name, _, _), data in zip(jobs, drawn, strict=True)}
 
 

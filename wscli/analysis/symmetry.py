@@ -14,13 +14,11 @@ the unmoved grid (the samples move, the grid does not, so no resampling error en
 
 from __future__ import annotations
 
-import multiprocessing as mp
-import os
-
 import manifold3d as mf
 import numpy as np
 import trimesh
 
+from wscli import forked
 from wscli.errors import WscliError
 from wscli.grid import Grid, coarsen_majority
 
@@ -91,32 +89,15 @@ def _intersection(mesh: trimesh.Trimesh, name: str, what: str) -> tuple[float, f
 #: the 120-deg one exactly, so that boolean is not run (tests check it with the boolean).
 MEASURED = ("rotate_120", "mirror_x")
 
-_PENDING: list = []
-
-
-def _run(i: int) -> tuple[float, float]:
-    return _intersection(*_PENDING[i])
-
-
 def mesh_ious(meshes: list[tuple[trimesh.Trimesh, str]], workers: int | None = None
               ) -> list[dict[str, float]]:
     """IoU of each closed mesh (with its name) with each transformed copy, by manifold3d
-    booleans. manifold3d holds the interpreter lock and runs one boolean on one core, so
-    with two or more cores the booleans run in forked processes, two at a time (the
-    numbers do not depend on it). |A u TA| = |A| + |TA| - |A n TA|, |TA| = |A|: the union's
-    boolean would double the time for the same number (a test checks the identity)."""
-    global _PENDING
-    jobs = [(mesh, name, what) for mesh, what in meshes for name in MEASURED]
-    n = min(2, os.cpu_count() or 1) if workers is None else workers
-    if n < 2 or len(jobs) < 2 or "fork" not in mp.get_all_start_methods():
-        done = [_intersection(*job) for job in jobs]
-    else:
-        _PENDING = jobs
-        try:
-            with mp.get_context("fork").Pool(n) as pool:
-                done = pool.map(_run, range(len(jobs)), chunksize=1)
-        finally:
-            _PENDING = []
+    booleans, two at a time in forked processes (:mod:`wscli.forked`: manifold3d holds the
+    interpreter lock and runs a boolean on one core). |A u TA| = |A| + |TA| - |A n TA|,
+    |TA| = |A|: the union's boolean would double the time for the same number (a test
+    checks the identity)."""
+    done = forked.run([(_intersection, (mesh, name, what)) for mesh, what in meshes
+                       for name in MEASURED], workers)
     out = []
     for k in range(len(meshes)):
         iou = {name: inter / (2.0 * vol - inter)

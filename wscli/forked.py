@@ -1,0 +1,37 @@
+"""Calls spread over forked worker processes, for work that holds the interpreter lock
+(matplotlib, manifold3d), so threads would not run it side by side.
+
+The workers inherit the calls' arguments by fork instead of receiving pickled copies of
+meshes and grids. They must not enter numba's parallel kernels: with numba's GNU OpenMP
+threading layer a forked child that does is killed. Where the platform cannot fork, or with
+one worker, the calls run here; the results are the same either way.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from collections.abc import Callable
+
+#: The calls of the running :func:`run`, for its workers.
+_PENDING: list = []
+
+
+def _call(i: int):
+    fn, args = _PENDING[i]
+    return fn(*args)
+
+
+def run(calls: list[tuple[Callable, tuple]], workers: int | None = None) -> list:
+    """[fn(*args) for fn, args in calls], on ``workers`` forked processes (default: one per
+    core, at most two), in order; the first calls start first."""
+    global _PENDING
+    n = min(2, os.cpu_count() or 1) if workers is None else workers
+    if n < 2 or len(calls) < 2 or "fork" not in mp.get_all_start_methods():
+        return [fn(*args) for fn, args in calls]
+    _PENDING = calls
+    try:
+        with mp.get_context("fork").Pool(min(n, len(calls))) as pool:
+            return pool.map(_call, range(len(calls)), chunksize=1)
+    finally:
+        _PENDING = []
