@@ -311,3 +311,27 @@ def test_mesh_vertices_lie_on_the_true_boundary(res, sims):
     # 6 mm at the tests' coarse 4 cm voxel and sampling (benchmarks/sweep.py: 0.1-0.3 mm at
     # the default 2 cm, where the target is 2 mm).
     assert d["median_m"] < 0.15 * H
+
+
+def test_background_stages_change_no_number(swept):
+    """The stages that need only the kinematics run in a second thread beside the others;
+    run one after another, the sweep writes the same report and files."""
+    import dataclasses
+
+    from wscli import pipeline
+
+    saved = list(pipeline.STAGES)
+    try:
+        pipeline.STAGES[:] = [dataclasses.replace(s, background=False) for s in saved]
+        serial = sweep(load_design(CONFIGS / "paper.yaml"), "both", H)
+    finally:
+        pipeline.STAGES[:] = saved
+    assert any(s.background for s in saved)
+    both = swept["paper"]
+    strip = lambda rep: json.dumps({k: v for k, v in rep.items() if k != "timings_s"},  # noqa: E731
+                                   sort_keys=True, default=str)
+    assert strip(serial.report) == strip(both.report)
+    assert list(serial.report["timings_s"]) == list(both.report["timings_s"])
+    for name, data in serial.files.items():
+        if not name.endswith((".md", ".png")):
+            assert data == both.files[name], name

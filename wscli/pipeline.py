@@ -23,6 +23,7 @@ from __future__ import annotations
 import inspect
 import time
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -94,6 +95,8 @@ class Stage:
     wants: tuple[str, ...]
     when: Callable[[Settings], bool]
     shown: bool
+    background: bool = False
+    forks: bool = False
 
 
 STAGES: list[Stage] = []
@@ -103,8 +106,14 @@ def _always(_: Settings) -> bool:
     return True
 
 
-def stage(name: str, when: Callable[[Settings], bool] = _always, shown: bool = True):
-    """Register the decorated function as the next stage (see the module docstring)."""
+def stage(name: str, when: Callable[[Settings], bool] = _always, shown: bool = True,
+          background: bool = False, forks: bool = False):
+    """Register the decorated function as the next stage (see the module docstring).
+
+    background : run it in a second thread as soon as its inputs exist, beside the stages
+    that follow (its own numbers do not depend on it; it must not share mutable state).
+    forks : it forks worker processes (:mod:`wscli.forked`); the background stages finish
+    first, so that no thread is inside a compiled parallel kernel when the process forks."""
 
     def register(fn: Callable) -> Callable:
         params = list(inspect.signature(fn).parameters.values())[2:]
@@ -114,7 +123,8 @@ def stage(name: str, when: Callable[[Settings], bool] = _always, shown: bool = T
         unknown = [k for k in needs + wants if k not in known]
         if unknown:
             raise TypeError(f"stage {name!r} depends on {unknown}, which no earlier stage makes")
-        STAGES.append(Stage(name, fn.__name__, fn, needs, wants, when, shown))
+        STAGES.append(Stage(name, fn.__name__, fn, needs, wants, when, shown, background,
+                            forks))
         return fn
 
     return register
@@ -153,19 +163,55 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
           progress: Tell = lambda _: None) -> Result:
     """Run every stage of one sweep and return the report and the files to write."""
     settings = Settings(design, method, voxel)
+    stages = plan(settings)
+    keys = {s.key for s in stages}
     done: dict[str, object] = {}
     timings: dict[str, float] = {}
-    for s in plan(settings):
+    pending: dict[str, Future] = {}
+    background = [s for s in stages if s.background]
+
+    def inputs_of(s: Stage) -> dict:
+        for k in (*s.needs, *s.wants):
+            if k in pending:
+                done[k] = pending.pop(k).result()
         missing = [k for k in s.needs if k not in done]
         if missing:  # a registration error: a stage's when is wider than its inputs'
             raise RuntimeError(f"stage {s.name!r} needs {missing}, which did not run")
-        inputs = {k: done[k] for k in s.needs} | {k: done.get(k) for k in s.wants}
-        if s.shown:
-            progress(s.name)
+        return {k: done[k] for k in s.needs} | {k: done.get(k) for k in s.wants}
+
+    def timed(s: Stage, tell: Tell, inputs: dict):
         start = time.perf_counter()
-        done[s.key] = s.fn(settings, _detail(progress, s.name), **inputs)
+        out = s.fn(settings, tell, **inputs)
         if s.shown:
             timings[s.name] = round(time.perf_counter() - start, 3)
+        return out
+
+    with ThreadPoolExecutor(1, thread_name_prefix="wscli-stage") as pool:
+        try:
+            for s in stages:
+                # Start every background stage whose inputs are all done (the ones that will
+                # run): one thread, in registration order, beside the foreground stages.
+                for b in list(background):
+                    if all(k in done for k in b.needs) and all(
+                            k in done or k not in keys for k in b.wants):
+                        background.remove(b)
+                        pending[b.key] = pool.submit(timed, b, lambda _: None, inputs_of(b))
+                if s.background:
+                    continue
+                if s.forks:
+                    for k in list(pending):
+                        done[k] = pending.pop(k).result()
+                inputs = inputs_of(s)
+                if s.shown:
+                    progress(s.name)
+                done[s.key] = timed(s, _detail(progress, s.name), inputs)
+            for k in list(pending):
+                done[k] = pending.pop(k).result()
+        except BaseException:
+            for f in pending.values():
+                f.cancel()
+            raise
+    timings = {s.name: timings[s.name] for s in stages if s.name in timings}
     report = dict(done["report"].report, timings_s=timings)
     files = {**done["report"].files, **done["pictures"].files}
     pictures = [f for f in files if f.endswith(".png")]
@@ -242,7 +288,7 @@ def kinematics(settings: Settings, tell: Tell) -> Kinematics:
     return Kinematics(sim, voxel_memory, assembled_fraction(sim))
 
 
-@stage("home motions")
+@stage("home motions", background=True)
 def home_motions(settings: Settings, tell: Tell, kinematics: Kinematics) -> dict:
     """The chair's first-order motions at home and how far it surges and sways level."""
     sim = kinematics.sim
@@ -353,12 +399,12 @@ def extremes(settings: Settings, tell: Tell, kinematics: Kinematics,
     return extreme_points(reachable.workspace, kinematics.sim.machine)
 
 
-@stage("sub-workspaces")
+@stage("sub-workspaces", background=True)
 def sub_workspaces(settings: Settings, tell: Tell, kinematics: Kinematics) -> dict:
     return measure_sub_workspaces(kinematics.sim, settings.design.sweep.seed)
 
 
-@stage("symmetry")
+@stage("symmetry", forks=True)
 def symmetry(settings: Settings, tell: Tell, kinematics: Kinematics,
              reachable: Reachable | None = None,
               dense_mesh: Mesh | None = None, paper: Paper | None = None) -> dict:
@@ -383,7 +429,7 @@ class Maps:
     files: dict[str, bytes]
 
 
-@stage("singularity maps")
+@stage("singularity maps", background=True)
 def maps(settings: Settings, tell: Tell, kinematics: Kinematics) -> Maps:
     sim, mc = kinematics.sim, settings.design.maps
     length = settings.characteristic_length(sim.machine)
@@ -485,7 +531,7 @@ class Pictures:
     files: dict[str, bytes]
 
 
-@stage("pictures")
+@stage("pictures", forks=True)
 def pictures(settings: Settings, tell: Tell, report: Contents, dense_mesh: Mesh | None = None,
              paper: Paper | None = None) -> Pictures:
     from wscli import render  # matplotlib: imported when the pictures are near
