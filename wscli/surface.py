@@ -124,12 +124,6 @@ class Outermost:
     def empty(cls, size: int) -> Outermost:
         return cls(np.full(size, -np.inf), np.zeros((size, 3)))
 
-    def merge(self, other: Outermost) -> Outermost:
-        """The outer of the two records per voxel (ties keep ``self``)."""
-        take = other.height > self.height
-        return Outermost(np.where(take, other.height, self.height),
-                         np.where(take[:, None], other.point, self.point))
-
     def points(self) -> tuple[np.ndarray, np.ndarray]:
         """(slots (M,), points (M, 3)) of the voxels that hold a sample."""
         has = np.isfinite(self.height)
