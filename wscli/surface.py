@@ -11,16 +11,22 @@ true boundary to a small fraction of a voxel. This module turns them into a surf
    compiled marking kernels keep the same record while they mark pairs).
 3. The envelope points: the outermost samples of the solid's boundary layer, less those that
    lie clearly below their neighbours' tangent planes (a voxel whose boundary part holds no
-   sample keeps a point from deeper inside).
-4. An implicit function, the weighted mean of the signed distances to the points' tangent
-   planes (Hoppe et al. 1992, SIGGRAPH; with Gaussian weights as in Kolluri 2005, IMLS), on
-   the voxel centres of the band; outside the band, the voxel solid's own sign.
+   sample keeps a point from deeper inside), with normals refitted to their like-facing
+   neighbours (:func:`envelope`, :func:`refine_normals`).
+4. An implicit function on the voxel centres near the boundary (:func:`field`): the weighted
+   mean of the signed distances to the like-facing points' tangent planes (Hoppe et al.
+   1992, SIGGRAPH; with Gaussian weights as in Kolluri 2005, IMLS); at a crease the larger
+   (convex) or smaller (concave) of the two faces' values; outside the voxel solid the
+   distance to the nearest tangent disc. What the voxels know stays true: a centre outside
+   the solid is outside, one deeper than :data:`INSIDE_VOXELS` inside. Loose specks are
+   dropped (:func:`despeckle`).
 5. Marching cubes at level 0 (:func:`wscli.mesh.from_field`): a closed surface whose vertices
    lie on the estimated boundary. Its volume is the volume.
 
-The estimate's error is measured, not assumed: the same reconstruction at voxel 2h gives the
-change with the voxel size (:func:`volume`); tests calibrate the factor on shapes of known
-volume (a ball, a box, a torus, a lens with a sharp rim).
+The estimate's error is measured, not assumed (:func:`volume`): the same reconstruction at
+voxel 2h from half the samples and at 4h from a quarter form a sequence whose tail bounds the
+error; tests check that bound on shapes of known volume (a ball, a box, a torus, a lens with
+a sharp rim) and benchmarks/sweep.py against finer runs of the bundled designs.
 """
 
 from __future__ import annotations
