@@ -13,7 +13,9 @@ The pairs are marked in three nested passes (a quarter, half, then all of the sa
 every lattice direction). The later passes skip group pairs that are provably interior: a
 feasible outer motion pushes every image outward (body twists against the outward normal
 lines of the inner surface), or every image falls inside the solid the previous pass already
-filled. The three densities also give the sampling error (:func:`wscli.grid.with_sampling`).
+filled. The later passes also keep each band voxel's outermost image, from which
+:mod:`wscli.surface` builds the sub-voxel boundary surface; the three densities give its
+error (:func:`wscli.surface.volume`).
 """
 
 from __future__ import annotations
@@ -255,10 +257,14 @@ class VoxelTooSmall(WscliError):
     exit_code = 2
 
 
-#: Bytes per voxel of the dense grid at the peak of a sweep: hit masks (3), labels of the
-#: fill (4), its mask (1), the distance transform with its feature indices (8 + 12), its
-#: float32 copy (4), one point per shell voxel of the paper surfaces (12), with some slack.
-BYTES_PER_VOXEL = 48
+#: Bytes per voxel of the dense grid at the peak of a sweep, measured: the peak resident
+#: memory of the paper design's sweep grows by 119 B per voxel from a 2 cm to a 1 cm voxel
+#: (1.8 to 9.7 million voxels; it includes the samples, which grow with the grid). Besides the
+#: hit masks, fill labels and depth of the passes, the sub-voxel surface keeps per voxel its
+#: signed distance and smoothed copy, band slots, implicit function and speck labels.
+BYTES_PER_VOXEL = 120
+
+
 def check_voxel_memory(sim: Simulator, h: float, available: int | None = None) -> dict:
     """Estimate the voxel grid's memory before allocating it; raise VoxelTooSmall if it would
     not fit, naming the estimate and the smallest voxel that fits."""
@@ -299,7 +305,7 @@ INTERIOR_CHUNK = 500_000
 class Workspace:
     """The reachable workspace of o2 on one voxel grid.
 
-    grid; solid (filled, finest grid); volume : extrapolated, with its error; outer, inner :
+    grid; solid (filled, finest grid); volume : the surface's, with its error; outer, inner :
     the samples
     stats : counts for the report
     surface : the sub-voxel boundary surface, whose volume is ``volume``
@@ -464,6 +470,7 @@ def box_workspace(fk: Callable, lo: float, hi: float, interior: int = 20_000, se
     for lvl in (0, 1, 2):
         g = grid.coarser(2**lvl)
         pts = samples.o[samples.level >= lvl]
+        # Marked twice: the band comes from the filled solid, the record from the band.
         hit = np.zeros(g.shape, dtype=bool)
         mark_points(g, hit, pts)
         filled = fill(hit)
