@@ -504,13 +504,14 @@ def summary(rep: dict, target: Path, paths: list[Path]) -> list[str]:
     for key in ("dense", "paper"):
         if key in rep["symmetry"]:
             sym = rep["symmetry"][key]
-            ious = [*sym["mesh_iou"].values(), *sym["voxel_iou"].values()]
+            mesh, voxel = sym["mesh_iou"].values(), sym["voxel_iou"].values()
             kept = [t for t, ok in (marks or {}).items() if ok]
             what = ("1 for the true workspace of this symmetric design" if not marks else
                     f"the design is symmetric only under {', '.join(kept)}" if kept else
                     "the design has none of these symmetries")
-            out.append(f"  symmetry ({key}): IoU with 120/240-deg turns and x mirror "
-                       f"{min(ious):.4f} .. {max(ious):.4f} ({what}), centroid "
+            out.append(f"  symmetry ({key}): IoU with 120/240-deg turns and x mirror: mesh "
+                       f"{min(mesh):.4f} .. {max(mesh):.4f}, voxel solid {min(voxel):.4f} .. "
+                       f"{max(voxel):.4f} ({what}), centroid "
                        f"{sym['centroid_offset_from_z_axis_m']:.1e} m off the z axis")
     if rep.get("home"):
         out.append(f"  motions at home: {dofs_line(rep['home']['dofs'])}")
