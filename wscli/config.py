@@ -208,6 +208,51 @@ class Maps(_Section):
     actuator_slices: Annotated[int, Field(ge=1, le=9)] = 3  # theta_3 values
 
 
+Positive = Annotated[float, AfterValidator(_finite), Field(gt=0.0)]
+NonNegative = Annotated[float, AfterValidator(_finite), Field(ge=0.0)]
+
+
+class BodyMass(_Section):
+    """One rigid body: its mass [kg] and the diagonal of its inertia about the mass centre in
+    its body frame [kg m^2] (DESIGN.md s.9). Positive definite: every entry > 0."""
+
+    mass: NonNegative
+    inertia: tuple[Positive, Positive, Positive]
+
+
+class Workload(_Section):
+    """A wrench the environment applies to the chair at o2, in {n10}: force [N], torque [N m]."""
+
+    force: tuple[Finite, Finite, Finite] = (0.0, 0.0, 0.0)
+    torque: tuple[Finite, Finite, Finite] = (0.0, 0.0, 0.0)
+
+
+class PeakAcceleration(_Section):
+    """The acceleration spec of actuator sizing: any direction, worst case over directions."""
+
+    linear: NonNegative = 0.5 * 9.81  # [m/s^2] (0.5 g)
+    angular_deg: NonNegative = 100.0  # [deg/s^2]
+
+
+class Dynamics(_Section):
+    """Masses and inertias of the bodies (paper Section 8), gravity and the sizing spec."""
+
+    outer_platform: BodyMass  # with the inner base; mass centre o1, frame {n11}
+    chair: BodyMass  # the chair platform; mass centre o2, frame {n21}
+    rrs_lower: BodyMass  # each RRS lower link; mass centre at its midpoint
+    rrs_upper: BodyMass  # each RRS upper link; mass centre at its midpoint
+    spr_cylinder: BodyMass  # each SPR cylinder; mass centre spr_cylinder_com from A_2j
+    spr_piston: BodyMass  # each SPR piston; mass centre spr_piston_com back from B_2j
+    spr_cylinder_com: NonNegative  # r_l2 [m]
+    spr_piston_com: NonNegative  # r_u2 [m]
+    gravity: NonNegative = 9.81  # [m/s^2], along -z of {n10}
+    workload: Workload = Workload()  # on the chair for actuator sizing (wscli loads)
+    peak_acceleration: PeakAcceleration = PeakAcceleration()
+    # Orientation of the sizing maps, XYX angles (Eq. 3c); None: maps.euler_xyx_deg.
+    loads_euler_xyx_deg: tuple[Finite, Finite, Finite] | None = None
+    loads_resolution: Annotated[int, Field(ge=5, le=201)] = 41  # per axis of each slice
+
+
 class Design(_Section):
     """A whole design file."""
 
@@ -218,6 +263,7 @@ class Design(_Section):
     mounting: Literal["below", "above"] = "below"
     sweep: Sweep = Sweep()
     maps: Maps = Maps()
+    dynamics: Dynamics | None = None  # None: no masses (kinematics only)
 
     @model_validator(mode="after")
     def _home_within_limits(self) -> Design:
@@ -236,6 +282,8 @@ class Design(_Section):
         out = self.model_dump(mode="json")
         if out["geometry"]["inner_base"] is None:
             del out["geometry"]["inner_base"]
+        if out["dynamics"] is None:
+            del out["dynamics"]
         return out
 
 

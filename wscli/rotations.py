@@ -112,3 +112,43 @@ def rpy_from_matrix(R: np.ndarray) -> np.ndarray:
     yaw = np.where(regular, np.arctan2(R[..., 1, 0], R[..., 0, 0]),
                    np.arctan2(-R[..., 0, 1], R[..., 1, 1]))
     return np.stack([roll, pitch, yaw], axis=-1)
+
+
+_AXIS = {"x": 0, "y": 1, "z": 2}
+
+
+def _turns(axis: int, angle: np.ndarray) -> np.ndarray:
+    """Rotations by ``angle`` (...,) about base axis 0, 1 or 2. (..., 3, 3)."""
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.zeros(np.shape(angle) + (3, 3))
+    i, j = (axis + 1) % 3, (axis + 2) % 3
+    R[..., axis, axis] = 1.0
+    R[..., i, i], R[..., i, j], R[..., j, i], R[..., j, j] = c, -s, s, c
+    return R
+
+
+def euler_motion(sequence: str, angles, rates, accelerations):
+    """Rotation, angular velocity and angular acceleration in the base frame of
+    R = R_a(x1) R_b(x2) R_c(x3) (each R_k about the base axis named by ``sequence``, e.g.
+    "xyx" for Eq. 3c, "zyx" for Rz(yaw) Ry(pitch) Rx(roll) with x = (yaw, pitch, roll)).
+
+    With u1 = a, u2 = R_a b, u3 = R_a R_b c: omega = sum xdot_k u_k and
+    epsilon = sum xddot_k u_k + xdot_1 xdot_2 u1 x u2 + xdot_3 (xdot_1 u1 + xdot_2 u2) x u3.
+
+    angles, rates, accelerations : (..., 3) [rad, rad/s, rad/s^2]
+    returns R (..., 3, 3), omega (..., 3), epsilon (..., 3)
+    """
+    x, xd, xdd = (np.asarray(v, dtype=float) for v in (angles, rates, accelerations))
+    k = [_AXIS[ch] for ch in sequence.lower()]
+    Ra, Rb, Rc = (_turns(k[i], x[..., i]) for i in range(3))
+    unit = np.eye(3)
+    u1 = np.broadcast_to(unit[k[0]], x.shape)
+    u2 = np.einsum("...ij,j->...i", Ra, unit[k[1]])
+    Rab = Ra @ Rb
+    u3 = np.einsum("...ij,j->...i", Rab, unit[k[2]])
+    d = [xd[..., i:i + 1] for i in range(3)]
+    dd = [xdd[..., i:i + 1] for i in range(3)]
+    omega = d[0] * u1 + d[1] * u2 + d[2] * u3
+    eps = (dd[0] * u1 + dd[1] * u2 + dd[2] * u3 + d[0] * d[1] * np.cross(u1, u2)
+           + d[2] * np.cross(d[0] * u1 + d[1] * u2, u3))
+    return Rab @ Rc, omega, eps

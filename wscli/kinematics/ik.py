@@ -436,16 +436,17 @@ def _batch_polish(t, p0, d, side: float, steps: int = 3):
     return t
 
 
-def _home_ik_chunk(sim: Simulator, o2, R, samples: int):
-    """Home-branch IK of a chunk of poses: level poses along their continuum, the others by
-    the line kernel (shared joints) or by the outer platform pose (any design)."""
+def home_candidates(sim: Simulator, o2, R, samples: int = BATCH_SAMPLES):
+    """Every solution of N poses that :func:`home_ik` chooses from, limits not yet applied:
+    level poses along their continuum (the heights farthest inside the limits), the others by
+    the line kernel (shared joints) or by the outer platform pose (any design).
+
+    returns (pose index (K,), q (K, 6)), each solution's legs reaching and its residual within
+    TOL.constraint_m; a pose may have several, on any assembly mode."""
     m = sim.machine
-    N = len(o2)
-    status = np.full(N, NO_SOLUTION)
-    q_out = np.full((N, 6), np.nan)
     C, nz = general.coefficients(m, o2, R)
     level = np.max(np.abs(nz), axis=1) < general.LEVEL
-    found = []
+    found = [(np.zeros(0, dtype=int), np.zeros((0, 6)))]
     idx = np.flatnonzero(level)
     if len(idx):
         rows, q, *_ = _continuum(sim, o2[idx], R[idx], C[idx], _home_grid(sim))
@@ -461,17 +462,34 @@ def _home_ik_chunk(sim: Simulator, o2, R, samples: int):
         rows, q, *_ = _general_candidates(sim, o2[rest], R[rest], C[rest], nz[rest],
                                           _home_grid(sim))
         found.append((rest[rows], q))
-    if not found:
+    return np.concatenate([f[0] for f in found]), np.concatenate([f[1] for f in found])
+
+
+def on_home_branch(sim: Simulator, q, o2, R) -> np.ndarray:
+    """(K,) bool: forward kinematics of q (K, 6) on the home branch gives back the poses
+    o2 (K, 3), R (K, 3, 3)."""
+    if len(q) == 0:
+        return np.zeros(0, dtype=bool)
+    fk = sim.fk(q, bulk=True)
+    return fk.assembled & (np.linalg.norm(fk.o2 - o2, axis=1) < TOL.same_pose_m) & (
+        np.linalg.norm(fk.R - R, axis=(1, 2)) < TOL.same_pose_rot)
+
+
+def _home_ik_chunk(sim: Simulator, o2, R, samples: int):
+    """Home-branch IK of a chunk of poses (:func:`home_candidates`, then the limits and the
+    branch)."""
+    m = sim.machine
+    N = len(o2)
+    status = np.full(N, NO_SOLUTION)
+    q_out = np.full((N, 6), np.nan)
+    rows, q = home_candidates(sim, o2, R, samples)
+    if not len(rows):
         return q_out, status
-    rows = np.concatenate([f[0] for f in found])
-    q = np.concatenate([f[1] for f in found])
     status[rows] = BEYOND_LIMITS
     within = np.all((q >= m.lower - TOL.limit_slack) & (q <= m.upper + TOL.limit_slack), 1)
     rows, q = rows[within], q[within]
     status[rows] = OTHER_MODE
-    fk = sim.fk(q, bulk=True)
-    home = fk.assembled & (np.linalg.norm(fk.o2 - o2[rows], axis=1) < TOL.same_pose_m) & (
-        np.linalg.norm(fk.R - R[rows], axis=(1, 2)) < TOL.same_pose_rot)
+    home = on_home_branch(sim, q, o2[rows], R[rows])
     # A pose can have several home-branch solutions within the limits (working modes), and
     # two brackets may find the same one twice: keep the one nearest home, as solve_ik does.
     rows, q = rows[home], q[home]

@@ -80,12 +80,18 @@ class SPMJacobian:
     J : (N, 6, 6), qdot = J t2 with t2 the terminal twist at o2 in {n10} (Eq. 32)
     K : (N, 6, 6), the split matrix [outer constraints; inner constraints carried to o2]
     outer, inner : per-mechanism Jacobians (inner in {n20})
+    T1 : (N, 6, 6), the outer twist at o1 in {n10} from the terminal one, t1 = T1 t2
+    inner_base : (N, 6, 6), the inner rows for twists in {n10} at o2 (actuation, constraint)
+    split : (N,) bool, where K is regular (J, T1 NaN elsewhere)
     """
 
     J: np.ndarray
     K: np.ndarray
     outer: MechanismJacobians
     inner: MechanismJacobians
+    T1: np.ndarray
+    inner_base: np.ndarray
+    split: np.ndarray
 
 
 def spm_jacobian(m: Machine, q: np.ndarray, o1, R1, o2l, R2) -> SPMJacobian:
@@ -120,7 +126,8 @@ def spm_jacobian(m: Machine, q: np.ndarray, o1, R1, o2l, R2) -> SPMJacobian:
         J_theta = (outer.Phi_x[:, :3] @ T1) / outer.Phi_q[..., None]
     J_r = inner_b[:, :3] @ (np.eye(6) - Ad @ T1)
     J = np.where(split[:, None, None], np.concatenate([J_theta, J_r], axis=1), np.nan)
-    return SPMJacobian(J, K, outer, inner)
+    T1 = np.where(split[:, None, None], T1, np.nan)
+    return SPMJacobian(J, K, outer, inner, T1, inner_b, split)
 
 
 def inverse_conditioning(reciprocal: np.ndarray, length: float) -> np.ndarray:
