@@ -37,3 +37,22 @@ maps:
   # Terminal orientation of the task-space singularity maps, XYX angles (Eq. 3c). Not the
   # level chair: with E2 = e1 it can only sit on the z axis, which has no area to map.
   euler_xyx_deg: [0.0, 10.0, 0.0]
+
+dynamics:
+  # The paper's Section 8 masses as configs/paper.yaml, not rescaled for the longer links
+  # (assumption: a first sizing; replace them with the built links' values). Paper Section 8
+  # (as printed; the subscripts are garbled, DESIGN.md s.9 pairs each mass
+  # with its inertia). Inertia diagonals about the mass centre, in each body's frame.
+  outer_platform: {mass: 112.47, inertia: [1.14, 1.14, 2.16]}    # with the inner base (paper)
+  chair: {mass: 48.54, inertia: [0.83, 0.83, 1.64]}              # chair platform      (paper)
+  rrs_lower: {mass: 47.62, inertia: [6.052, 6.052, 0.037]}       # each lower link     (paper)
+  rrs_upper: {mass: 12.54, inertia: [6.052, 6.052, 0.037]}       # each upper link     (paper)
+  spr_cylinder: {mass: 12.54, inertia: [2.886, 2.886, 0.004]}    # each cylinder       (paper)
+  spr_piston: {mass: 9.75, inertia: [6.052, 6.052, 0.037]}       # each piston         (paper)
+  spr_cylinder_com: 0.3   # r_l2, A_2j to the cylinder's mass centre [m]   (assumption)
+  spr_piston_com: 0.3     # r_u2, the piston's mass centre to B_2j [m]     (assumption)
+  gravity: 9.81
+  # The paper's Section 8 workload on the chair at o2, in {n10}: used for actuator sizing.
+  workload: {force: [-20.0, -30.0, -60.0], torque: [-30.0, -30.0, 100.0]}
+  # Sizing: worst case over directions of 0.5 g and 100 deg/s^2 together (ours).
+  peak_acceleration: {linear: 4.905, angular_deg: 100.0}

@@ -442,6 +442,104 @@ def sweep(
         typer.echo(line)
 
 
+MOTION_MARKER = "motion.json"
+
+
+@app.command()
+@_guarded
+def motion(
+    config: Annotated[Path, typer.Argument(help="Design file (YAML).", show_default=False)],
+    trajectory: Annotated[Path, typer.Argument(
+        help="Trajectory file (YAML): duration, step and one of constant_acceleration, "
+             "sinusoids, csv.", show_default=False)],
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Result folder (default: outputs/<design>-motion-<trajectory>).",
+        show_default=False)] = None,
+    min_inverse_kappa: Annotated[float, typer.Option(
+        "--min-inverse-kappa", help="Stop where 1/kappa of the dimensionless inverse "
+        "Jacobian falls below this.")] = 1e-3,
+    as_json: JsonOpt = False,
+) -> None:
+    """Actuator positions, rates, accelerations, efforts and power along a trajectory of the
+    chair (paper Sections 4-6, 8), stopped where the machine cannot follow it.
+
+    Writes motion.csv (one row per step), motion.json (peaks, RMS, feasibility) and two PNGs.
+    Exit code 0 even when the path leaves the workspace: where and why is the result.
+    Example: wscli motion configs/paper.yaml configs/trajectories/paper-section8.yaml
+    """
+    from wscli import motion as motion_mod
+    from wscli import results
+    from wscli.dynamics import Bodies
+    from wscli.trajectory import load_trajectory
+
+    if not (np.isfinite(min_inverse_kappa) and 0.0 <= min_inverse_kappa < 1.0):
+        raise UsageError(f"--min-inverse-kappa: expected a number in [0, 1), got "
+                         f"{min_inverse_kappa:g}")
+    design = load_design(config)
+    sim = _simulator(config, design)
+    home = sim.home
+    traj = load_trajectory(trajectory, home.o2[0], home.R[0])
+    target = out if out is not None else (Path("outputs")
+                                          / f"{design.name}-motion-{Path(trajectory).stem}")
+    results.check_target(target, MOTION_MARKER)
+    bodies = Bodies.from_section(design.dynamics) if design.dynamics is not None else None
+    length = design.maps.characteristic_length or sim.machine.e2
+    try:
+        res = motion_mod.run(sim, traj, bodies, length, min_inverse_kappa)
+    except motion_mod.StartNotReachable as exc:
+        raise ConfigError(str(trajectory), traj.start_field, f"the start pose is not "
+                          f"reachable on the home branch: {exc}") from None
+    info = motion_mod.summary(res)
+    info["design"] = design.name
+    from wscli import render
+
+    files = {"motion.csv": motion_mod.csv_bytes(res.columns)}
+    files.update(render.motion_figures(res.columns, info, design.name))
+    paths = results.write_folder(target, files, results.finite(info), MOTION_MARKER)
+    if as_json:
+        _emit_json(results.finite(dict(info, out=str(target))))
+        return
+    for line in motion_mod.summary_lines(info, target, paths):
+        typer.echo(line)
+
+
+@app.command()
+@_guarded
+def loads(
+    config: ConfigArg = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Actuator sizing: the efforts that hold the chair (gravity and the design's workload)
+    and the worst case of the design's acceleration spec, over the constant-orientation
+    workspace at dynamics.loads_euler_xyx_deg (default maps.euler_xyx_deg).
+
+    Example: wscli loads configs/paper.yaml --json
+    """
+    from wscli.analysis import loads as sizing
+    from wscli.report import loads_lines
+
+    design = load_design(config)
+    if design.dynamics is None:
+        raise ConfigError(_source(config), "dynamics", "missing: actuator sizing needs the "
+                          "masses (see configs/paper.yaml)")
+    sim = _simulator(config, design)
+    out = sizing.of_design(sim, design)
+    if isinstance(out, str):
+        if as_json:
+            _emit_json({"degenerate": out})
+        else:
+            typer.echo(f"error: {out}", err=True)
+        raise typer.Exit(EXIT_NO_RESULT)
+    if as_json:
+        from wscli.results import finite
+
+        _emit_json(finite(out.summary))
+        return
+    typer.echo(f"design {design.name}: actuator sizing")
+    for line in loads_lines(out.summary):
+        typer.echo(line)
+
+
 @contextlib.contextmanager
 def _progress(quiet: bool, stages: list[str]):
     """A rich progress bar on stderr over ``stages``, with the current step; nothing when

@@ -250,7 +250,7 @@ class Dynamics(_Section):
     peak_acceleration: PeakAcceleration = PeakAcceleration()
     # Orientation of the sizing maps, XYX angles (Eq. 3c); None: maps.euler_xyx_deg.
     loads_euler_xyx_deg: tuple[Finite, Finite, Finite] | None = None
-    loads_resolution: Annotated[int, Field(ge=5, le=201)] = 41  # per axis of each slice
+    loads_resolution: Annotated[int, Field(ge=5, le=201)] = 31  # grid points per axis
 
 
 class Design(_Section):

@@ -198,6 +198,7 @@ class MotionResult:
     columns: dict[str, np.ndarray]  # name (with unit) -> (K,), NaN where infeasible
     kappa_min: float
     has_dynamics: bool
+    limits: dict
 
     @property
     def feasible_until_s(self) -> float | None:
@@ -255,7 +256,9 @@ def run(sim: Simulator, traj: Trajectory, bodies: Bodies | None, length: float,
     feasible = np.zeros(K, dtype=bool)
     feasible[:n] = True
     cols = _columns(traj, q, vel, accel, Q, inv_kappa, n, feasible)
-    return MotionResult(traj, feasible, stop, cols, kappa_min, bodies is not None)
+    limits = {"theta_deg": np.rad2deg(np.stack(m.theta_limits, axis=1)).tolist(),
+              "r_m": np.stack(m.r_limits, axis=1).tolist()}
+    return MotionResult(traj, feasible, stop, cols, kappa_min, bodies is not None, limits)
 
 
 def _columns(traj, q, vel, accel, Q, inv_kappa, n, feasible) -> dict[str, np.ndarray]:
@@ -339,9 +342,64 @@ def summary(res: MotionResult) -> dict:
         "feasible_steps": int(f.sum()),
         "stopped_by": res.stop.as_dict(t) if res.stop else None,
         "inverse_condition_threshold": res.kappa_min,
+        "limits": res.limits,
         "workload": {"force_N": res.traj.workload[:3].tolist(),
                      "torque_Nm": res.traj.workload[3:].tolist()},
         "efforts": ("computed" if res.has_dynamics else
                     "not computed: the design has no dynamics section (masses)"),
         "columns": stats,
     }
+
+
+def csv_bytes(columns: dict[str, np.ndarray]) -> bytes:
+    """motion.csv: a header of column names (with units), one row per step; infeasible steps
+    keep their pose and time and have nan in every actuator column."""
+    names = list(columns)
+    data = np.stack([np.asarray(columns[n], dtype=float) for n in names], axis=1)
+    lines = [",".join(names)]
+    fmt = ",".join(["%.9g"] * len(names))
+    lines += [fmt % tuple(row) for row in data]
+    return ("\n".join(lines) + "\n").encode()
+
+
+def summary_lines(info: dict, target, paths) -> list[str]:
+    """The terminal summary of ``wscli motion``."""
+    out = [f"design {info['design']}: motion along {info['trajectory']} "
+           f"({info['form'].replace('_', ' ')}, {info['steps']} steps of {info['step_s']:g} s)"]
+    stop = info["stopped_by"]
+    if stop is None:
+        out.append(f"  feasible over the whole path ({info['duration_s']:g} s)")
+    else:
+        until = info["feasible_until_s"]
+        out.append(f"  NOT feasible after {until:g} s of {info['duration_s']:g} s: "
+                   f"{stop['what']}: {stop['detail']}")
+        out.append(f"  the {info['steps'] - info['feasible_steps']} steps from {stop['at_s']:g} s"
+                   f" are marked infeasible in motion.csv (nan), not computed")
+    cols = info["columns"]
+
+    def peak(prefix, unit, n=3):
+        best = max(((cols.get(f"{prefix}{j}{unit}") or {"peak": -1.0})["peak"], j)
+                   for j in range(1, n + 1))
+        c = cols.get(f"{prefix}{best[1]}{unit}")
+        return None if c is None else (c["peak"], best[1], c["peak_at_s"])
+
+    parts = []
+    for label, prefix, unit, u in (("crank rate", "theta_dot_", "_deg_s", "deg/s"),
+                                   ("leg rate", "r_dot_", "_m_s", "m/s"),
+                                   ("torque", "torque_", "_Nm", "N m"),
+                                   ("leg force", "force_", "_N", "N"),
+                                   ("crank power", "power_theta_", "_W", "W"),
+                                   ("leg power", "power_r_", "_W", "W")):
+        p = peak(prefix, unit)
+        if p is not None:
+            parts.append(f"{label} {p[0]:.4g} {u} (actuator {p[1]}, {p[2]:g} s)")
+    if parts:
+        out.append("  peaks while feasible: " + "; ".join(parts))
+    if info["efforts"] != "computed":
+        out.append(f"  efforts: {info['efforts']}")
+    k = cols.get("inverse_condition")
+    if k:
+        out.append(f"  1/kappa along the feasible part: {k['min']:.3g} .. {k['max']:.3g} "
+                   f"(threshold {info['inverse_condition_threshold']:g})")
+    out.append(f"  results in {target}/: " + ", ".join(p.name for p in paths))
+    return out

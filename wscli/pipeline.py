@@ -9,7 +9,8 @@ None, one it uses when that stage ran (``paper: Paper | None = None``). A stage 
 
 The stages, in order: kinematics (home branches, memory check, assembled fractions); the
 reachable workspace and its mesh (method dense); the paper procedure (method paper); their
-comparison (both); extremes; sub-workspaces; symmetry; singularity maps; the report; pictures.
+comparison (both); extremes; sub-workspaces; symmetry; singularity maps; actuator loads (with
+a dynamics section); the report; pictures.
 The CLI then writes the result folder (:mod:`wscli.results`).
 
 To add a stage: write its function and result dataclass here, calling into the module that
@@ -426,7 +427,7 @@ class Maps:
     """The singularity maps' section of the report and their arrays (``maps.npz``)."""
 
     section: dict
-    files: dict[str, bytes]
+    arrays: dict[str, np.ndarray]
 
 
 @stage("singularity maps", background=True)
@@ -437,7 +438,25 @@ def maps(settings: Settings, tell: Tell, kinematics: Kinematics) -> Maps:
                           mc.volume_resolution, settings.design.sweep.seed, tell)
     act = singularity_maps.actuator_maps(sim, mc.actuator_resolution, mc.actuator_slices, length)
     arrays = singularity_maps.to_arrays(task, act, singularity_maps.home_joints(sim))
-    return Maps(singularity_maps.summary(task, act), {results.MAPS: results.encode_npz(arrays)})
+    return Maps(singularity_maps.summary(task, act), arrays)
+
+
+@dataclass
+class ActuatorLoads:
+    """The sizing section of the report and its arrays (kept in maps.npz as ``loads_*``)."""
+
+    section: dict
+    arrays: dict[str, np.ndarray]
+
+
+@stage("actuator loads", when=lambda s: s.design.dynamics is not None, background=True)
+def loads(settings: Settings, tell: Tell, kinematics: Kinematics, maps: Maps) -> ActuatorLoads:
+    from wscli.analysis import loads as sizing
+
+    out = sizing.of_design(kinematics.sim, settings.design, tell, maps.section["task_space"])
+    if isinstance(out, str):
+        return ActuatorLoads({"degenerate": out}, {})
+    return ActuatorLoads(out.summary, out.arrays())
 
 
 @dataclass
@@ -453,7 +472,8 @@ def report(settings: Settings, tell: Tell, kinematics: Kinematics, home_motions:
            maps: Maps, sub_workspaces: dict, symmetry: dict,
            reachable: Reachable | None = None,
            dense_mesh: Mesh | None = None, paper: Paper | None = None,
-           comparison: Comparison | None = None, extremes: dict | None = None) -> Contents:
+           comparison: Comparison | None = None, extremes: dict | None = None,
+           loads: ActuatorLoads | None = None) -> Contents:
     """The report in the order of :data:`results.TOP_KEYS`, then the details."""
     rep: dict = dict.fromkeys(results.TOP_KEYS)
     rep["name"] = settings.design.name
@@ -504,12 +524,14 @@ def report(settings: Settings, tell: Tell, kinematics: Kinematics, home_motions:
     rep["sub_workspaces"] = sub_workspaces
     rep["symmetry"] = symmetry
     rep["singularity"] = maps.section
+    rep["loads"] = loads.section if loads is not None else None
     rep["config"] = settings.design.as_dict()
     rep["method"] = settings.method
     rep["memory_estimate"] = kinematics.memory
     rep["version"] = __version__
     rep["notes"] = notes(rep)
-    files.update(maps.files)
+    files[results.MAPS] = results.encode_npz(
+        {**maps.arrays, **(loads.arrays if loads is not None else {})})
     grid = reachable.workspace.grid if reachable is not None else paper.grid
     solids = {}
     if reachable is not None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import textwrap
+import warnings
 from pathlib import Path
 
 import matplotlib
@@ -457,6 +458,8 @@ def _jobs(report: dict, meshes: dict, grids: dict, maps: dict, views, dpi: int) 
                              (maps, str(ind), report, dpi)))
         jobs.append((results.ACTUATOR_MAP, actuator_map, (maps, report, dpi)))
         jobs.append((results.MECHANISM_HOME, mechanism, (maps, grids, report, dpi)))
+        if "loads_x" in maps and report.get("loads"):
+            jobs.append((results.LOADS_MAP, loads_map, (maps, report, dpi)))
     return jobs
 
 
@@ -474,3 +477,164 @@ def render_folder(run: Path, views=VIEWS, dpi: int = DPI) -> dict[str, bytes]:
     """The pictures of a result folder, from its files alone."""
     folder = results.read_folder(run)
     return pictures(folder.report, folder.meshes, folder.grids, folder.maps, views, dpi)
+
+
+# -- motion and loads ------------------------------------------------------------------------
+
+_LEG_COLOURS = ("tab:blue", "tab:orange", "tab:green")
+
+
+def _stop_marks(ax, t, feasible, stop) -> None:
+    """Shade the infeasible part of a time axis and mark where the path stops."""
+    if feasible.all():
+        return
+    k = int(np.argmin(feasible))
+    start = t[k - 1] if k else t[0]
+    ax.axvspan(start, t[-1], color="0.92", zorder=0)
+    ax.text(0.5 * (start + t[-1]), 0.5, "infeasible: not computed", ha="center",
+            va="center", fontsize=8, color="0.45", transform=ax.get_xaxis_transform())
+    if stop and stop.get("crossing_s") is not None:
+        ax.axvline(stop["crossing_s"], color="tab:red", lw=0.8, ls="--")
+
+
+def _panel(ax, t, cols, names, ylabel, title, feasible, stop, legend="leg") -> None:
+    for j, name in enumerate(names):
+        ax.plot(t, cols[name], color=_LEG_COLOURS[j % 3], lw=1.3, label=f"{legend} {j + 1}")
+    _stop_marks(ax, t, feasible, stop)
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel("t [s]", fontsize=8)
+    ax.set_ylabel(ylabel, fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+
+
+def _motion_title(summary: dict, name: str) -> str:
+    stop = summary["stopped_by"]
+    if stop is None:
+        how = "feasible over the whole path"
+    else:
+        how = f"feasible until {summary['feasible_until_s']:.3g} s: {stop['detail']}"
+    return f"{name}: {summary['form'].replace('_', ' ')} path, {summary['steps']} steps\n{how}"
+
+
+def motion_figures(columns: dict, summary: dict, name: str, dpi: int = DPI) -> dict[str, bytes]:
+    """motion.png laid out as the paper's Fig. 5 (a) outer and (b) inner actuator positions,
+    (c) outer torques, (d) inner forces; motion-rates.png the rates, accelerations, power and
+    1/kappa. The grey part of each axis is infeasible (nothing is drawn there); the red line
+    is the estimated crossing of a limit."""
+    t = columns["t_s"]
+    feasible = columns["feasible"] > 0.5
+    stop = summary["stopped_by"]
+    out = {}
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7.2))
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.08, top=0.86, wspace=0.28,
+                        hspace=0.42)
+    th = [f"theta_{j}_deg" for j in (1, 2, 3)]
+    rr = [f"r_{j}_m" for j in (1, 2, 3)]
+    _panel(axes[0, 0], t, columns, th, "theta [deg]", "(a) outer 3-RRS: crank angles",
+           feasible, stop)
+    _panel(axes[0, 1], t, columns, rr, "r [m]", "(b) inner 3-SPR: leg lengths", feasible,
+           stop)
+    for ax, key in ((axes[0, 0], "theta_deg"), (axes[0, 1], "r_m")):
+        for lo, hi in {tuple(x) for x in summary["limits"][key]}:
+            for y in (lo, hi):
+                ax.axhline(y, color="0.3", lw=0.8, ls=":")
+        ax.plot([], [], color="0.3", lw=0.8, ls=":", label="limits")
+        ax.legend(fontsize=7, loc="best")
+    if "torque_1_Nm" in columns:
+        _panel(axes[1, 0], t, columns, [f"torque_{j}_Nm" for j in (1, 2, 3)], "torque [N m]",
+               "(c) outer 3-RRS: crank torques", feasible, stop)
+        _panel(axes[1, 1], t, columns, [f"force_{j}_N" for j in (1, 2, 3)], "force [N]",
+               "(d) inner 3-SPR: leg forces", feasible, stop)
+    else:
+        for ax in axes[1]:
+            ax.axis("off")
+            ax.text(0.5, 0.5, "no efforts: the design has no dynamics section", ha="center",
+                    fontsize=9, transform=ax.transAxes)
+    fig.suptitle(_motion_title(summary, name), fontsize=10)
+    out["motion.png"] = _png(fig, dpi)
+
+    fig, axes = plt.subplots(3, 2, figsize=(10, 9.6))
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.06, top=0.9, wspace=0.28, hspace=0.5)
+    _panel(axes[0, 0], t, columns, [f"theta_dot_{j}_deg_s" for j in (1, 2, 3)],
+           "[deg/s]", "crank rates", feasible, stop)
+    _panel(axes[0, 1], t, columns, [f"r_dot_{j}_m_s" for j in (1, 2, 3)], "[m/s]",
+           "leg rates", feasible, stop)
+    _panel(axes[1, 0], t, columns, [f"theta_ddot_{j}_deg_s2" for j in (1, 2, 3)],
+           "[deg/s^2]", "crank accelerations", feasible, stop)
+    _panel(axes[1, 1], t, columns, [f"r_ddot_{j}_m_s2" for j in (1, 2, 3)], "[m/s^2]",
+           "leg accelerations", feasible, stop)
+    if "power_theta_1_W" in columns:
+        both = [f"power_theta_{j}_W" for j in (1, 2, 3)] + [f"power_r_{j}_W" for j in (1, 2, 3)]
+        ax = axes[2, 0]
+        for j, nm in enumerate(both):
+            ax.plot(t, columns[nm], color=_LEG_COLOURS[j % 3], ls="-" if j < 3 else "--",
+                    lw=1.2, label=("crank " if j < 3 else "leg ") + str(j % 3 + 1))
+        _stop_marks(ax, t, feasible, stop)
+        ax.set_title("actuator power (solid: cranks, dashed: legs)", fontsize=9)
+        ax.set_xlabel("t [s]", fontsize=8)
+        ax.set_ylabel("[W]", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, ncol=2)
+    else:
+        axes[2, 0].axis("off")
+    ax = axes[2, 1]
+    ax.semilogy(t, columns["inverse_condition"], color="k", lw=1.2)
+    ax.axhline(summary["inverse_condition_threshold"], color="tab:red", lw=0.8, ls=":",
+               label="threshold")
+    _stop_marks(ax, t, feasible, stop)
+    ax.set_title("1/kappa of the dimensionless inverse Jacobian", fontsize=9)
+    ax.set_xlabel("t [s]", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    fig.suptitle(_motion_title(summary, name), fontsize=10)
+    out["motion-rates.png"] = _png(fig, dpi)
+    return out
+
+
+def loads_map(maps: dict, report: dict, dpi: int = DPI) -> bytes:
+    """Per actuator, the static effort and the peak effort of the acceleration spec, each the
+    largest |value| along the constant-orientation set's thinnest axis (a projection)."""
+    axes_xyz = [maps["loads_x"], maps["loads_y"], maps["loads_z"]]
+    status = maps["loads_status"]
+    reach = status == 3
+    ext = [np.ptp(a[np.any(reach, axis=tuple(i for i in range(3) if i != k))])
+           if reach.any() else 1.0 for k, a in enumerate(axes_xyz)]
+    thin = int(np.argmin(ext))
+    keep = [k for k in range(3) if k != thin]
+    names = "xyz"
+    section = report["loads"]
+    fig, axes = plt.subplots(2, 6, figsize=(19, 6.6), squeeze=False)
+    fig.subplots_adjust(left=0.035, right=0.975, bottom=0.1, top=0.84, wspace=0.5, hspace=0.45)
+    u, v = axes_xyz[keep[0]], axes_xyz[keep[1]]
+    with warnings.catch_warnings():  # columns with no reachable point: NaN, drawn grey
+        warnings.simplefilter("ignore", RuntimeWarning)
+        proj = {key: np.nanmax(np.where(reach[..., None], np.abs(maps[key]), np.nan), axis=thin)
+                for key in ("loads_static", "loads_peak")}
+    for j in range(6):
+        unit = section["actuators"][_ACT[j]]["unit"]
+        for row, key, what in ((0, "loads_static", "static"), (1, "loads_peak", "peak")):
+            ax = axes[row, j]
+            values = proj[key][..., j]
+            _status_image(ax, u, v, np.where(np.isfinite(values), 3, 0))
+            im = _image(ax, u, v, values, cmap="magma")
+            ax.set_title(f"{what} |{_ACT[j]}| [{unit}]", fontsize=8)
+            ax.set_xlabel(f"{names[keep[0]]} [m]", fontsize=7)
+            ax.set_ylabel(f"{names[keep[1]]} [m]", fontsize=7)
+            ax.tick_params(labelsize=6)
+            cb = fig.colorbar(im, ax=ax, fraction=0.046, pad=0.03)
+            cb.ax.tick_params(labelsize=6)
+    e = ", ".join(f"{x:g}" for x in section["orientation_euler_xyx_deg"])
+    pa = section["peak_acceleration"]
+    fig.suptitle(f"{report['name']}: actuator efforts over the constant-orientation workspace "
+                 f"at XYX ({e}) deg, largest along {names[thin]} (its thinnest axis)\n"
+                 f"static: gravity and the workload; peak: plus {pa['linear_m_s2']:g} m/s^2 and "
+                 f"{pa['angular_deg_s2']:g} deg/s^2 in the worst directions; grey: not "
+                 f"reachable", fontsize=10)
+    return _png(fig, dpi)
+
+
+_ACT = ("theta_1", "theta_2", "theta_3", "r_1", "r_2", "r_3")

@@ -26,6 +26,8 @@ PICTURES = (
     (results.singularity_map("coupling"), "Coupling indicator (split of the terminal twist)."),
     (results.DEGENERATE_MAP, "Why there is no constant-orientation map."),
     (results.ACTUATOR_MAP, "The outer actuator box: assembly on the home branch and the fold."),
+    (results.LOADS_MAP, "Actuator efforts: holding the chair (static) and the worst case of the "
+                        "acceleration spec (peak)."),
 )
 
 
@@ -424,6 +426,8 @@ def markdown(rep: dict, pictures: list[str]) -> str:
               f"{a['grid_per_axis']}^2 points each; assembled {_pct(share)}; minimum fold "
               f"closeness {_num(a['fold_closeness_min'])}; minimum leg indicator "
               f"{_num(a['type_1_min'])}.", ""]
+    if rep.get("loads"):
+        L += ["## Actuator sizing", ""] + loads_lines(rep["loads"]) + [""]
     shown = [(f, c) for f, c in PICTURES if f in pictures]
     if shown:
         L += ["## Pictures", ""]
@@ -435,6 +439,30 @@ def markdown(rep: dict, pictures: list[str]) -> str:
         L += ["## Time", "", ", ".join(f"{k} {v:.1f} s" for k, v in rep["timings_s"].items()),
               ""]
     return "\n".join(L)
+
+
+def loads_lines(ld: dict) -> list[str]:
+    """The actuator-sizing section (report.json ``loads``) as Markdown lines."""
+    if ld.get("degenerate"):
+        return [f"No sizing grid: {ld['degenerate']}."]
+    e = ", ".join(f"{x:g}" for x in ld["orientation_euler_xyx_deg"])
+    pa, w = ld["peak_acceleration"], ld["workload"]
+    out = [f"Over the constant-orientation workspace at XYX ({e}) deg "
+           f"({ld['grid_points_reachable']} reachable points of a {ld['grid_per_axis']}^3 grid), "
+           f"with gravity and the workload F = {_vec(w['force_N'], 'g')} N, "
+           f"T = {_vec(w['torque_Nm'], 'g')} N m on the chair. Peak: at rest, plus "
+           f"{pa['linear_m_s2']:g} m/s^2 and {pa['angular_deg_s2']:g} deg/s^2 in the worst "
+           f"directions at once. Near a singularity the efforts grow without bound, so the "
+           f"largest values sit where 1/kappa is smallest; size from them only with that in "
+           f"mind.", "",
+           "| actuator | largest static | at o2 [m] | static range | largest peak | "
+           "at o2 [m] |", "|---|---|---|---|---|---|"]
+    for name, a in ld["actuators"].items():
+        u = a["unit"]
+        out.append(f"| {name} | {a['static_max']:.4g} {u} | {_vec(a['static_max_at'])} | "
+                   f"{a['static_range'][0]:.4g} .. {a['static_range'][1]:.4g} {u} | "
+                   f"{a['peak_max']:.4g} {u} | {_vec(a['peak_max_at'])} |")
+    return out
 
 
 def dofs_line(d: dict) -> str:
@@ -527,6 +555,18 @@ def summary(rep: dict, target: Path, paths: list[Path]) -> list[str]:
                    f"volume about {task['volume_m3']:.2g} m^3, global conditioning index "
                    f"{task['global_conditioning_index']:.3g}, minimum 1/kappa "
                    f"{task['conditioning_min']:.3g}")
+    ld = rep.get("loads")
+    if ld and not ld.get("degenerate"):
+        acts = ld["actuators"]
+        torque = max(acts[k]["static_max"] for k in ("theta_1", "theta_2", "theta_3"))
+        force = max(acts[k]["static_max"] for k in ("r_1", "r_2", "r_3"))
+        ptorque = max(acts[k]["peak_max"] for k in ("theta_1", "theta_2", "theta_3"))
+        pforce = max(acts[k]["peak_max"] for k in ("r_1", "r_2", "r_3"))
+        out.append(f"  actuator sizing (constant orientation): holding torque up to "
+                   f"{torque:.4g} N m, leg force up to {force:.4g} N; with the acceleration "
+                   f"spec {ptorque:.4g} N m and {pforce:.4g} N")
+    elif ld:
+        out.append(f"  actuator sizing: none ({ld['degenerate']})")
     out.append("  time: " + ", ".join(f"{k} {v:.1f} s" for k, v in rep["timings_s"].items()))
     out.append("  files: " + ", ".join(p.name for p in paths))
     return out

@@ -39,7 +39,8 @@ WORKSPACE_POINTS = "workspace_points.ply"
 PAPER_ENVELOPE_STL = "paper_envelope.stl"
 PAPER_POINTS = "paper_points.ply"
 #: Voxel solids (``origin``, ``h``, and ``dense`` / ``paper``, bit-packed) and the singularity
-#: maps with the home pose's joints (see :func:`wscli.analysis.maps.to_arrays`).
+#: maps with the home pose's joints (see :func:`wscli.analysis.maps.to_arrays`), and the
+#: actuator-load grid (``loads_*``, :class:`wscli.analysis.loads.Loads`) with a dynamics section.
 GRIDS = "grids.npz"
 MAPS = "maps.npz"
 #: The closed meshes by name, as render draws them.
@@ -51,6 +52,7 @@ SECTIONS = "sections.png"
 MECHANISM_HOME = "mechanism_home.png"
 DEGENERATE_MAP = "singularity_maps.png"
 ACTUATOR_MAP = "actuator_map.png"
+LOADS_MAP = "actuator_loads.png"
 
 
 def singularity_map(indicator: str) -> str:
@@ -138,15 +140,16 @@ def read_folder(run: Path, meshes: bool = True) -> Folder:
 # -- writing ----------------------------------------------------------------------------------
 
 
-def check_target(out: Path) -> None:
-    """Refuse a target that exists and is not a wscli result folder (nothing is written)."""
+def check_target(out: Path, marker: str = REPORT) -> None:
+    """Refuse a target that exists and is not a wscli result folder (nothing is written);
+    ``marker`` is the file such a folder holds (report.json, motion.json)."""
     if out.exists():
         if not out.is_dir():
             raise UsageError(f"--out {out}: exists and is not a folder")
         contents = [p for p in out.iterdir() if not p.name.startswith(".")]
-        if contents and not (out / REPORT).is_file():
+        if contents and not (out / marker).is_file():
             raise UsageError(f"--out {out}: folder is not empty and holds no wscli result "
-                             f"({REPORT}); choose another folder")
+                             f"({marker}); choose another folder")
     parent = out.parent if out.parent != Path("") else Path(".")
     try:
         parent.mkdir(parents=True, exist_ok=True)
@@ -178,11 +181,12 @@ def _write(path: Path, data: bytes) -> None:
         os.fsync(f.fileno())
 
 
-def write_folder(out: Path, files: dict[str, bytes], report: dict) -> list[Path]:
-    """Write ``files`` and ``report`` (as report.json, last) into ``out``, replacing a previous
+def write_folder(out: Path, files: dict[str, bytes], report: dict,
+                 marker: str = REPORT) -> list[Path]:
+    """Write ``files`` and ``report`` (as ``marker``, last) into ``out``, replacing a previous
     result only once everything is on disk. Returns the final paths."""
     out = Path(out)
-    check_target(out)
+    check_target(out, marker)
     stage = out.parent / f".{out.name}.partial-{os.getpid()}"
     old = out.parent / f".{out.name}.previous-{os.getpid()}"
     shutil.rmtree(stage, ignore_errors=True)
@@ -190,7 +194,7 @@ def write_folder(out: Path, files: dict[str, bytes], report: dict) -> list[Path]
     try:
         for name, data in files.items():
             _write(stage / name, data)
-        _write(stage / REPORT, encode_report(report))
+        _write(stage / marker, encode_report(report))
         with _no_interrupt():
             if out.exists():
                 os.replace(out, old)
@@ -201,7 +205,7 @@ def write_folder(out: Path, files: dict[str, bytes], report: dict) -> list[Path]
         if old.exists() and not out.exists():
             os.replace(old, out)  # put the previous result back
         raise
-    return [out / name for name in [*files, REPORT]]
+    return [out / name for name in [*files, marker]]
 
 
 @contextlib.contextmanager

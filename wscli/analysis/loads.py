@@ -1,0 +1,159 @@
+"""Actuator sizing: the efforts that hold the chair and the peak efforts of an acceleration
+spec, over the constant-orientation workspace (paper Section 6, Eq. 51b; ``wscli loads``).
+
+**Where.** The positions of o2 reachable at one terminal orientation (default the singularity
+maps' XYX angles; ``dynamics.loads_euler_xyx_deg``): a 3-D grid of ``loads_resolution`` points
+per axis over the set's extent (found as the singularity maps find it, then padded), each point
+solved by home-branch inverse kinematics within the limits. This stands in for the tilt-limited
+workspace of the capability issue until that lands.
+
+**What.** At rest the efforts are affine in the terminal acceleration a2 = (a_o2, eps_2):
+Q = G + M a2 (:func:`wscli.dynamics.acceleration_map`), G holding gravity and the design's
+workload. For the spec |a_o2| <= a and |eps_2| <= eps, each in any direction and both at
+once, the worst case of actuator i is exactly |G_i| + a |M_i,lin| + eps |M_i,ang| (the
+largest |G_i + M_i . a2| over the two balls). Per actuator: the maximum of |G_i| and of the
+peak over the grid, with the pose where it occurs, and maps of both.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from wscli.analysis import maps as singularity_maps
+from wscli.dynamics import Bodies, acceleration_map
+from wscli.kinematics import ik
+from wscli.kinematics.rates import Configuration
+from wscli.kinematics.simulator import Simulator
+from wscli.motion import ACTUATORS
+from wscli.rotations import matrix_from_euler_xyx
+
+UNITS = ("N m", "N m", "N m", "N", "N", "N")
+#: Points solved per batch (the dynamics' work arrays stay near 100 MB).
+CHUNK = 4096
+
+
+@dataclass
+class Loads:
+    """The sizing grid and its efforts.
+
+    axes : three (n,) coordinate arrays [m]; status (n, n, n) ik status codes;
+    static, peak : (n, n, n, 6) efforts [N m, N], NaN where not reachable;
+    summary : the report's ``loads`` section.
+    """
+
+    axes: list[np.ndarray]
+    status: np.ndarray
+    static: np.ndarray
+    peak: np.ndarray
+    summary: dict
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """For maps.npz, each key prefixed ``loads_``."""
+        out = {"loads_x": self.axes[0], "loads_y": self.axes[1], "loads_z": self.axes[2],
+               "loads_status": self.status, "loads_static": self.static,
+               "loads_peak": self.peak}
+        return out
+
+
+def sizing(sim: Simulator, bodies: Bodies, workload: np.ndarray, linear: float,
+           angular: float, euler_xyx_deg, resolution: int, seed: int = 0,
+           tell=lambda _: None, extent=None) -> Loads | str:
+    """Static and peak efforts over the constant-orientation workspace at ``euler_xyx_deg``.
+
+    linear [m/s^2], angular [rad/s^2]: the acceleration spec; extent: the padded box (lo, hi)
+    of that set when already known (the singularity maps find the same one). Returns the
+    reason as a string where the orientation has no volume to size over."""
+    m = sim.machine
+    R0 = matrix_from_euler_xyx(np.deg2rad(np.asarray(euler_xyx_deg, dtype=float)))
+    if m.shared_joints and singularity_maps.degenerate_legs(R0):
+        return ("at this orientation the constant-orientation workspace has no volume (an "
+                "inner revolute plane is parallel to its outer leg plane); choose a tilted "
+                "dynamics.loads_euler_xyx_deg")
+    if extent is None:
+        tell("finding the constant-orientation workspace")
+        pts = singularity_maps.orientation_points(sim, R0, seed)
+        if not len(pts):
+            return ("no actuator set within the limits reaches this orientation on the home "
+                    "branch")
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        pad = 0.2 * (hi - lo) + 0.005  # as the singularity maps pad it
+        lo, hi = lo - pad, hi + pad
+    else:
+        lo, hi = (np.asarray(x, dtype=float) for x in extent)
+    axes = [np.linspace(lo[k], hi[k], resolution) for k in range(3)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    tell("inverse kinematics on the grid")
+    sol = ik.home_ik(sim, grid, R0)
+    reach = np.flatnonzero(sol.status == ik.REACHABLE)
+    if not len(reach):
+        return (f"no point of the {resolution}^3 grid over the constant-orientation workspace "
+                f"is reachable: the set is thinner than the grid spacing (raise "
+                f"dynamics.loads_resolution)")
+    static = np.full((len(grid), 6), np.nan)
+    peak = np.full((len(grid), 6), np.nan)
+    tell("efforts")
+    for s in range(0, len(reach), CHUNK):
+        rows = reach[s:s + CHUNK]
+        q = sol.q[rows]
+        c = Configuration.of(m, q, sim.fk(q, bulk=True))
+        G, M = acceleration_map(m, bodies, c, workload)
+        static[rows] = G
+        peak[rows] = (np.abs(G) + linear * np.linalg.norm(M[:, :, :3], axis=2)
+                      + angular * np.linalg.norm(M[:, :, 3:], axis=2))
+    shape = (resolution,) * 3
+    summary = _summary(grid, reach, static, peak, euler_xyx_deg, resolution, linear, angular,
+                       workload, sol.status)
+    return Loads(axes, sol.status.reshape(shape), static.reshape(shape + (6,)),
+                 peak.reshape(shape + (6,)), summary)
+
+
+def _summary(grid, reach, static, peak, euler, n, linear, angular, workload, status) -> dict:
+    per = {}
+    for j, name in enumerate(ACTUATORS):
+        s, p = np.abs(static[reach, j]), peak[reach, j]
+        ks, kp = int(np.nanargmax(s)), int(np.nanargmax(p))
+        per[name] = {
+            "unit": UNITS[j],
+            "static_max": float(s[ks]), "static_max_at": grid[reach][ks].tolist(),
+            "static_range": [float(np.nanmin(static[reach, j])),
+                             float(np.nanmax(static[reach, j]))],
+            "peak_max": float(p[kp]), "peak_max_at": grid[reach][kp].tolist(),
+        }
+    return {
+        "orientation_euler_xyx_deg": [float(x) for x in euler],
+        "grid_per_axis": n,
+        "grid_points_reachable": int(len(reach)),
+        "status_counts": {ik.STATUS_NAMES[k]: int((status == k).sum()) for k in range(4)},
+        "workload": {"force_N": workload[:3].tolist(), "torque_Nm": workload[3:].tolist()},
+        "peak_acceleration": {"linear_m_s2": float(linear),
+                              "angular_deg_s2": float(np.rad2deg(angular))},
+        "actuators": per,
+        "where": "the constant-orientation workspace at this orientation (a stand-in for the "
+                 "tilt-limited workspace)",
+        "method": "static: efforts at rest holding gravity and the workload (Eq. 51b); peak: "
+                  "|static| + a |dQ/da| + eps |dQ/deps|, the exact worst case over the "
+                  "directions of both accelerations at once",
+    }
+
+
+def orientation(design) -> tuple[float, float, float]:
+    """The XYX angles [deg] the design is sized at."""
+    return tuple(design.dynamics.loads_euler_xyx_deg or design.maps.euler_xyx_deg)
+
+
+def of_design(sim: Simulator, design, tell=lambda _: None, task_maps: dict | None = None
+              ) -> Loads | str:
+    """:func:`sizing` with the design file's dynamics section. ``task_maps``: the singularity
+    maps' task-space summary; at the same orientation its extent is reused."""
+    d = design.dynamics
+    workload = np.concatenate([d.workload.force, d.workload.torque]).astype(float)
+    euler = orientation(design)
+    extent = None
+    if task_maps and task_maps.get("extent_min") and tuple(
+            task_maps["orientation_euler_xyx_deg"]) == tuple(float(x) for x in euler):
+        extent = (task_maps["extent_min"], task_maps["extent_max"])
+    return sizing(sim, Bodies.from_section(d), workload, d.peak_acceleration.linear,
+                  np.deg2rad(d.peak_acceleration.angular_deg), euler, d.loads_resolution,
+                  design.sweep.seed, tell, extent)
