@@ -191,3 +191,53 @@ def test_loads_json_and_the_worst_case_is_exact():
     brute = max(G[0, 2] + lin.max() + ang.max(), -(G[0, 2] + lin.min() + ang.min()))
     peak = out["actuators"]["theta_3"]["peak_max"]
     assert brute <= peak * (1 + 1e-12) and brute > 0.9999 * peak
+
+
+def test_sweep_reports_the_sizing(swept):
+    from wscli import results
+
+    for name, res in swept.items():
+        ld = res.report["loads"]
+        arrays = results.decode_npz(res.files[results.MAPS])
+        static = arrays["loads_static"]
+        reach = arrays["loads_status"] == 3
+        for j, act in enumerate(("theta_1", "theta_2", "theta_3", "r_1", "r_2", "r_3")):
+            assert ld["actuators"][act]["static_max"] == pytest.approx(
+                np.nanmax(np.abs(static[..., j][reach])), rel=1e-12), (name, act)
+            assert ld["actuators"][act]["peak_max"] >= ld["actuators"][act]["static_max"]
+        assert results.LOADS_MAP in res.files
+        assert "## Actuator sizing" in res.files[results.REPORT_MD].decode()
+
+
+def _wide(tmp_path):
+    """The paper design with wide actuator limits: the path meets the machine's own folds and
+    singularities before any limit."""
+    data = yaml.safe_load(PAPER.read_text())
+    data["limits"] = {"theta_deg": [60.0, 170.0], "r": [0.6, 2.0]}
+    p = tmp_path / "wide.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+TURN = GOOD.replace("duration: 1.0", "duration: 2.0") + (
+    "  acceleration: {euler_xyx_deg: [-5.0, 0.0, 0.0]}\n")
+
+
+def test_never_continues_past_a_singularity_or_a_lost_branch(tmp_path):
+    design, path = _wide(tmp_path), _traj(tmp_path, TURN)
+    r = run("motion", design, path, "--out", tmp_path / "a", "--json")
+    info = json.loads(r.stdout)
+    stop = info["stopped_by"]
+    assert r.exit_code == 0 and stop["what"] == "singularity" and stop["kind"] == "coupling"
+    k = stop["at_step"]
+    rows = list(csv.DictReader((tmp_path / "a" / "motion.csv").open()))
+    assert float(rows[k - 1]["inverse_condition"]) >= 1e-3 > stop["inverse_condition"]
+    # Without the threshold the same path is stopped a step later, where the solution it
+    # follows ends and the nearest one is elsewhere: never a silent jump.
+    r = run("motion", design, path, "--out", tmp_path / "b", "--json",
+            "--min-inverse-kappa", "0")
+    later = json.loads(r.stdout)["stopped_by"]
+    assert later["what"] == "home branch lost" and later["at_step"] >= k
+    theta = np.array([float(x["theta_1_deg"]) for x in
+                      csv.DictReader((tmp_path / "b" / "motion.csv").open())][:later["at_step"]])
+    assert np.all(np.abs(np.diff(theta)) < 5.0)  # smooth up to the stop

@@ -499,7 +499,9 @@ def motion(
     if as_json:
         _emit_json(results.finite(dict(info, out=str(target))))
         return
-    for line in motion_mod.summary_lines(info, target, paths):
+    from wscli.report import motion_lines
+
+    for line in motion_lines(info, target, paths):
         typer.echo(line)
 
 

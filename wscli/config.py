@@ -250,7 +250,8 @@ class Dynamics(_Section):
     peak_acceleration: PeakAcceleration = PeakAcceleration()
     # Orientation of the sizing maps, XYX angles (Eq. 3c); None: maps.euler_xyx_deg.
     loads_euler_xyx_deg: tuple[Finite, Finite, Finite] | None = None
-    loads_resolution: Annotated[int, Field(ge=5, le=201)] = 31  # grid points per axis
+    # Grid points per axis; None: maps.volume_resolution (the maps' 3-D grid, solved once).
+    loads_resolution: Annotated[int, Field(ge=5, le=201)] | None = None
 
 
 class Design(_Section):

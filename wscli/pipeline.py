@@ -428,6 +428,7 @@ class Maps:
 
     section: dict
     arrays: dict[str, np.ndarray]
+    task: singularity_maps.TaskMaps | None = None
 
 
 @stage("singularity maps", background=True)
@@ -438,7 +439,7 @@ def maps(settings: Settings, tell: Tell, kinematics: Kinematics) -> Maps:
                           mc.volume_resolution, settings.design.sweep.seed, tell)
     act = singularity_maps.actuator_maps(sim, mc.actuator_resolution, mc.actuator_slices, length)
     arrays = singularity_maps.to_arrays(task, act, singularity_maps.home_joints(sim))
-    return Maps(singularity_maps.summary(task, act), arrays)
+    return Maps(singularity_maps.summary(task, act), arrays, task)
 
 
 @dataclass
@@ -453,7 +454,7 @@ class ActuatorLoads:
 def loads(settings: Settings, tell: Tell, kinematics: Kinematics, maps: Maps) -> ActuatorLoads:
     from wscli.analysis import loads as sizing
 
-    out = sizing.of_design(kinematics.sim, settings.design, tell, maps.section["task_space"])
+    out = sizing.of_design(kinematics.sim, settings.design, tell, maps.task)
     if isinstance(out, str):
         return ActuatorLoads({"degenerate": out}, {})
     return ActuatorLoads(out.summary, out.arrays())

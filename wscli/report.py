@@ -570,3 +570,46 @@ def summary(rep: dict, target: Path, paths: list[Path]) -> list[str]:
     out.append("  time: " + ", ".join(f"{k} {v:.1f} s" for k, v in rep["timings_s"].items()))
     out.append("  files: " + ", ".join(p.name for p in paths))
     return out
+
+
+def motion_lines(info: dict, target, paths) -> list[str]:
+    """The terminal summary of ``wscli motion``."""
+    out = [f"design {info['design']}: motion along {info['trajectory']} "
+           f"({info['form'].replace('_', ' ')}, {info['steps']} steps of {info['step_s']:g} s)"]
+    stop = info["stopped_by"]
+    if stop is None:
+        out.append(f"  feasible over the whole path ({info['duration_s']:g} s)")
+    else:
+        until = info["feasible_until_s"]
+        out.append(f"  NOT feasible after {until:g} s of {info['duration_s']:g} s: "
+                   f"{stop['what']}: {stop['detail']}")
+        out.append(f"  the {info['steps'] - info['feasible_steps']} steps from {stop['at_s']:g} s"
+                   f" are marked infeasible in motion.csv (nan), not computed")
+    cols = info["columns"]
+
+    def peak(prefix, unit, n=3):
+        best = max(((cols.get(f"{prefix}{j}{unit}") or {"peak": -1.0})["peak"], j)
+                   for j in range(1, n + 1))
+        c = cols.get(f"{prefix}{best[1]}{unit}")
+        return None if c is None else (c["peak"], best[1], c["peak_at_s"])
+
+    parts = []
+    for label, prefix, unit, u in (("crank rate", "theta_dot_", "_deg_s", "deg/s"),
+                                   ("leg rate", "r_dot_", "_m_s", "m/s"),
+                                   ("torque", "torque_", "_Nm", "N m"),
+                                   ("leg force", "force_", "_N", "N"),
+                                   ("crank power", "power_theta_", "_W", "W"),
+                                   ("leg power", "power_r_", "_W", "W")):
+        p = peak(prefix, unit)
+        if p is not None:
+            parts.append(f"{label} {p[0]:.4g} {u} (actuator {p[1]}, {p[2]:g} s)")
+    if parts:
+        out.append("  peaks while feasible: " + "; ".join(parts))
+    if info["efforts"] != "computed":
+        out.append(f"  efforts: {info['efforts']}")
+    k = cols.get("inverse_condition")
+    if k:
+        out.append(f"  1/kappa along the feasible part: {k['min']:.3g} .. {k['max']:.3g} "
+                   f"(threshold {info['inverse_condition_threshold']:g})")
+    out.append(f"  results in {target}/: " + ", ".join(p.name for p in paths))
+    return out

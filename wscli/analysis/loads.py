@@ -3,8 +3,10 @@ spec, over the constant-orientation workspace (paper Section 6, Eq. 51b; ``wscli
 
 **Where.** The positions of o2 reachable at one terminal orientation (default the singularity
 maps' XYX angles; ``dynamics.loads_euler_xyx_deg``): a 3-D grid of ``loads_resolution`` points
-per axis over the set's extent (found as the singularity maps find it, then padded), each point
-solved by home-branch inverse kinematics within the limits. This stands in for the tilt-limited
+per axis (default the maps' ``volume_resolution``) over the set's extent (found as the
+singularity maps find it, then padded), each point solved by home-branch inverse kinematics
+within the limits. By default that is exactly the maps' grid of the global conditioning
+index, and ``wscli sweep`` reuses its solutions. This stands in for the tilt-limited
 workspace of the capability issue until that lands.
 
 **What.** At rest the efforts are affine in the terminal acceleration a2 = (a_o2, eps_2):
@@ -59,19 +61,24 @@ class Loads:
 
 def sizing(sim: Simulator, bodies: Bodies, workload: np.ndarray, linear: float,
            angular: float, euler_xyx_deg, resolution: int, seed: int = 0,
-           tell=lambda _: None, extent=None) -> Loads | str:
+           tell=lambda _: None, extent=None, solved: dict | None = None) -> Loads | str:
     """Static and peak efforts over the constant-orientation workspace at ``euler_xyx_deg``.
 
     linear [m/s^2], angular [rad/s^2]: the acceleration spec; extent: the padded box (lo, hi)
-    of that set when already known (the singularity maps find the same one). Returns the
-    reason as a string where the orientation has no volume to size over."""
+    of that set when already known (the singularity maps find the same one); solved: that
+    grid already solved ({"axes", "points", "q", "status"}, the maps' 3-D grid at the same
+    orientation and resolution). Returns the reason as a string where the orientation has no
+    volume to size over."""
     m = sim.machine
     R0 = matrix_from_euler_xyx(np.deg2rad(np.asarray(euler_xyx_deg, dtype=float)))
     if m.shared_joints and singularity_maps.degenerate_legs(R0):
         return ("at this orientation the constant-orientation workspace has no volume (an "
                 "inner revolute plane is parallel to its outer leg plane); choose a tilted "
                 "dynamics.loads_euler_xyx_deg")
-    if extent is None:
+    if solved is not None:
+        axes, grid = solved["axes"], solved["points"]
+        sol = ik.HomeIK(solved["q"], solved["status"])
+    elif extent is None:
         tell("finding the constant-orientation workspace")
         pts = singularity_maps.orientation_points(sim, R0, seed)
         if not len(pts):
@@ -82,10 +89,11 @@ def sizing(sim: Simulator, bodies: Bodies, workload: np.ndarray, linear: float,
         lo, hi = lo - pad, hi + pad
     else:
         lo, hi = (np.asarray(x, dtype=float) for x in extent)
-    axes = [np.linspace(lo[k], hi[k], resolution) for k in range(3)]
-    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    tell("inverse kinematics on the grid")
-    sol = ik.home_ik(sim, grid, R0)
+    if solved is None:
+        axes = [np.linspace(lo[k], hi[k], resolution) for k in range(3)]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        tell("inverse kinematics on the grid")
+        sol = ik.home_ik(sim, grid, R0)
     reach = np.flatnonzero(sol.status == ik.REACHABLE)
     if not len(reach):
         return (f"no point of the {resolution}^3 grid over the constant-orientation workspace "
@@ -143,17 +151,26 @@ def orientation(design) -> tuple[float, float, float]:
     return tuple(design.dynamics.loads_euler_xyx_deg or design.maps.euler_xyx_deg)
 
 
-def of_design(sim: Simulator, design, tell=lambda _: None, task_maps: dict | None = None
-              ) -> Loads | str:
+def resolution(design) -> int:
+    """Grid points per axis the design is sized on (default the maps' 3-D grid's)."""
+    return design.dynamics.loads_resolution or design.maps.volume_resolution
+
+
+def of_design(sim: Simulator, design, tell=lambda _: None, task_maps=None) -> Loads | str:
     """:func:`sizing` with the design file's dynamics section. ``task_maps``: the singularity
-    maps' task-space summary; at the same orientation its extent is reused."""
+    maps (:class:`wscli.analysis.maps.TaskMaps`); at the same orientation their extent is
+    reused, and at the same resolution their 3-D grid's solutions too (the same grid: the
+    same orientation, extent and points per axis)."""
     d = design.dynamics
     workload = np.concatenate([d.workload.force, d.workload.torque]).astype(float)
     euler = orientation(design)
-    extent = None
-    if task_maps and task_maps.get("extent_min") and tuple(
-            task_maps["orientation_euler_xyx_deg"]) == tuple(float(x) for x in euler):
-        extent = (task_maps["extent_min"], task_maps["extent_max"])
+    n = resolution(design)
+    extent = solved = None
+    if task_maps is not None and task_maps.summary and tuple(task_maps.euler_xyx_deg) == tuple(
+            float(x) for x in euler):
+        extent = (task_maps.summary["extent_min"], task_maps.summary["extent_max"])
+        if task_maps.summary["grid_per_axis"] == n and "q" in task_maps.volume_grid:
+            solved = task_maps.volume_grid
     return sizing(sim, Bodies.from_section(d), workload, d.peak_acceleration.linear,
-                  np.deg2rad(d.peak_acceleration.angular_deg), euler, d.loads_resolution,
-                  design.sweep.seed, tell, extent)
+                  np.deg2rad(d.peak_acceleration.angular_deg), euler, n,
+                  design.sweep.seed, tell, extent, solved)

@@ -162,9 +162,12 @@ _FREE = {"z": (0, 1), "x": (1, 2), "y": (0, 2)}
 _FIXED = {"z": 2, "x": 0, "y": 1}
 
 
-def _solve(sim, points, R0, length):
-    """Status (N,) and indicator values (N,) of each point at orientation R0."""
+def _solve(sim, points, R0, length, keep: dict | None = None):
+    """Status (N,) and indicator values (N,) of each point at orientation R0 (and, into
+    ``keep``, the IK solution)."""
     sol = ik.home_ik(sim, points, R0)
+    if keep is not None:
+        keep["q"], keep["status"] = sol.q, sol.status
     reach = sol.status == ik.REACHABLE
     values = {k: np.full(len(points), np.nan) for k in INDICATORS}
     if reach.any():
@@ -196,6 +199,9 @@ class TaskMaps:
     degenerate: str | None = None
     slices: list[Slice] = field(default_factory=list)
     summary: dict = field(default_factory=dict)
+    #: The 3-D grid of the global index: axes (3 arrays), points (M, 3) and their home-branch
+    #: IK (q (M, 6), status (M,)), kept for the actuator sizing at the same orientation.
+    volume_grid: dict = field(default_factory=dict)
 
 
 def task_maps(sim: Simulator, euler_xyx_deg, length: float, resolution: int, heights: int,
@@ -225,7 +231,8 @@ def task_maps(sim: Simulator, euler_xyx_deg, length: float, resolution: int, hei
     tell("3-D grid for the global conditioning index")
     axes = [np.linspace(lo[k], hi[k], volume_resolution) for k in range(3)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    status, values = _solve(sim, grid, R0, length)
+    out.volume_grid = {"axes": axes, "points": grid}
+    status, values = _solve(sim, grid, R0, length, out.volume_grid)
     reach = status == ik.REACHABLE
     if not reach.any():
         out.degenerate = (
