@@ -277,3 +277,19 @@ def test_rpy_sinusoid_file_matches_the_formula(tmp_path, paper):
     assert np.allclose(traj.R, R @ h.R[0], atol=1e-14)
     assert np.allclose(traj.o2[:, 2], h.o2[0, 2] + 0.1 + 0.02 * np.cos(2 * np.pi * t))
     assert ROOT.exists()
+
+
+def test_a_pose_out_of_reach_stops_the_path(paper):
+    """A path whose poses leave the legs' reach at step 10 stops there, with that reason."""
+    from dataclasses import replace
+
+    from wscli.motion import follow
+
+    sim, b = paper
+    h = sim.home
+    traj = load_trajectory(PAPER_PATH, h.o2[0], h.R[0])
+    o2 = traj.o2.copy()
+    o2[10:, 2] = 3.0  # three metres up: no leg reaches
+    q, stop = follow(sim, replace(traj, o2=o2))
+    assert stop.what == "unreachable" and stop.step == 10
+    assert np.isfinite(q[:10]).all() and np.isnan(q[10:]).all()

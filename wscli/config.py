@@ -339,19 +339,26 @@ def load_design(path: str | Path | None = None) -> Design:
         text = resources.files("wscli.data").joinpath(BUNDLED_CONFIG).read_text()
     else:
         source = str(path)
-        try:
-            size = Path(path).stat().st_size
-            if size > MAX_FILE_BYTES and Path(path).is_file():
-                raise ConfigError(source, "(file)", f"is {size / 2**20:.1f} MiB; a design file "
-                                  f"is at most {MAX_FILE_BYTES // 2**20} MiB")
-            text = Path(path).read_text()
-        except FileNotFoundError:
-            raise ConfigError(source, "(file)", "no such file") from None
-        except IsADirectoryError:
-            raise ConfigError(source, "(file)", "is a directory, not a design file") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(source, "(file)", f"cannot be read: {exc}") from None
+        text = read_file(path, "a design file")
     return parse_design(read_yaml(text, source), source)
+
+
+def read_file(path: str | Path, what: str) -> str:
+    """The text of a YAML input file (``what`` names the kind in messages), at most
+    MAX_FILE_BYTES; a ConfigError naming the file otherwise."""
+    source = str(path)
+    try:
+        size = Path(path).stat().st_size
+        if size > MAX_FILE_BYTES and Path(path).is_file():
+            raise ConfigError(source, "(file)", f"is {size / 2**20:.1f} MiB; {what} is at "
+                              f"most {MAX_FILE_BYTES // 2**20} MiB")
+        return Path(path).read_text()
+    except FileNotFoundError:
+        raise ConfigError(source, "(file)", "no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(source, "(file)", f"is a directory, not {what}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(source, "(file)", f"cannot be read: {exc}") from None
 
 
 #: A design file is at most this long, and its YAML at most this many nodes once every alias

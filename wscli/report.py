@@ -446,22 +446,23 @@ def loads_lines(ld: dict) -> list[str]:
     if ld.get("degenerate"):
         return [f"No sizing grid: {ld['degenerate']}."]
     e = ", ".join(f"{x:g}" for x in ld["orientation_euler_xyx_deg"])
-    pa, w = ld["peak_acceleration"], ld["workload"]
+    pa, w, k = ld["peak_acceleration"], ld["workload"], ld["inverse_condition_range"]
     out = [f"Over the constant-orientation workspace at XYX ({e}) deg "
            f"({ld['grid_points_reachable']} reachable points of a {ld['grid_per_axis']}^3 grid), "
            f"with gravity and the workload F = {_vec(w['force_N'], 'g')} N, "
            f"T = {_vec(w['torque_Nm'], 'g')} N m on the chair. Peak: at rest, plus "
            f"{pa['linear_m_s2']:g} m/s^2 and {pa['angular_deg_s2']:g} deg/s^2 in the worst "
-           f"directions at once. Near a singularity the efforts grow without bound, so the "
-           f"largest values sit where 1/kappa is smallest; size from them only with that in "
-           f"mind.", "",
+           f"directions at once. 1/kappa over these points: {k[0]:.3g} .. {k[1]:.3g}; "
+           f"efforts grow without bound towards a singularity, so read each peak with the "
+           f"1/kappa where it occurs.", "",
            "| actuator | largest static | at o2 [m] | static range | largest peak | "
-           "at o2 [m] |", "|---|---|---|---|---|---|"]
+           "at o2 [m] | 1/kappa there |", "|---|---|---|---|---|---|---|"]
     for name, a in ld["actuators"].items():
         u = a["unit"]
         out.append(f"| {name} | {a['static_max']:.4g} {u} | {_vec(a['static_max_at'])} | "
                    f"{a['static_range'][0]:.4g} .. {a['static_range'][1]:.4g} {u} | "
-                   f"{a['peak_max']:.4g} {u} | {_vec(a['peak_max_at'])} |")
+                   f"{a['peak_max']:.4g} {u} | {_vec(a['peak_max_at'])} | "
+                   f"{a['inverse_condition_at_peak']:.3g} |")
     return out
 
 

@@ -35,6 +35,7 @@ from wscli.config import (
     Workload,
     _first_error,
     _Section,
+    read_file,
     read_yaml,
 )
 from wscli.errors import ConfigError, clip
@@ -147,17 +148,7 @@ def load_trajectory(path: str | Path, home_o2: np.ndarray, home_R: np.ndarray) -
     home pose (sinusoids and CSV rotations are relative to it)."""
     source = str(path)
     path = Path(path)
-    try:
-        if path.is_file() and path.stat().st_size > MAX_FILE_BYTES:
-            raise ConfigError(source, "(file)", f"a trajectory file is at most "
-                              f"{MAX_FILE_BYTES // 2**20} MiB")
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ConfigError(source, "(file)", "no such file") from None
-    except IsADirectoryError:
-        raise ConfigError(source, "(file)", "is a directory, not a trajectory file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(source, "(file)", f"cannot be read: {exc}") from None
+    text = read_file(path, "a trajectory file")
     data = read_yaml(text, source)
     if not isinstance(data, dict):
         raise ConfigError(source, "(top level)", "a trajectory file is a YAML mapping")

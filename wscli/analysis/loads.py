@@ -60,7 +60,7 @@ class Loads:
 
 
 def sizing(sim: Simulator, bodies: Bodies, workload: np.ndarray, linear: float,
-           angular: float, euler_xyx_deg, resolution: int, seed: int = 0,
+           angular: float, euler_xyx_deg, resolution: int, length: float, seed: int = 0,
            tell=lambda _: None, extent=None, solved: dict | None = None) -> Loads | str:
     """Static and peak efforts over the constant-orientation workspace at ``euler_xyx_deg``.
 
@@ -101,23 +101,26 @@ def sizing(sim: Simulator, bodies: Bodies, workload: np.ndarray, linear: float,
                 f"dynamics.loads_resolution)")
     static = np.full((len(grid), 6), np.nan)
     peak = np.full((len(grid), 6), np.nan)
+    inv_kappa = np.full(len(grid), np.nan)
     tell("efforts")
     for s in range(0, len(reach), CHUNK):
         rows = reach[s:s + CHUNK]
         q = sol.q[rows]
         c = Configuration.of(m, q, sim.fk(q, bulk=True))
         G, M = acceleration_map(m, bodies, c, workload)
+        inv_kappa[rows] = singularity_maps.conditioning(m, c.jac, length)
         static[rows] = G
         peak[rows] = (np.abs(G) + linear * np.linalg.norm(M[:, :, :3], axis=2)
                       + angular * np.linalg.norm(M[:, :, 3:], axis=2))
     shape = (resolution,) * 3
-    summary = _summary(grid, reach, static, peak, euler_xyx_deg, resolution, linear, angular,
-                       workload, sol.status)
+    summary = _summary(grid, reach, static, peak, inv_kappa, euler_xyx_deg, resolution, linear,
+                       angular, workload, sol.status)
     return Loads(axes, sol.status.reshape(shape), static.reshape(shape + (6,)),
                  peak.reshape(shape + (6,)), summary)
 
 
-def _summary(grid, reach, static, peak, euler, n, linear, angular, workload, status) -> dict:
+def _summary(grid, reach, static, peak, inv_kappa, euler, n, linear, angular, workload,
+             status) -> dict:
     per = {}
     for j, name in enumerate(ACTUATORS):
         s, p = np.abs(static[reach, j]), peak[reach, j]
@@ -128,6 +131,7 @@ def _summary(grid, reach, static, peak, euler, n, linear, angular, workload, sta
             "static_range": [float(np.nanmin(static[reach, j])),
                              float(np.nanmax(static[reach, j]))],
             "peak_max": float(p[kp]), "peak_max_at": grid[reach][kp].tolist(),
+            "inverse_condition_at_peak": float(inv_kappa[reach][kp]),
         }
     return {
         "orientation_euler_xyx_deg": [float(x) for x in euler],
@@ -138,6 +142,8 @@ def _summary(grid, reach, static, peak, euler, n, linear, angular, workload, sta
         "peak_acceleration": {"linear_m_s2": float(linear),
                               "angular_deg_s2": float(np.rad2deg(angular))},
         "actuators": per,
+        "inverse_condition_range": [float(np.nanmin(inv_kappa[reach])),
+                                    float(np.nanmax(inv_kappa[reach]))],
         "where": "the constant-orientation workspace at this orientation (a stand-in for the "
                  "tilt-limited workspace)",
         "method": "static: efforts at rest holding gravity and the workload (Eq. 51b); peak: "
@@ -171,6 +177,7 @@ def of_design(sim: Simulator, design, tell=lambda _: None, task_maps=None) -> Lo
         extent = (task_maps.summary["extent_min"], task_maps.summary["extent_max"])
         if task_maps.summary["grid_per_axis"] == n and "q" in task_maps.volume_grid:
             solved = task_maps.volume_grid
+    length = design.maps.characteristic_length or sim.machine.e2  # as the maps'
     return sizing(sim, Bodies.from_section(d), workload, d.peak_acceleration.linear,
-                  np.deg2rad(d.peak_acceleration.angular_deg), euler, n,
+                  np.deg2rad(d.peak_acceleration.angular_deg), euler, n, length,
                   design.sweep.seed, tell, extent, solved)
