@@ -21,7 +21,8 @@ from wscli.results import REPORT_MD
 PICTURES = ["workspace_views.png", "paper_envelope_views.png", "sections.png",
             "singularity_conditioning.png", "singularity_type_1.png", "singularity_type_2.png",
             "singularity_coupling.png", "actuator_map.png", "mechanism_home.png",
-            "actuator_loads.png"]  # both bundled designs have a dynamics section
+            "actuator_loads.png",  # both bundled designs have a dynamics section
+            "envelope.png"]
 
 
 def _image(data: bytes) -> np.ndarray:

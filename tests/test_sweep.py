@@ -147,7 +147,7 @@ runner = CliRunner()
 
 _MAPS = ["singularity_conditioning.png", "singularity_type_1.png", "singularity_type_2.png",
          "singularity_coupling.png", "actuator_map.png", "mechanism_home.png", "sections.png",
-         "actuator_loads.png"]
+         "actuator_loads.png", "envelope.png"]
 PICTURES_OF = {"both": ["workspace_views.png", "paper_envelope_views.png", *_MAPS],
                "paper": ["paper_envelope_views.png", *_MAPS]}
 
@@ -281,8 +281,8 @@ def test_stage_names_are_the_stages_the_sweep_times(swept):
     design = load_design(CONFIGS / "paper.yaml")
     assert stage_names(Settings(design))[:-1] == list(swept["paper"].report["timings_s"])
     assert stage_names(Settings(design, "paper")) == [
-        "kinematics", "home motions", "paper procedure", "sub-workspaces", "symmetry",
-        "singularity maps", "actuator loads", "pictures", "writing files"]
+        "kinematics", "motion envelope", "home motions", "paper procedure", "sub-workspaces",
+        "symmetry", "singularity maps", "actuator loads", "pictures", "writing files"]
 
 
 def test_a_stage_must_come_after_what_it_needs():

@@ -442,6 +442,45 @@ def sweep(
         typer.echo(line)
 
 
+@app.command()
+@_guarded
+def envelope(
+    config: ConfigArg = None,
+    neutral: Annotated[str | None, typer.Option(
+        "--neutral", help="X,Y,Z [m] of o2 and ROLL,PITCH,YAW [deg] from the home orientation: "
+        "the pose the single-DOF excursions start from (default home).",
+        show_default=False)] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """What the chair can do: how far it surges, sways, heaves, rolls, pitches and yaws from a
+    neutral pose with the other five held (continuation on the home branch within the
+    limits), what stops each motion, and each DOF's extreme anywhere in the workspace.
+
+    Example: wscli envelope configs/decoupled.yaml --neutral 0,0,0.63,0,0,0
+    """
+    from wscli.analysis import envelope as env
+    from wscli.report import envelope_lines
+
+    pose = _numbers(neutral, "--neutral", 6) if neutral is not None else None
+    design = load_design(config)
+    sim = _simulator(config, design)
+    length = design.maps.characteristic_length or sim.machine.e2
+    try:
+        start = (env.neutral_pose(sim, position=pose[:3], rpy=np.deg2rad(pose[3:]))
+                 if pose is not None else env.neutral_pose(sim))
+    except env.NotReachable as exc:
+        raise WscliError(f"--neutral: {exc}") from None
+    out = env.envelope(sim, length, start, design.sweep.seed)
+    if as_json:
+        from wscli.results import finite
+
+        _emit_json(finite(out))
+        return
+    typer.echo(f"design {design.name}: motion envelope")
+    for line in envelope_lines(out):
+        typer.echo(line)
+
+
 MOTION_MARKER = "motion.json"
 
 

@@ -8,6 +8,7 @@ None, one it uses when that stage ran (``paper: Paper | None = None``). A stage 
 ``timings_s`` come from the list of stages that run, in order.
 
 The stages, in order: kinematics (home branches, memory check, assembled fractions); the
+motion envelope;
 reachable workspace and its mesh (method dense); the paper procedure (method paper); their
 comparison (both); extremes; sub-workspaces; symmetry; singularity maps; actuator loads (with
 a dynamics section); the report; pictures.
@@ -289,6 +290,16 @@ def kinematics(settings: Settings, tell: Tell) -> Kinematics:
     return Kinematics(sim, voxel_memory, assembled_fraction(sim))
 
 
+@stage("motion envelope", background=True)
+def motion_envelope(settings: Settings, tell: Tell, kinematics: Kinematics) -> dict:
+    """The chair's single-DOF excursions from home and its ranges anywhere."""
+    from wscli.analysis.envelope import envelope
+
+    sim = kinematics.sim
+    return envelope(sim, settings.characteristic_length(sim.machine),
+                    seed=settings.design.sweep.seed)
+
+
 @stage("home motions", background=True)
 def home_motions(settings: Settings, tell: Tell, kinematics: Kinematics) -> dict:
     """The chair's first-order motions at home and how far it surges and sways level."""
@@ -474,7 +485,8 @@ def report(settings: Settings, tell: Tell, kinematics: Kinematics, home_motions:
            reachable: Reachable | None = None,
            dense_mesh: Mesh | None = None, paper: Paper | None = None,
            comparison: Comparison | None = None, extremes: dict | None = None,
-           loads: ActuatorLoads | None = None) -> Contents:
+           loads: ActuatorLoads | None = None, motion_envelope: dict | None = None
+           ) -> Contents:
     """The report in the order of :data:`results.TOP_KEYS`, then the details."""
     rep: dict = dict.fromkeys(results.TOP_KEYS)
     rep["name"] = settings.design.name
@@ -521,6 +533,7 @@ def report(settings: Settings, tell: Tell, kinematics: Kinematics, home_motions:
         rep["paper_missed_fraction"] = comparison.missed_fraction
         rep["paper"]["comparison"] = comparison.distances
     rep["assembled_fraction"] = kinematics.assembled
+    rep["envelope"] = motion_envelope
     rep["home"] = home_motions
     rep["sub_workspaces"] = sub_workspaces
     rep["symmetry"] = symmetry

@@ -458,6 +458,8 @@ def _jobs(report: dict, meshes: dict, grids: dict, maps: dict, views, dpi: int) 
                              (maps, str(ind), report, dpi)))
         jobs.append((results.ACTUATOR_MAP, actuator_map, (maps, report, dpi)))
         jobs.append((results.MECHANISM_HOME, mechanism, (maps, grids, report, dpi)))
+        if report.get("envelope"):
+            jobs.append((results.ENVELOPE, envelope_chart, (report, dpi)))
         if "loads_x" in maps and report.get("loads"):
             jobs.append((results.LOADS_MAP, loads_map, (maps, report, dpi)))
     return jobs
@@ -638,3 +640,46 @@ def loads_map(maps: dict, report: dict, dpi: int = DPI) -> bytes:
 
 
 _ACT = ("theta_1", "theta_2", "theta_3", "r_1", "r_2", "r_3")
+
+
+def envelope_chart(report: dict, dpi: int = DPI) -> bytes:
+    """A datasheet chart: each DOF's single-DOF excursion from the neutral pose (bars, with
+    what stops it) beside its combined range anywhere (a thin outline), translations and
+    rotations on their own axes."""
+    env = report["envelope"]
+    single, comb = env["single_dof"], env["combined"]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5.0))
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.2, top=0.84, wspace=0.25)
+    for ax, names, unit in ((axes[0], ("surge", "sway", "heave"), "m"),
+                            (axes[1], ("roll", "pitch", "yaw"), "deg")):
+        y = np.arange(len(names))[::-1]
+        for k, name in zip(y, names, strict=True):
+            c, e = comb[name], single[name]
+            ax.barh(k, c["max"] - c["min"], left=c["min"], height=0.6, color="none",
+                    edgecolor="0.45", lw=1.0)
+            lo, hi = (0.0 if abs(x) < e["resolution"] else x for x in (e["min"], e["max"]))
+            if hi - lo > 2 * e["resolution"]:
+                ax.barh(k, hi - lo, left=lo, height=0.36, color=_BASE)
+            else:
+                ax.plot([0.0], [k], marker="|", ms=14, color="tab:red")
+            stops = e["stopped_by"]
+            text = (stops["min"] if stops["min"] == stops["max"] else
+                    f"min: {stops['min']}; max: {stops['max']}")
+            ax.text(0.01, k + 0.34, f"alone {lo:+.3g} .. {hi:+.3g} {unit} ({text})",
+                    transform=ax.get_yaxis_transform(), ha="left", va="bottom", fontsize=6.5,
+                    color="0.25")
+        ax.set_yticks(y, names)
+        ax.axvline(0.0, color="0.6", lw=0.8)
+        ax.set_xlabel(f"[{unit}] from home")
+        ax.grid(axis="x", alpha=0.3)
+        ax.set_ylim(-0.5, len(names) - 0.3)
+    fig.legend(handles=[Patch(facecolor="none", edgecolor="0.45",
+                              label="anywhere (the others free)"),
+                        Patch(color=_BASE, label="alone from home (the others held)")],
+               fontsize=8, loc="lower center", ncol=2)
+    tilt = comb["tilt"]["max"]
+    fig.suptitle(f"{report['name']}: what the chair can do (rank {env['neutral']['rank']} of 6 "
+                 f"at home; tilt anywhere up to {tilt:.1f} deg)\nbars: one DOF alone from home, "
+                 f"the others held; outlines: its range anywhere in the workspace; red tick: "
+                 f"0 (cannot move alone)", fontsize=10)
+    return _png(fig, dpi)

@@ -26,6 +26,7 @@ PICTURES = (
     (results.singularity_map("coupling"), "Coupling indicator (split of the terminal twist)."),
     (results.DEGENERATE_MAP, "Why there is no constant-orientation map."),
     (results.ACTUATOR_MAP, "The outer actuator box: assembly on the home branch and the fold."),
+    (results.ENVELOPE, "The motion envelope: each DOF alone from home, and its range anywhere."),
     (results.LOADS_MAP, "Actuator efforts: holding the chair (static) and the worst case of the "
                         "acceleration spec (peak)."),
 )
@@ -305,6 +306,9 @@ def markdown(rep: dict, pictures: list[str]) -> str:
          f"wscli {rep['version']}, method `{rep['method']}`. Units: metres, radians inside; "
          f"degrees where a name ends in `_deg`. Every number below is a key of `report.json`.",
          "", "## Reading", ""]
+    if rep.get("envelope"):
+        L += ["### What the chair can do", "", *chair_can_do(rep["envelope"]), "",
+              *envelope_lines(rep["envelope"]), "", "### The workspace", ""]
     L += [f"- {line}" for line in reading(rep)]
     L += ["", "## Design", "", "| quantity | value |", "|---|---|"]
     for k, v in g.items():
@@ -441,6 +445,66 @@ def markdown(rep: dict, pictures: list[str]) -> str:
     return "\n".join(L)
 
 
+def chair_can_do(env: dict) -> list[str]:
+    """The motion envelope in plain words: which DOFs the chair makes alone from the neutral
+    pose, how far, and the largest ranges anywhere."""
+    single = env["single_dof"]
+    alone = [n for n, e in single.items() if e["max"] - e["min"] > 2 * e["resolution"]]
+    stuck = [n for n in single if n not in alone]
+    out = []
+    if alone:
+        parts = [f"{n} {single[n]['min']:+.3g} .. {single[n]['max']:+.3g} {single[n]['unit']}"
+                 for n in alone]
+        out.append(f"From home the chair makes {_join(alone)} on its own ({'; '.join(parts)}).")
+    if stuck:
+        motions = env["neutral"].get("motions") or {}
+        none = [n for n in stuck if motions.get(n) == "none"]
+        some = [n for n in stuck if n not in none]
+        why = []
+        if some:
+            why.append(f"{_join(some)} come{'s' if len(some) == 1 else ''} only combined with "
+                       f"other motions there")
+        if none:
+            why.append(f"no actuator motion gives any {_join(none)} there")
+        out.append(f"It cannot {_join(stuck)} from home with the other DOFs held: "
+                   f"{'; '.join(why)} (rank {env['neutral']['rank']} of 6). A simulator must "
+                   f"make those from a tilted or offset neutral (`wscli envelope --neutral`).")
+    c = env["combined"]
+    out.append(f"Anywhere in the workspace, with the other DOFs free: tilt up to "
+               f"{c['tilt']['max']:.1f} deg, roll {c['roll']['min']:+.1f} .. "
+               f"{c['roll']['max']:+.1f} deg, pitch {c['pitch']['min']:+.1f} .. "
+               f"{c['pitch']['max']:+.1f} deg, yaw {c['yaw']['min']:+.1f} .. "
+               f"{c['yaw']['max']:+.1f} deg; heave {c['heave']['min']:+.3f} .. "
+               f"{c['heave']['max']:+.3f} m from home.")
+    return [" ".join(out)]
+
+
+def envelope_lines(env: dict) -> list[str]:
+    """The motion envelope (report.json ``envelope``) as Markdown lines: a table of the
+    single-DOF excursions and what stops them, then the combined ranges."""
+    n = env["neutral"]
+    home = "home" if not any(abs(x) > 0 for x in n["rpy_deg"]) else "the neutral pose"
+    out = [f"From {home}: o2 = {_vec(n['o2'])} m, roll/pitch/yaw {_vec(n['rpy_deg'], '+.2f')} "
+           f"deg (rank {n['rank']} of 6 there). Each DOF alone, the other five held, as far as "
+           f"every pose on the way is reachable on the home branch within the limits:", "",
+           "| DOF | min | max | stopped at min by | stopped at max by |", "|---|---|---|---|---|"]
+    for name, e in env["single_dof"].items():
+        fmt = ".4f" if e["unit"] == "m" else ".2f"
+        lo, hi = e["min"] + 0.0, e["max"] + 0.0  # no -0.0000
+        lo, hi = (0.0 if abs(x) < e["resolution"] / 2 else x for x in (lo, hi))
+        out.append(f"| {name} | {lo:{fmt}} {e['unit']} | {hi:{fmt}} {e['unit']} | "
+                   f"{e['stopped_by']['min']} | {e['stopped_by']['max']} |")
+    notes = {d for e in env["single_dof"].values() for d in e["detail"].values() if d}
+    out += [""] + [f"- {d}" for d in sorted(notes)]
+    out += ["", "Combined: each DOF's extreme anywhere in the workspace (the other five free):",
+            "", "| DOF | min | max |", "|---|---|---|"]
+    for name, c in env["combined"].items():
+        fmt = ".4f" if c["unit"] == "m" else ".2f"
+        lo = f"{c['min']:{fmt}} {c['unit']}" if "min" in c else "-"
+        out.append(f"| {name} | {lo} | {c['max']:{fmt}} {c['unit']} |")
+    return out
+
+
 def loads_lines(ld: dict) -> list[str]:
     """The actuator-sizing section (report.json ``loads``) as Markdown lines."""
     if ld.get("degenerate"):
@@ -556,6 +620,13 @@ def summary(rep: dict, target: Path, paths: list[Path]) -> list[str]:
                    f"volume about {task['volume_m3']:.2g} m^3, global conditioning index "
                    f"{task['global_conditioning_index']:.3g}, minimum 1/kappa "
                    f"{task['conditioning_min']:.3g}")
+    env = rep.get("envelope")
+    if env:
+        alone = [f"{n} {e['min']:+.3g}..{e['max']:+.3g} {e['unit']}"
+                 for n, e in env["single_dof"].items()
+                 if e["max"] - e["min"] > 2 * e["resolution"]]
+        out.append("  from home, alone: " + (", ".join(alone) if alone else "none")
+                   + f"; tilt anywhere up to {env['combined']['tilt']['max']:.1f} deg")
     ld = rep.get("loads")
     if ld and not ld.get("degenerate"):
         acts = ld["actuators"]

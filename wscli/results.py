@@ -53,6 +53,7 @@ MECHANISM_HOME = "mechanism_home.png"
 DEGENERATE_MAP = "singularity_maps.png"
 ACTUATOR_MAP = "actuator_map.png"
 LOADS_MAP = "actuator_loads.png"
+ENVELOPE = "envelope.png"
 
 
 def singularity_map(indicator: str) -> str:

@@ -465,6 +465,13 @@ def home_candidates(sim: Simulator, o2, R, samples: int = BATCH_SAMPLES):
     return np.concatenate([f[0] for f in found]), np.concatenate([f[1] for f in found])
 
 
+def is_level(m, o2, R) -> np.ndarray:
+    """(N,) bool: poses reached by a continuum of actuator sets (a level chair on a design
+    whose IK is degenerate there; :func:`home_candidates` takes their best heights)."""
+    _, nz = general.coefficients(m, o2, R)
+    return np.max(np.abs(nz), axis=1) < general.LEVEL
+
+
 def on_home_branch(sim: Simulator, q, o2, R) -> np.ndarray:
     """(K,) bool: forward kinematics of q (K, 6) on the home branch gives back the poses
     o2 (K, 3), R (K, 3, 3)."""
