@@ -21,10 +21,18 @@ from wscli.rotations import rpy_from_matrix, vee
 ACTS = ("theta_1", "theta_2", "theta_3", "r_1", "r_2", "r_3")
 
 
-@pytest.fixture(scope="module", params=["paper", "decoupled"])
-def enveloped(request):
-    sim = Simulator(Machine.from_design(load_design(CONFIGS / f"{request.param}.yaml")))
-    return request.param, sim, env.envelope(sim, sim.machine.e2)
+@pytest.fixture(scope="module")
+def designs():
+    out = {}
+    for name in ("paper", "decoupled"):
+        sim = Simulator(Machine.from_design(load_design(CONFIGS / f"{name}.yaml")))
+        out[name] = (name, sim, env.envelope(sim, sim.machine.e2))
+    return out
+
+
+@pytest.fixture(params=["paper", "decoupled"])
+def enveloped(request, designs):
+    return designs[request.param]
 
 
 def test_each_end_is_reached_within_the_limits(enveloped):
@@ -54,10 +62,8 @@ def test_each_end_is_reached_within_the_limits(enveloped):
                     assert abs(q[j] - lim) <= 3e-3 * span[j], (name, dof, end, part)
 
 
-def test_paper_home_makes_only_heave_alone(enveloped):
-    name, sim, out = enveloped
-    if name != "paper":
-        pytest.skip("the paper design's singular home")
+def test_paper_home_makes_only_heave_alone(designs):
+    name, sim, out = designs["paper"]
     single = out["single_dof"]
     assert single["heave"]["min"] < -0.1 and single["heave"]["max"] > 0.1
     for dof in ("surge", "sway", "roll", "pitch", "yaw"):
@@ -69,10 +75,8 @@ def test_paper_home_makes_only_heave_alone(enveloped):
     assert solve_ik(sim, home.o2[0] + [1e-3, 0.0, 0.0], home.R[0]) == []
 
 
-def test_decoupled_surges_and_sways_to_first_order_as_the_jacobian_says(enveloped):
-    name, sim, out = enveloped
-    if name != "decoupled":
-        pytest.skip("the decoupled design (rank 5 at home)")
+def test_decoupled_surges_and_sways_to_first_order_as_the_jacobian_says(designs):
+    name, sim, out = designs["decoupled"]  # rank 5 at home
     single = out["single_dof"]
     for dof in ("surge", "sway"):
         assert single[dof]["min"] < -0.05 and single[dof]["max"] > 0.05
