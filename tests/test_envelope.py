@@ -113,7 +113,7 @@ def test_combined_ranges_beat_independent_samples(enveloped):
         pose = c["max_pose"]
         qq = np.concatenate([np.deg2rad(pose["theta_deg"]), pose["r"]])
         assert np.all(qq >= m.lower - 1e-12) and np.all(qq <= m.upper + 1e-12)
-        back = sim.fk(qq[None])
+        back = sim.fk(qq[None], bulk=True)  # as the search evaluated it
         assert np.allclose(back.o2[0], pose["o2"], atol=1e-9)
 
 

@@ -459,7 +459,7 @@ def envelope(
     Example: wscli envelope configs/decoupled.yaml --neutral 0,0,0.63,0,0,0
     """
     from wscli.analysis import envelope as env
-    from wscli.report import envelope_lines
+    from wscli.report import chair_can_do, envelope_lines
 
     pose = _numbers(neutral, "--neutral", 6) if neutral is not None else None
     design = load_design(config)
@@ -477,7 +477,7 @@ def envelope(
         _emit_json(finite(out))
         return
     typer.echo(f"design {design.name}: motion envelope")
-    for line in envelope_lines(out):
+    for line in [*chair_can_do(out), "", *envelope_lines(out)]:
         typer.echo(line)
 
 

@@ -534,6 +534,11 @@ def report(settings: Settings, tell: Tell, kinematics: Kinematics, home_motions:
         rep["paper"]["comparison"] = comparison.distances
     rep["assembled_fraction"] = kinematics.assembled
     rep["envelope"] = motion_envelope
+    if motion_envelope is not None and extremes:
+        from wscli.analysis.envelope import with_extremes
+
+        rep["envelope"] = with_extremes(motion_envelope, extremes,
+                                        kinematics.sim.home.o2[0])
     rep["home"] = home_motions
     rep["sub_workspaces"] = sub_workspaces
     rep["symmetry"] = symmetry

@@ -449,13 +449,15 @@ def chair_can_do(env: dict) -> list[str]:
     """The motion envelope in plain words: which DOFs the chair makes alone from the neutral
     pose, how far, and the largest ranges anywhere."""
     single = env["single_dof"]
+    where = "home" if env["neutral"].get("is_home", True) else "the neutral pose"
     alone = [n for n, e in single.items() if e["max"] - e["min"] > 2 * e["resolution"]]
     stuck = [n for n in single if n not in alone]
     out = []
     if alone:
         parts = [f"{n} {single[n]['min']:+.3g} .. {single[n]['max']:+.3g} {single[n]['unit']}"
                  for n in alone]
-        out.append(f"From home the chair makes {_join(alone)} on its own ({'; '.join(parts)}).")
+        out.append(f"From {where} the chair makes {_join(alone)} on its own "
+                   f"({'; '.join(parts)}).")
     if stuck:
         motions = env["neutral"].get("motions") or {}
         none = [n for n in stuck if motions.get(n) == "none"]
@@ -466,7 +468,7 @@ def chair_can_do(env: dict) -> list[str]:
                        f"other motions there")
         if none:
             why.append(f"no actuator motion gives any {_join(none)} there")
-        out.append(f"It cannot {_join(stuck)} from home with the other DOFs held: "
+        out.append(f"It cannot {_join(stuck)} from {where} with the other DOFs held: "
                    f"{'; '.join(why)} (rank {env['neutral']['rank']} of 6). A simulator must "
                    f"make those from a tilted or offset neutral (`wscli envelope --neutral`).")
     c = env["combined"]
@@ -483,7 +485,7 @@ def envelope_lines(env: dict) -> list[str]:
     """The motion envelope (report.json ``envelope``) as Markdown lines: a table of the
     single-DOF excursions and what stops them, then the combined ranges."""
     n = env["neutral"]
-    home = "home" if not any(abs(x) > 0 for x in n["rpy_deg"]) else "the neutral pose"
+    home = "home" if n.get("is_home", True) else "the neutral pose"
     out = [f"From {home}: o2 = {_vec(n['o2'])} m, roll/pitch/yaw {_vec(n['rpy_deg'], '+.2f')} "
            f"deg (rank {n['rank']} of 6 there). Each DOF alone, the other five held, as far as "
            f"every pose on the way is reachable on the home branch within the limits:", "",
@@ -494,7 +496,9 @@ def envelope_lines(env: dict) -> list[str]:
         lo, hi = (0.0 if abs(x) < e["resolution"] / 2 else x for x in (lo, hi))
         out.append(f"| {name} | {lo:{fmt}} {e['unit']} | {hi:{fmt}} {e['unit']} | "
                    f"{e['stopped_by']['min']} | {e['stopped_by']['max']} |")
-    notes = {d for e in env["single_dof"].values() for d in e["detail"].values() if d}
+    # What stopped each motion, once each ("cannot move alone" is said above the table).
+    notes = {d for e in env["single_dof"].values() for d in e["detail"].values()
+             if d and not d.startswith("from this pose the chair cannot")}
     out += [""] + [f"- {d}" for d in sorted(notes)]
     out += ["", "Combined: each DOF's extreme anywhere in the workspace (the other five free):",
             "", "| DOF | min | max |", "|---|---|---|"]

@@ -59,7 +59,8 @@ KINDS = {"outer_inverse": "singularity (type I: an RRS leg stretched or folded)"
          "inner_direct": "singularity (type II of the inner 3-SPR)",
          "coupling": "singularity (coupling: the split of the terminal twist)"}
 RANDOM_SAMPLES = 100_000
-COMPASS_ITERATIONS = 60
+COMPASS_ITERATIONS = 80
+STARTS = 8  # compass searches per objective, from its best samples
 
 
 @dataclass(frozen=True)
@@ -181,6 +182,7 @@ def _solve(sim: Simulator, o2, R, predicted=None, search: bool = True):
     if predicted is not None:
         qn, ok = _newton(sim, predicted, o2, R)
         rows, q, need = np.flatnonzero(ok), qn[ok], ~ok
+    corrected = np.ones(len(q), dtype=bool)  # reached by the corrector from the prediction
     level = ik.is_level(m, o2, R)
     # Without ``search`` only the level poses are searched: along a continuum the Newton
     # corrector follows one actuator set of it, and another may still be inside the limits.
@@ -188,6 +190,7 @@ def _solve(sim: Simulator, o2, R, predicted=None, search: bool = True):
     if len(idx):
         r, c = ik.home_candidates(sim, o2[idx], R[idx])
         rows, q = np.concatenate([rows, idx[r]]), np.concatenate([q, c])
+        corrected = np.concatenate([corrected, np.zeros(len(r), dtype=bool)])
     within = np.all((q >= m.lower - TOL.limit_slack) & (q <= m.upper + TOL.limit_slack), 1)
     margin = ik.BRANCH_MARGIN_CELLS * (m.upper - m.lower) / (TOL.atlas_nodes - 1)
     near = np.all((q >= m.lower - margin) & (q <= m.upper + margin), axis=1)
@@ -195,15 +198,19 @@ def _solve(sim: Simulator, o2, R, predicted=None, search: bool = True):
     home[near] = ik.on_home_branch(sim, q[near], o2[rows[near]], R[rows[near]])
     order = np.argsort(rows, kind="stable")
     rows, q, within, home = rows[order], q[order], within[order], home[order]
+    corrected = corrected[order]
     cut = np.searchsorted(rows, np.arange(len(o2) + 1))
-    return [(q[a:b], within[a:b], home[a:b]) for a, b in zip(cut[:-1], cut[1:], strict=True)], level
+    return [(q[a:b], within[a:b], home[a:b], corrected[a:b])
+            for a, b in zip(cut[:-1], cut[1:], strict=True)], level
 
 
 def _choose(m, options, q_prev, move, level: bool, du_share: float, fresh: bool = False):
     """("ok" | "limit" | "other mode" | "none" | "jump", q) for one pose given where the path
     was and its last change (scaled by du_share, the step's length in coarse steps); with
-    ``fresh`` (no change seen yet) a step counts as a jump only beyond JUMP_SHARE."""
-    q, within, home = options
+    ``fresh`` (no change seen yet) the corrector's solution is taken as it is (Newton from the
+    last actuators converges to the solution nearest them), and any other counts as a jump
+    beyond JUMP_SHARE."""
+    q, within, home, corrected = options
     if not len(q):
         return "none", None
     span = m.upper - m.lower
@@ -217,6 +224,8 @@ def _choose(m, options, q_prev, move, level: bool, du_share: float, fresh: bool 
     k = int(np.argmin(gap))
     last = float(np.max(np.abs(move) / span)) * du_share
     allowed = JUMP_SHARE if fresh else max(JUMP_SHARE * max(du_share, 1e-3), JUMP_FACTOR * last)
+    if fresh and corrected[k]:
+        allowed = np.inf
     if not level and gap[k] > allowed:
         return "jump", q[k]
     if not within[k]:
@@ -431,12 +440,22 @@ def combined(sim: Simulator, seed: int = 0, samples: int = RANDOM_SAMPLES) -> di
     for k in range(7):
         col = vals[:, k]
         for sign in ((1.0,) if k == 6 else (-1.0, 1.0)):
-            starts.append(q[np.nanargmax(sign * col)])
-            goals.append((k, sign))
-    best = _compass(sim, np.array(starts), goals)
+            score = np.where(np.isfinite(col), sign * col, -np.inf)
+            for i in np.argsort(score)[-STARTS:]:  # several starts: the basins differ
+                starts.append(q[i])
+                goals.append((k, sign))
+    polished = _compass(sim, np.array(starts), goals)
+    values = _dof_values(sim, sim.fk(polished, bulk=True))
+    best, kept = [], []
+    for g in range(0, len(goals), STARTS):
+        k, sign = goals[g]
+        v = np.where(np.isfinite(values[g:g + STARTS, k]), sign * values[g:g + STARTS, k],
+                     -np.inf)
+        best.append(polished[g + int(np.argmax(v))])
+        kept.append(goals[g])
     out = {}
-    for (k, sign), qb in zip(goals, best, strict=True):
-        fk = sim.fk(qb[None])
+    for (k, sign), qb in zip(kept, best, strict=True):
+        fk = sim.fk(qb[None], bulk=True)  # the path the search used (they differ at a fold)
         v = _dof_values(sim, fk)[0]
         entry = out.setdefault(names[k], {"unit": "deg" if k >= 3 else "m"})
         key = "max" if sign > 0 else "min"
@@ -457,7 +476,7 @@ def _compass(sim: Simulator, q: np.ndarray, goals) -> np.ndarray:
     n = len(q)
 
     def score(qs, rows):
-        v = _dof_values(sim, sim.fk(qs, bulk=False))
+        v = _dof_values(sim, sim.fk(qs, bulk=True))
         s = sign[rows] * v[np.arange(len(rows)), k[rows]]
         return np.where(np.isfinite(s), s, -np.inf)
 
@@ -484,8 +503,11 @@ def envelope(sim: Simulator, length: float, neutral: Neutral | None = None,
     default) and the combined ranges over the reachable set (see the module)."""
     neutral = neutral or neutral_pose(sim)
     d0 = dofs(sim, neutral.q, length)
+    is_home = bool(np.allclose(neutral.o2, sim.home.o2[0], atol=1e-12)
+                   and not np.any(neutral.rpy))
     return {
-        "neutral": {"o2": neutral.o2.tolist(), "rpy_deg": np.rad2deg(neutral.rpy).tolist(),
+        "neutral": {"is_home": is_home, "o2": neutral.o2.tolist(),
+                    "rpy_deg": np.rad2deg(neutral.rpy).tolist(),
                     "theta_deg": np.rad2deg(neutral.q[:3]).tolist(),
                     "r": neutral.q[3:].tolist(), "rank": d0.get("rank"),
                     "motions": d0.get("motions")},
@@ -497,3 +519,22 @@ def envelope(sim: Simulator, length: float, neutral: Neutral | None = None,
                   f"{RANDOM_SAMPLES:,} seeded actuator sets and the box corners, polished by a "
                   "compass search (a local optimum)",
     }
+
+
+def with_extremes(env: dict, extremes: dict, home_o2) -> dict:
+    """The combined translation ranges improved by the dense workspace's extreme points
+    (exact over its sampled pairs, the fold included): each end the farther of the two, with
+    where it comes from."""
+    out = dict(env, combined={k: dict(v) for k, v in env["combined"].items()})
+    for dof, axis, ends in (("surge", 0, ("-x", "+x")), ("sway", 1, ("-y", "+y")),
+                            ("heave", 2, ("lowest", "highest"))):
+        c = out["combined"][dof]
+        c.setdefault("source", {"min": "compass search", "max": "compass search"})
+        for key, name, sign in (("min", ends[0], -1.0), ("max", ends[1], 1.0)):
+            e = extremes[name]
+            value = float(e["point"][axis] - home_o2[axis])
+            if sign * value > sign * c[key]:
+                c[key] = value
+                c[f"{key}_pose"] = {"o2": e["point"], "theta_deg": e["theta_deg"], "r": e["r"]}
+                c["source"][key] = "dense workspace extreme point"
+    return out
