@@ -241,3 +241,19 @@ def test_never_continues_past_a_singularity_or_a_lost_branch(tmp_path):
     theta = np.array([float(x["theta_1_deg"]) for x in
                       csv.DictReader((tmp_path / "b" / "motion.csv").open())][:later["at_step"]])
     assert np.all(np.abs(np.diff(theta)) < 5.0)  # smooth up to the stop
+
+
+def test_a_path_that_starts_at_a_singular_pose(tmp_path):
+    """About the paper design's level home (a coupling singularity) nothing is computed: the
+    answer is that, with exit 0, not a crash or a number."""
+    path = _traj(tmp_path, "duration: 1.0\nstep: 0.1\nsinusoids:\n  heave: {amplitude: 0.01, "
+                 "frequency: 1.0}\n")
+    r = run("motion", PAPER, path, "--out", tmp_path / "o", "--json")
+    assert r.exit_code == 0, r.output
+    info = json.loads(r.stdout)
+    assert info["feasible_until_s"] is None and info["feasible_steps"] == 0
+    assert info["stopped_by"]["what"] == "singularity" and info["stopped_by"]["at_step"] == 0
+    rows = list(csv.DictReader((tmp_path / "o" / "motion.csv").open()))
+    assert all(x["feasible"] == "0" and x["theta_1_deg"] == "nan" for x in rows)
+    r = run("motion", PAPER, path, "--out", tmp_path / "o")
+    assert "NOT feasible from the start" in r.stdout

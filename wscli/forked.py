@@ -11,10 +11,18 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
 from collections.abc import Callable
 
 #: The calls of the running :func:`run`, for its workers.
 _PENDING: list = []
+
+
+def _quiet_worker() -> None:
+    """A worker leaves Ctrl-C to the parent: one that raised KeyboardInterrupt itself would
+    die outside its task, and Pool.map would wait for it for ever. The parent, interrupted,
+    leaves the pool, which terminates the workers."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _call(i: int):
@@ -31,7 +39,7 @@ def run(calls: list[tuple[Callable, tuple]], workers: int | None = None) -> list
         return [fn(*args) for fn, args in calls]
     _PENDING = calls
     try:
-        with mp.get_context("fork").Pool(min(n, len(calls))) as pool:
+        with mp.get_context("fork").Pool(min(n, len(calls)), initializer=_quiet_worker) as pool:
             return pool.map(_call, range(len(calls)), chunksize=1)
     finally:
         _PENDING = []

@@ -137,19 +137,38 @@ def follow(sim: Simulator, traj: Trajectory) -> tuple[np.ndarray, Stop | None]:
     q = np.full((K, 6), np.nan)
     first = slice(starts[0], starts[1])
     ok0 = within[first] & home[first]
-    if not ok0.any():
-        raise StartNotReachable(_start_reason(m, cand[first], within[first], home[first]))
-    c0 = cand[first][ok0]
-    q[0] = c0[np.argmin(np.max(np.abs(c0 - m.home) / span, axis=1))]
+    if ok0.any():
+        c0 = cand[first][ok0]
+        q[0] = c0[np.argmin(np.max(np.abs(c0 - m.home) / span, axis=1))]
+    else:  # the root search can miss solutions near a singular pose: continue from home
+        qn = _corrected(sim, traj, 0, m.home)
+        if qn is None:
+            raise StartNotReachable(_start_reason(m, cand[first], within[first], home[first]))
+        q[0] = qn
     stop = None
     for k in range(1, K):
         here = slice(starts[k], starts[k + 1])
         options = cand[here]
+        last_move = (q[k - 1] - q[k - 2]) if k >= 2 else np.zeros(6)
+        # Where the root search offers nothing usable near the path, the continuation's
+        # Newton corrector from the extrapolation (as wscli envelope) decides first.
+        usable = within[here] & home[here]
+        if len(options):
+            gap = np.max(np.abs(options - (q[k - 1] + last_move)) / span, axis=1)
+            near = usable & (gap <= max(JUMP_SHARE, JUMP_FACTOR * float(
+                np.max(np.abs(last_move) / span))))
+        else:
+            near = usable
+        if not near.any():
+            qn = _corrected(sim, traj, k, q[k - 1] + last_move)
+            if qn is not None and np.max(np.abs(qn - q[k - 1] - last_move) / span) <= max(
+                    JUMP_SHARE, JUMP_FACTOR * float(np.max(np.abs(last_move) / span))):
+                q[k] = qn
+                continue
         if not len(options):
             stop = Stop(k, "unreachable", "the pose has no inverse-kinematics solution: it is "
                         "beyond the legs' reach")
             break
-        last_move = (q[k - 1] - q[k - 2]) if k >= 2 else np.zeros(6)
         predicted = q[k - 1] + last_move
         gap = np.max(np.abs(options - predicted) / span, axis=1)
         best = int(np.argmin(gap))
@@ -170,6 +189,15 @@ def follow(sim: Simulator, traj: Trajectory) -> tuple[np.ndarray, Stop | None]:
             break
         q[k] = chosen
     return q, stop
+
+
+def _corrected(sim: Simulator, traj: Trajectory, k: int, predicted: np.ndarray):
+    """Step k's actuators by the envelope's Newton corrector from ``predicted`` (inside the
+    limits, on the home branch), or None where it does not converge."""
+    from wscli.analysis.envelope import _newton
+
+    qn, ok = _newton(sim, predicted[None], traj.o2[k:k + 1], traj.R[k:k + 1])
+    return qn[0] if ok[0] else None
 
 
 def _limit_stop(m, k, t, before, after) -> Stop:
@@ -242,12 +270,15 @@ def run(sim: Simulator, traj: Trajectory, bodies: Bodies | None, length: float,
     else:
         vel, accel = accelerations(m, config, tw, acc)
         Q = None
-    # A jump that the extrapolation let through shows as a step the rates cannot explain.
+    # A jump that the extrapolation let through shows as a step the rates cannot explain:
+    # the cubic Hermite rule dq = dt/2 (qd_0 + qd_1) + dt^2/12 (qdd_0 - qdd_1), exact to
+    # O(dt^5), so a coarse step of a smooth path is not mistaken for one.
     if n >= 2:
         dq = np.diff(q[:n], axis=0)
         dt = np.diff(traj.t[:n])[:, None]
-        trap = 0.5 * dt * (vel.qdot[1:] + vel.qdot[:-1])
-        bad = np.flatnonzero(np.max(np.abs(dq - trap) / _scaled(m), axis=1) > JUMP_SHARE)
+        qd, qdd = vel.qdot, accel.qdot
+        hermite = 0.5 * dt * (qd[1:] + qd[:-1]) + dt ** 2 / 12.0 * (qdd[:-1] - qdd[1:])
+        bad = np.flatnonzero(np.max(np.abs(dq - hermite) / _scaled(m), axis=1) > JUMP_SHARE)
         if bad.size:
             k = int(bad[0]) + 1
             stop = Stop(k, "home branch lost", "the actuators jump between two steps by more "

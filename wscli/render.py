@@ -515,6 +515,8 @@ def _motion_title(summary: dict, name: str) -> str:
     stop = summary["stopped_by"]
     if stop is None:
         how = "feasible over the whole path"
+    elif summary["feasible_until_s"] is None:
+        how = f"not feasible from the start: {stop['detail']}"
     else:
         how = f"feasible until {summary['feasible_until_s']:.3g} s: {stop['detail']}"
     return f"{name}: {summary['form'].replace('_', ' ')} path, {summary['steps']} steps\n{how}"

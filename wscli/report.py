@@ -655,6 +655,11 @@ def motion_lines(info: dict, target, paths) -> list[str]:
     stop = info["stopped_by"]
     if stop is None:
         out.append(f"  feasible over the whole path ({info['duration_s']:g} s)")
+    elif info["feasible_until_s"] is None:
+        out.append(f"  NOT feasible from the start: {stop['what']}: {stop['detail']}")
+        if stop["what"] == "singularity":
+            out.append("  the start pose itself is singular (as the paper design's level home "
+                       "is): start the path away from it (sinusoids.neutral, or another start)")
     else:
         until = info["feasible_until_s"]
         out.append(f"  NOT feasible after {until:g} s of {info['duration_s']:g} s: "

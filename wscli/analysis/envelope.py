@@ -45,9 +45,9 @@ STEP = np.array([0.005] * 3 + [np.deg2rad(0.5)] * 3)
 RESOLVE = np.array([1e-4] * 3 + [np.deg2rad(0.01)] * 3)
 #: How far each DOF is looked at: 2 m, roll and pitch to 89.9 deg, yaw to 180 deg.
 REACH = np.array([2.0] * 3 + list(np.deg2rad([89.9, 89.9, 180.0])))
-#: Along a continuum (a level chair on a design with shared joints) only reachability counts
-#: and each pose costs a search along the continuum: coarser steps there.
-STEP_LEVEL = np.array([0.05] * 3 + [np.deg2rad(5.0)] * 3)
+#: The coarse step along a continuum (a level chair on a design with shared joints): the same
+#: as elsewhere, since a coarser one could step over a gap in the reachable poses.
+STEP_LEVEL = STEP.copy()
 #: A step is a jump (not one continuous motion) when the nearest solution is farther from the
 #: extrapolation than JUMP_FACTOR times the last step's own change, and than JUMP_SHARE of an
 #: actuator span.
@@ -275,8 +275,10 @@ def _continue(sim: Simulator, neutral: Neutral, directions: list[_Direction]) ->
             if status == "ok":
                 d.move, d.q, d.u = (q - d.q) / share[i], q, u[i]
                 trial[id(d)] = min(2.0 * ahead[i], d.coarse)
-                if d.fail_u is not None and d.fail_u <= d.u:
-                    d.fail_u = None
+                if d.fail_u is not None and d.fail_u <= d.u * (1 + 1e-12):
+                    d.fail_u = None  # the failed pose itself, retried from nearer: reached
+                elif d.fail_u is not None:  # never past a failed pose without retrying it
+                    trial[id(d)] = min(trial[id(d)], d.fail_u - d.u)
             else:
                 d.fail_u, d.fail = u[i], (status, q)
                 d.fail_prediction = predicted[i]
@@ -335,9 +337,12 @@ def _end(sim: Simulator, d: _Direction, motions: dict, rank, length: float) -> d
     span = m.upper - m.lower
     tol = np.maximum(2e-3 * span, 2.0 * np.abs(d.move) * RESOLVE[d.dof] / d.coarse)
     at_limit = np.flatnonzero(np.minimum(d.q - m.lower, m.upper - d.q) <= tol)
-    if len(at_limit) and d.u > 2.0 * RESOLVE[d.dof]:
+    if len(at_limit) and (d.u > 2.0 * RESOLVE[d.dof] or status == "limit"):
         status = "limit"
-    if d.u <= 2.0 * RESOLVE[d.dof] * (1 + 1e-9):
+    elif len(at_limit) and _pushed_out(sim, d, at_limit):
+        status = "limit"  # a neutral pose on a limit that this motion would cross at once
+        at_limit = _pushed_out(sim, d, at_limit)
+    if d.u <= 2.0 * RESOLVE[d.dof] * (1 + 1e-9) and status != "limit":
         how = {"coupled": "it comes only combined with other motions",
                "none": "no actuator motion gives any of it",
                "alone": "to first order it can, but the exact motion drifts in the other DOFs "
@@ -379,6 +384,29 @@ def _end(sim: Simulator, d: _Direction, motions: dict, rank, length: float) -> d
     out["detail"] = ("the solution followed ends here (" + ("no solution beyond" if status ==
                      "none" else "the nearest one beyond is a jump away") + "); indicators "
                      "at the end: " + ", ".join(f"{k} {v:.2g}" for k, v in values.items()))
+    return out
+
+
+def _pushed_out(sim: Simulator, d: _Direction, at_limit) -> list[int]:
+    """The actuators on a limit that the motion, to first order (the least-norm actuator
+    rates of the forward Jacobian at the end), drives across it."""
+    from wscli.kinematics.dofs import pose_jacobian
+
+    m = sim.machine
+    J = pose_jacobian(sim, d.q)
+    if not np.isfinite(J).all():
+        return []
+    want = np.zeros(6)
+    want[d.dof] = d.sign
+    rate, *_ = np.linalg.lstsq(J, want, rcond=None)
+    if np.abs(J @ rate - want).max() > 1e-6:  # not a motion the chair makes to first order
+        return []
+    span = m.upper - m.lower
+    out = []
+    for j in at_limit:
+        upper = m.upper[j] - d.q[j] < d.q[j] - m.lower[j]
+        if (rate[j] if upper else -rate[j]) > 1e-9 * span[j]:
+            out.append(int(j))
     return out
 
 
