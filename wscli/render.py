@@ -667,9 +667,9 @@ def envelope_chart(report: dict, dpi: int = DPI) -> bytes:
             stops = e["stopped_by"]
             text = (stops["min"] if stops["min"] == stops["max"] else
                     f"min: {stops['min']}; max: {stops['max']}")
-            ax.text(0.01, k + 0.34, f"alone {lo:+.3g} .. {hi:+.3g} {unit} ({text})",
-                    transform=ax.get_yaxis_transform(), ha="left", va="bottom", fontsize=6.5,
-                    color="0.25")
+            label = _wrap(f"alone {lo:+.3g} .. {hi:+.3g} {unit} ({text})", 95)
+            ax.text(0.01, k + 0.32, label, transform=ax.get_yaxis_transform(), ha="left",
+                    va="bottom", fontsize=6, color="0.25", linespacing=1.0)
         ax.set_yticks(y, names)
         ax.axvline(0.0, color="0.6", lw=0.8)
         ax.set_xlabel(f"[{unit}] from home")
