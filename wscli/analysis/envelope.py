@@ -45,9 +45,10 @@ STEP = np.array([0.005] * 3 + [np.deg2rad(0.5)] * 3)
 RESOLVE = np.array([1e-4] * 3 + [np.deg2rad(0.01)] * 3)
 #: How far each DOF is looked at: 2 m, roll and pitch to 89.9 deg, yaw to 180 deg.
 REACH = np.array([2.0] * 3 + list(np.deg2rad([89.9, 89.9, 180.0])))
-#: The coarse step along a continuum (a level chair on a design with shared joints): the same
-#: as elsewhere, since a coarser one could step over a gap in the reachable poses.
-STEP_LEVEL = STEP.copy()
+#: The coarse step along a continuum (a level chair on a design with shared joints), where
+#: each failed step costs a search along the continuum: 1 cm, 1 deg (a gap in the reachable
+#: poses narrower than one step can be stepped over; elsewhere STEP).
+STEP_LEVEL = np.array([0.01] * 3 + [np.deg2rad(1.0)] * 3)
 #: A step is a jump (not one continuous motion) when the nearest solution is farther from the
 #: extrapolation than JUMP_FACTOR times the last step's own change, and than JUMP_SHARE of an
 #: actuator span.
