@@ -13,12 +13,11 @@ from wscli.analysis import envelope as env
 from wscli.cli import app
 from wscli.config import load_design
 from wscli.geometry import Machine
-from wscli.kinematics.dofs import DOF_NAMES, pose_jacobian
+from wscli.kinematics import continuation
+from wscli.kinematics.dofs import ACTUATORS, DOF_NAMES, pose_jacobian
 from wscli.kinematics.ik import solve_ik
 from wscli.kinematics.simulator import Simulator
 from wscli.rotations import rpy_from_matrix, vee
-
-ACTS = ("theta_1", "theta_2", "theta_3", "r_1", "r_2", "r_3")
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +56,7 @@ def test_each_end_is_reached_within_the_limits(enveloped):
                 span = m.upper - m.lower
                 for part in stop.split(":", 1)[1].split(","):
                     act_name, bound = part.split()
-                    j = ACTS.index(act_name)
+                    j = ACTUATORS.index(act_name)
                     lim = m.upper[j] if bound == "max" else m.lower[j]
                     assert abs(q[j] - lim) <= 3e-3 * span[j], (name, dof, end, part)
 
@@ -86,7 +85,7 @@ def test_decoupled_surges_and_sways_to_first_order_as_the_jacobian_says(designs)
         errors = []
         for u in (2e-3, 1e-3):
             o2, R = env.poses_along(sim, neutral, np.array([k]), np.array([u]))
-            q, ok = env._newton(sim, neutral.q[None], o2, R)
+            q, ok = continuation.correct(sim, neutral.q[None], o2, R)
             assert ok[0]
             want = np.zeros(6)
             want[k] = 1.0

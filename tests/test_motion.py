@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from helpers import CONFIGS, ROOT
+from helpers import CONFIGS
 
 from wscli.config import load_design
 from wscli.dynamics import Bodies, acceleration_map, inverse_dynamics
@@ -248,8 +248,9 @@ def test_section8_stops_at_the_limit_and_says_so(paper):
     assert json.loads(json.dumps(out))["feasible_until_s"] == pytest.approx(traj.t[k - 1])
 
 
-def test_constant_velocity_is_free_of_inertia_on_a_translating_chair():
-    """Sanity of the bookkeeping: efforts from acceleration_map are affine in a2 at rest."""
+def test_acceleration_map_reproduces_the_efforts_at_rest():
+    """Q = G + M a2 at rest: acceleration_map's columns are the efforts' own (a transposed
+    or shifted M, as sizing reads it, would fail here)."""
     design = load_design(CONFIGS / "paper.yaml")
     sim = Simulator(Machine.from_design(design))
     b = Bodies.from_section(design.dynamics)
@@ -276,7 +277,6 @@ def test_rpy_sinusoid_file_matches_the_formula(tmp_path, paper):
     R = matrix_from_rpy(np.stack([roll, np.full_like(t, np.deg2rad(5.0)), 0 * t], 1))
     assert np.allclose(traj.R, R @ h.R[0], atol=1e-14)
     assert np.allclose(traj.o2[:, 2], h.o2[0, 2] + 0.1 + 0.02 * np.cos(2 * np.pi * t))
-    assert ROOT.exists()
 
 
 def test_a_pose_out_of_reach_stops_the_path(paper):

@@ -31,12 +31,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wscli.dynamics import Bodies, inverse_dynamics
-from wscli.kinematics import ik
-from wscli.kinematics.jacobians import singularity
+from wscli.kinematics import continuation
+from wscli.kinematics.dofs import ACTUATORS
+from wscli.kinematics.jacobians import (
+    SINGULARITY_KINDS,
+    conditioning,
+    nearest_kind,
+    singularity,
+)
 from wscli.kinematics.rates import Configuration, accelerations
 from wscli.kinematics.simulator import Simulator
 from wscli.rotations import euler_xyx_from_matrix, rpy_from_matrix
-from wscli.tolerances import TOL
 from wscli.trajectory import Trajectory
 
 #: Default 1/kappa below which the path counts as singular.
@@ -46,13 +51,6 @@ KAPPA_MIN = 1e-3
 #: JUMP_FACTOR times the last step's own motion, is a jump to another solution.
 JUMP_SHARE = 1e-3
 JUMP_FACTOR = 4.0
-ACTUATORS = ("theta_1", "theta_2", "theta_3", "r_1", "r_2", "r_3")
-KINDS = {"outer_inverse": "type I (an RRS leg stretched or folded)",
-         "outer_direct": "type II of the outer 3-RRS (its constraint Jacobian)",
-         "inner_direct": "type II of the inner 3-SPR (its constraint Jacobian)",
-         "coupling": "coupling (the split of the terminal twist between the two modules)"}
-
-
 @dataclass
 class Stop:
     """Why the path stops being feasible at step ``step`` (the first infeasible one)."""
@@ -89,26 +87,6 @@ def _value(j: int, q: float) -> tuple[float, str]:
     return (float(np.rad2deg(q)), "deg") if j < 3 else (float(q), "m")
 
 
-def _candidates(sim: Simulator, traj: Trajectory):
-    """All solutions per step: rows (K,), q (K, 6), within-limits and home-branch flags."""
-    m = sim.machine
-    rows, qs = [], []
-    chunk = 4096
-    for s in range(0, len(traj.t), chunk):
-        r, q = ik.home_candidates(sim, traj.o2[s:s + chunk], traj.R[s:s + chunk])
-        rows.append(r + s)
-        qs.append(q)
-    rows, q = np.concatenate(rows), np.concatenate(qs)
-    order = np.argsort(rows, kind="stable")
-    rows, q = rows[order], q[order]
-    within = np.all((q >= m.lower - TOL.limit_slack) & (q <= m.upper + TOL.limit_slack), 1)
-    margin = ik.BRANCH_MARGIN_CELLS * _scaled(m) / (TOL.atlas_nodes - 1)
-    near = np.all((q >= m.lower - margin) & (q <= m.upper + margin), axis=1)
-    home = np.zeros(len(q), dtype=bool)
-    home[near] = ik.on_home_branch(sim, q[near], traj.o2[rows[near]], traj.R[rows[near]])
-    return rows, q, within, home
-
-
 def _start_reason(m, q, within, home) -> str:
     if not len(q):
         return "no inverse-kinematics solution (beyond the legs' reach)"
@@ -131,7 +109,7 @@ def follow(sim: Simulator, traj: Trajectory) -> tuple[np.ndarray, Stop | None]:
     Raises StartNotReachable (with the reason) when the first pose cannot be reached."""
     m = sim.machine
     K = len(traj.t)
-    rows, cand, within, home = _candidates(sim, traj)
+    rows, cand, within, home = continuation.classified(sim, traj.o2, traj.R)
     starts = np.searchsorted(rows, np.arange(K + 1))
     span = _scaled(m)
     q = np.full((K, 6), np.nan)
@@ -194,9 +172,7 @@ def follow(sim: Simulator, traj: Trajectory) -> tuple[np.ndarray, Stop | None]:
 def _corrected(sim: Simulator, traj: Trajectory, k: int, predicted: np.ndarray):
     """Step k's actuators by the envelope's Newton corrector from ``predicted`` (inside the
     limits, on the home branch), or None where it does not converge."""
-    from wscli.analysis.envelope import _newton
-
-    qn, ok = _newton(sim, predicted[None], traj.o2[k:k + 1], traj.R[k:k + 1])
+    qn, ok = continuation.correct(sim, predicted[None], traj.o2[k:k + 1], traj.R[k:k + 1])
     return qn[0] if ok[0] else None
 
 
@@ -234,17 +210,9 @@ class MotionResult:
         return float(self.traj.t[idx[-1]]) if idx.size else None
 
 
-def _kind(ind, k: int) -> tuple[str, float]:
-    values = {name: float(getattr(ind, name)[k]) for name in KINDS}
-    name = min(values, key=values.get)
-    return name, values[name]
-
-
 def run(sim: Simulator, traj: Trajectory, bodies: Bodies | None, length: float,
         kappa_min: float = KAPPA_MIN) -> MotionResult:
     """Follow the path, then rates, accelerations, efforts and power at its feasible steps."""
-    from wscli.analysis.maps import conditioning
-
     m = sim.machine
     K = len(traj.t)
     q, stop = follow(sim, traj)
@@ -256,9 +224,9 @@ def run(sim: Simulator, traj: Trajectory, bodies: Bodies | None, length: float,
     low = np.flatnonzero(~(inv_kappa >= kappa_min))
     if low.size:
         k = int(low[0])
-        name, value = _kind(ind, k)
+        name, value = nearest_kind(ind, k)
         stop = Stop(k, "singularity", f"1/kappa = {inv_kappa[k]:.3g} falls below "
-                    f"{kappa_min:g}; nearest singularity: {KINDS[name]}", extra={
+                    f"{kappa_min:g}; nearest singularity: {SINGULARITY_KINDS[name]}", extra={
                         "inverse_condition": float(inv_kappa[k]), "kind": name,
                         "indicator": value})
         n = k

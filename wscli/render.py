@@ -618,14 +618,15 @@ def loads_map(maps: dict, report: dict, dpi: int = DPI) -> bytes:
         warnings.simplefilter("ignore", RuntimeWarning)
         proj = {key: np.nanmax(np.where(reach[..., None], np.abs(maps[key]), np.nan), axis=thin)
                 for key in ("loads_static", "loads_peak")}
+    names_of = list(section["actuators"])  # theta_1 .. r_3, as the report keeps them
     for j in range(6):
-        unit = section["actuators"][_ACT[j]]["unit"]
+        unit = section["actuators"][names_of[j]]["unit"]
         for row, key, what in ((0, "loads_static", "static"), (1, "loads_peak", "peak")):
             ax = axes[row, j]
             values = proj[key][..., j]
             _status_image(ax, u, v, np.where(np.isfinite(values), 3, 0))
             im = _image(ax, u, v, values, cmap="magma")
-            ax.set_title(f"{what} |{_ACT[j]}| [{unit}]", fontsize=8)
+            ax.set_title(f"{what} |{names_of[j]}| [{unit}]", fontsize=8)
             ax.set_xlabel(f"{names[keep[0]]} [m]", fontsize=7)
             ax.set_ylabel(f"{names[keep[1]]} [m]", fontsize=7)
             ax.tick_params(labelsize=6)
@@ -640,8 +641,6 @@ def loads_map(maps: dict, report: dict, dpi: int = DPI) -> bytes:
                  f"reachable", fontsize=10)
     return _png(fig, dpi)
 
-
-_ACT = ("theta_1", "theta_2", "theta_3", "r_1", "r_2", "r_3")
 
 
 def envelope_chart(report: dict, dpi: int = DPI) -> bytes:

@@ -32,12 +32,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wscli.kinematics import ik
-from wscli.kinematics.dofs import DOF_NAMES, dofs
-from wscli.kinematics.jacobians import singularity, spm_jacobian
+from wscli.kinematics import continuation, ik
+from wscli.kinematics.dofs import ACTUATORS, DOF_NAMES, dofs
+from wscli.kinematics.jacobians import SINGULARITY_KINDS, nearest_kind, singularity, spm_jacobian
 from wscli.kinematics.simulator import Simulator
 from wscli.rotations import matrix_from_rpy, rpy_from_matrix
-from wscli.tolerances import TOL
 
 #: Coarse step of the walk and the resolution of the end, for translations [m] and
 #: rotations [rad] (DOFs 0-2 and 3-5).
@@ -54,11 +53,6 @@ STEP_LEVEL = np.array([0.01] * 3 + [np.deg2rad(1.0)] * 3)
 #: actuator span.
 JUMP_FACTOR = 4.0
 JUMP_SHARE = 2e-3
-ACTUATORS = ("theta_1", "theta_2", "theta_3", "r_1", "r_2", "r_3")
-KINDS = {"outer_inverse": "singularity (type I: an RRS leg stretched or folded)",
-         "outer_direct": "the fold (type II of the outer 3-RRS)",
-         "inner_direct": "singularity (type II of the inner 3-SPR)",
-         "coupling": "singularity (coupling: the split of the terminal twist)"}
 RANDOM_SAMPLES = 100_000
 COMPASS_ITERATIONS = 80
 STARTS = 8  # compass searches per objective, from its best samples
@@ -117,58 +111,6 @@ class _Direction:
     done: bool = False
 
 
-#: Newton corrections of the continuation, and the pose residual [m, rad] it must reach.
-NEWTON_STEPS = 8
-NEWTON_TOL = 1e-11
-_FD = 1e-7  # actuator step of the forward Jacobian's central differences [rad, m]
-
-
-def _pose_error(fk, o2, R):
-    from wscli.rotations import vee
-
-    return np.concatenate([o2 - fk.o2, vee(R @ np.swapaxes(fk.R, 1, 2))], axis=1)
-
-
-def _newton(sim: Simulator, q: np.ndarray, o2: np.ndarray, R: np.ndarray):
-    """Continuation's corrector: from the predictions q (K, 6), Gauss-Newton on the home
-    branch's forward kinematics towards the poses (least-norm steps through the
-    central-difference forward Jacobian, so a singular neutral pose is no obstacle).
-    returns q (K, 6) and converged (K,)."""
-    from wscli.rotations import vee
-
-    m = sim.machine
-    lo, hi = m.lower, m.upper  # inside the box: a solution beyond it is a limit anyway, and
-    q = np.clip(np.array(q, dtype=float), lo, hi)  # FK beyond it takes the slow path
-    K = len(q)
-    done = np.zeros(K, dtype=bool)
-    eye = np.eye(6)
-    for _ in range(NEWTON_STEPS):
-        fk = sim.fk(q, bulk=True)
-        err = _pose_error(fk, o2, R)
-        ok = fk.assembled & np.isfinite(err).all(axis=1)
-        done = ok & (np.abs(err).max(axis=1) < NEWTON_TOL)
-        todo = np.flatnonzero(ok & ~done)
-        if not len(todo):
-            break
-        up = np.minimum(q[todo, None, :] + _FD * eye, hi)  # one-sided at a bound
-        down = np.maximum(q[todo, None, :] - _FD * eye, lo)
-        h = (up - down)[:, np.arange(6), np.arange(6)]  # (k, 6)
-        trial = sim.fk(np.concatenate([up, down], axis=1).reshape(-1, 6), bulk=True)
-        P = np.concatenate([trial.o2, vee(trial.R.reshape(-1, 3, 3) @ np.repeat(
-            np.swapaxes(fk.R[todo], 1, 2), 12, axis=0))], axis=1).reshape(len(todo), 12, 6)
-        Jf = np.swapaxes((P[:, :6] - P[:, 6:]) / h[..., None], 1, 2)  # (k, 6 pose, 6 q)
-        good = np.isfinite(Jf).all(axis=(1, 2))
-        step = np.zeros((len(todo), 6))
-        step[good] = np.einsum("kij,kj->ki", np.linalg.pinv(Jf[good], rcond=1e-9),
-                               err[todo][good])
-        q[todo] = np.clip(q[todo] + step, lo, hi)
-        q[todo[~good]] = np.nan
-        if np.isnan(q).any():
-            bad = np.isnan(q).any(axis=1)
-            q[bad] = lo  # parked; never converged
-    return q, done
-
-
 def _solve(sim: Simulator, o2, R, predicted=None, search: bool = True):
     """Per pose: its candidates (list of (K_i, 6)), within-limit and home-branch flags, and
     whether the pose is level (a continuum: only reachability counts). ``predicted`` (K, 6):
@@ -181,7 +123,7 @@ def _solve(sim: Simulator, o2, R, predicted=None, search: bool = True):
     need = np.ones(len(o2), dtype=bool)
     rows, q = np.zeros(0, dtype=int), np.zeros((0, 6))
     if predicted is not None:
-        qn, ok = _newton(sim, predicted, o2, R)
+        qn, ok = continuation.correct(sim, predicted, o2, R)
         rows, q, need = np.flatnonzero(ok), qn[ok], ~ok
     corrected = np.ones(len(q), dtype=bool)  # reached by the corrector from the prediction
     level = ik.is_level(m, o2, R)
@@ -192,11 +134,7 @@ def _solve(sim: Simulator, o2, R, predicted=None, search: bool = True):
         r, c = ik.home_candidates(sim, o2[idx], R[idx])
         rows, q = np.concatenate([rows, idx[r]]), np.concatenate([q, c])
         corrected = np.concatenate([corrected, np.zeros(len(r), dtype=bool)])
-    within = np.all((q >= m.lower - TOL.limit_slack) & (q <= m.upper + TOL.limit_slack), 1)
-    margin = ik.BRANCH_MARGIN_CELLS * (m.upper - m.lower) / (TOL.atlas_nodes - 1)
-    near = np.all((q >= m.lower - margin) & (q <= m.upper + margin), axis=1)
-    home = np.zeros(len(q), dtype=bool)
-    home[near] = ik.on_home_branch(sim, q[near], o2[rows[near]], R[rows[near]])
+    within, home = continuation.flags(sim, q, o2[rows], R[rows])
     order = np.argsort(rows, kind="stable")
     rows, q, within, home = rows[order], q[order], within[order], home[order]
     corrected = corrected[order]
@@ -315,8 +253,8 @@ def _kind(sim: Simulator, q: np.ndarray, length: float) -> tuple[str, dict]:
     fk = sim.fk(q[None])
     jac = spm_jacobian(m, q[None], fk.outer.o, fk.outer.R, fk.inner.o, fk.inner.R)
     ind = singularity(m, jac, length)
-    values = {k: float(getattr(ind, k)[0]) for k in KINDS}
-    return min(values, key=values.get), values
+    name, _ = nearest_kind(ind, 0)
+    return name, {k: float(getattr(ind, k)[0]) for k in SINGULARITY_KINDS}
 
 
 def _deg_or_m(dof: int, x: float) -> float:
@@ -381,7 +319,8 @@ def _end(sim: Simulator, d: _Direction, motions: dict, rank, length: float) -> d
                          f"bound")
         return out
     kind, values = _kind(sim, d.q, length)
-    out["stopped_by"] = KINDS[kind]
+    out["stopped_by"] = ("the fold" if kind == "outer_direct" else
+                         f"singularity: {SINGULARITY_KINDS[kind]}")
     out["detail"] = ("the solution followed ends here (" + ("no solution beyond" if status ==
                      "none" else "the nearest one beyond is a jump away") + "); indicators "
                      "at the end: " + ", ".join(f"{k} {v:.2g}" for k, v in values.items()))

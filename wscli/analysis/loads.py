@@ -26,9 +26,10 @@ import numpy as np
 from wscli.analysis import maps as singularity_maps
 from wscli.dynamics import Bodies, acceleration_map
 from wscli.kinematics import ik
+from wscli.kinematics.dofs import ACTUATORS
+from wscli.kinematics.jacobians import conditioning
 from wscli.kinematics.rates import Configuration
 from wscli.kinematics.simulator import Simulator
-from wscli.motion import ACTUATORS
 from wscli.rotations import matrix_from_euler_xyx
 
 UNITS = ("N m", "N m", "N m", "N", "N", "N")
@@ -108,7 +109,7 @@ def sizing(sim: Simulator, bodies: Bodies, workload: np.ndarray, linear: float,
         q = sol.q[rows]
         c = Configuration.of(m, q, sim.fk(q, bulk=True))
         G, M = acceleration_map(m, bodies, c, workload)
-        inv_kappa[rows] = singularity_maps.conditioning(m, c.jac, length)
+        inv_kappa[rows] = conditioning(m, c.jac, length)
         static[rows] = G
         peak[rows] = (np.abs(G) + linear * np.linalg.norm(M[:, :, :3], axis=2)
                       + angular * np.linalg.norm(M[:, :, 3:], axis=2))

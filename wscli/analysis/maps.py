@@ -41,10 +41,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wscli.geometry import AXES, RADIAL, Machine
+from wscli.geometry import AXES, RADIAL
 from wscli.kinematics import ik
 from wscli.kinematics.jacobians import (
-    SPMJacobian,
+    conditioning,
     inverse_conditioning,
     leg_indicator,
     outer_jacobians,
@@ -80,19 +80,6 @@ def degenerate_legs(R0: np.ndarray) -> list[int]:
     turned = AXES @ R0.T
     sin = np.linalg.norm(np.cross(AXES, turned), axis=1)
     return [j + 1 for j in np.flatnonzero(sin < DEGENERATE_SIN)]
-
-
-def conditioning(m: Machine, jac: SPMJacobian, length: float) -> np.ndarray:
-    """1/kappa of the dimensionless inverse Jacobian diag(d1 I, I) J diag(I, I / L); 0 where J
-    does not exist (a coupling singularity). (N,) in [0, 1]."""
-    J = np.array(jac.J, dtype=float)
-    J[:, :3] *= m.d1[:, None]
-    J[:, :, 3:] /= length
-    out = np.zeros(len(J))
-    ok = np.isfinite(J).all(axis=(1, 2))
-    sv = np.linalg.svd(J[ok], compute_uv=False)
-    out[ok] = sv[:, -1] / sv[:, 0]
-    return out
 
 
 def indicators(sim: Simulator, q: np.ndarray, fk, length: float) -> dict[str, np.ndarray]:

@@ -15,6 +15,8 @@ from wscli.rotations import vee
 
 #: The six motions of DESIGN.md s.7, in the order of the twist (v, omega) about {n10}'s axes.
 DOF_NAMES = ("surge", "sway", "heave", "roll", "pitch", "yaw")
+#: The six actuators, in the order of q.
+ACTUATORS = ("theta_1", "theta_2", "theta_3", "r_1", "r_2", "r_3")
 #: Actuator step of the central differences [rad, m].
 STEP = 1e-6
 #: A singular value below this share of the largest counts as zero (the differences are good

@@ -143,6 +143,36 @@ def inverse_conditioning(reciprocal: np.ndarray, length: float) -> np.ndarray:
     return out
 
 
+def conditioning(m: Machine, jac: SPMJacobian, length: float) -> np.ndarray:
+    """1/kappa of the dimensionless inverse Jacobian diag(d1 I, I) J diag(I, I / L); 0 where J
+    does not exist (a coupling singularity). (N,) in [0, 1]."""
+    J = np.array(jac.J, dtype=float)
+    J[:, :3] *= m.d1[:, None]
+    J[:, :, 3:] /= length
+    out = np.zeros(len(J))
+    ok = np.isfinite(J).all(axis=(1, 2))
+    sv = np.linalg.svd(J[ok], compute_uv=False)
+    out[ok] = sv[:, -1] / sv[:, 0]
+    return out
+
+
+#: The four indicators of :class:`Singularity` in words, as the tool names the nearest kind
+#: of singularity where a motion stops (the outer 3-RRS's type II is its fold).
+SINGULARITY_KINDS = {
+    "outer_inverse": "type I (an RRS leg stretched or folded)",
+    "outer_direct": "the fold (type II of the outer 3-RRS)",
+    "inner_direct": "type II of the inner 3-SPR",
+    "coupling": "coupling (the split of the terminal twist between the two modules)",
+}
+
+
+def nearest_kind(ind: Singularity, k: int) -> tuple[str, float]:
+    """The indicator smallest at sample k: (its name, its value)."""
+    values = {name: float(getattr(ind, name)[k]) for name in SINGULARITY_KINDS}
+    name = min(values, key=values.get)
+    return name, values[name]
+
+
 @dataclass(frozen=True)
 class Singularity:
     """Singularity indicators in [0, 1], each zero exactly at its kind of singularity. (N,) each.

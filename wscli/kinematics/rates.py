@@ -38,6 +38,7 @@ import numpy as np
 from wscli.geometry import AXES, RADIAL, Machine
 from wscli.kinematics.jacobians import SPMJacobian, spm_jacobian
 from wscli.kinematics.mechanisms import elbow_points
+from wscli.rotations import skew
 
 
 def _dot(a, b):
@@ -251,7 +252,7 @@ def accelerations(m: Machine, c: Configuration, t2: np.ndarray, a2: np.ndarray,
                 + _dot(np.cross(wr, np.cross(wr, c.w)), L))
     inner_b = jac.inner_base
     Ad = np.tile(np.eye(6), (N, 1, 1))
-    Ad[:, :3, 3:] = -_skew(p)
+    Ad[:, :3, 3:] = -skew(p)
     rhs = np.concatenate([-eta_con1, np.einsum("nij,nj->ni", inner_b[:, 3:],
                                                 a2 - coriolis) + eta_con2], axis=1)
     K = np.where(jac.split[:, None, None], jac.K, np.eye(6))
@@ -287,10 +288,3 @@ def accelerations(m: Machine, c: Configuration, t2: np.ndarray, a2: np.ndarray,
         spr_w=eps2 + spin_dot[..., None] * c.w + s.spin[..., None] * w_dot)
     return vel, acc
 
-
-def _skew(v):
-    S = np.zeros(v.shape[:-1] + (3, 3))
-    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
-    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
-    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
-    return S
