@@ -469,8 +469,8 @@ def chair_can_do(env: dict) -> list[str]:
         if none:
             why.append(f"no actuator motion gives any {_join(none)} there")
         out.append(f"It cannot {_join(stuck)} from {where} with the other DOFs held: "
-                   f"{'; '.join(why)} (rank {env['neutral']['rank']} of 6). A simulator must "
-                   f"make those from a tilted or offset neutral (`wscli envelope --neutral`).")
+                   f"{'; '.join(why)} (rank {env['neutral']['rank']} of 6). How far they go from a "
+                   f"tilted or offset neutral: `wscli envelope --neutral X,Y,Z,ROLL,PITCH,YAW`.")
     c = env["combined"]
     out.append(f"Anywhere in the workspace, with the other DOFs free: tilt up to "
                f"{c['tilt']['max']:.1f} deg, roll {c['roll']['min']:+.1f} .. "
