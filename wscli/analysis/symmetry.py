@@ -52,7 +52,11 @@ MERGE_TOLERANCE_M = 1e-7
 def manifold(vertices: np.ndarray, faces: np.ndarray, what: str) -> mf.Manifold:
     mesh = mf.Mesh(vert_properties=np.ascontiguousarray(vertices, dtype=np.float32),
                    tri_verts=np.ascontiguousarray(faces, dtype=np.uint32))
-    whole = checked(mf.Manifold(mesh), what)
+    try:
+        built = mf.Manifold(mesh)
+    except getattr(mf, "ManifoldError", ()) as exc:  # manifold3d >= 4 raises, older reports
+        raise BooleanError(f"{what}: manifold3d reports {exc}") from None
+    whole = checked(built, what)
     merged = checked(whole.simplify(MERGE_TOLERANCE_M), f"{what} (coplanar faces merged)")
     if abs(merged.volume() - whole.volume()) > 1e-6 * whole.volume():
         raise BooleanError(f"{what}: merging coplanar faces changed the volume from "
