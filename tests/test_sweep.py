@@ -148,7 +148,8 @@ runner = CliRunner()
 _MAPS = ["singularity_conditioning.png", "singularity_type_1.png", "singularity_type_2.png",
          "singularity_coupling.png", "actuator_map.png", "mechanism_home.png", "sections.png",
          "actuator_loads.png", "envelope.png"]
-PICTURES_OF = {"both": ["workspace_views.png", "paper_envelope_views.png", *_MAPS],
+PICTURES_OF = {"both": ["workspace_views.png", "paper_envelope_views.png", *_MAPS,
+                        "capability.png"],
                "paper": ["paper_envelope_views.png", *_MAPS]}
 
 
@@ -159,10 +160,12 @@ def test_cli_sweep_writes_a_complete_folder(tmp_path):
                             "--quiet", "--out", str(out)])
     assert r.exit_code == 0, r.output
     names = {p.name for p in out.iterdir()}
+    rep = json.loads((out / "report.json").read_text())
+    solids = {x["mesh"] for key in ("tilt_limited", "dexterous", "constant_orientation")
+              for x in rep[key] if x["mesh"]}
     assert names == {"report.json", "workspace.stl", "workspace.ply", "workspace_points.ply",
                      "paper_envelope.stl", "paper_points.ply", "grids.npz", "maps.npz",
-                     "report.md", *PICTURES_OF["both"]}
-    rep = json.loads((out / "report.json").read_text())
+                     "report.md", *PICTURES_OF["both"], *solids}
     assert list(rep)[:len(TOP_KEYS)] == list(TOP_KEYS)
     assert "dense workspace volume" in r.stdout
     stl = M.load(out / "workspace.stl")

@@ -254,6 +254,31 @@ class Dynamics(_Section):
     loads_resolution: Annotated[int, Field(ge=5, le=201)] | None = None
 
 
+TiltDeg = Annotated[float, AfterValidator(_finite), Field(gt=0.0, le=90.0)]
+
+
+class Orientation(_Section):
+    """A chair orientation relative to home: roll, pitch, yaw (DESIGN.md s.7) [deg]."""
+
+    rpy_deg: tuple[Finite, Finite, Finite]
+
+
+class Capability(_Section):
+    """What the chair can do at limited orientations (wscli.sweep.capability): the
+    tilt-limited workspaces (tilt <= each of tilt_deg, any yaw), the dexterous ones (every
+    orientation with tilt <= each of tilt_deg and torsion |sigma| <= yaw_deg) and the
+    constant-orientation ones."""
+
+    tilt_deg: Annotated[list[TiltDeg], Field(min_length=1, max_length=8)] = [5.0, 10.0, 20.0]
+    yaw_deg: Annotated[float, AfterValidator(_finite), Field(ge=0.0, le=180.0)] = 10.0
+    constant_orientation: Annotated[list[Orientation], Field(max_length=8)] = [
+        Orientation(rpy_deg=(0.0, 0.0, 0.0)), Orientation(rpy_deg=(0.0, 10.0, 0.0))]
+    # Node spacing of the least-tilt field [m] (None: twice the dense voxel) and the random
+    # actuator sets that seed it.
+    node_spacing: Annotated[Finite, Field(gt=0.0)] | None = None
+    seed_samples: Annotated[int, Field(ge=10_000, le=100_000_000)] = 2_000_000
+
+
 class Design(_Section):
     """A whole design file."""
 
@@ -265,6 +290,7 @@ class Design(_Section):
     sweep: Sweep = Sweep()
     maps: Maps = Maps()
     dynamics: Dynamics | None = None  # None: no masses (kinematics only)
+    capability: Capability = Capability()
 
     @model_validator(mode="after")
     def _home_within_limits(self) -> Design:

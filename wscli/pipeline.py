@@ -471,6 +471,16 @@ def loads(settings: Settings, tell: Tell, kinematics: Kinematics, maps: Maps) ->
     return ActuatorLoads(out.summary, out.arrays())
 
 
+@stage("capability", when=lambda s: s.dense, background=True)
+def capability(settings: Settings, tell: Tell, kinematics: Kinematics,
+               reachable: Reachable, dense_mesh: Mesh):
+    """The tilt-limited, dexterous and constant-orientation workspaces."""
+    from wscli.analysis import capability as capability_method
+
+    return capability_method.of_design(kinematics.sim, settings.design, dense_mesh.mesh,
+                                       reachable.workspace.volume, settings.voxel, tell)
+
+
 @dataclass
 class Contents:
     """The report (without timings) and every file but the pictures and report.md."""
@@ -485,8 +495,8 @@ def report(settings: Settings, tell: Tell, kinematics: Kinematics, home_motions:
            reachable: Reachable | None = None,
            dense_mesh: Mesh | None = None, paper: Paper | None = None,
            comparison: Comparison | None = None, extremes: dict | None = None,
-           loads: ActuatorLoads | None = None, motion_envelope: dict | None = None
-           ) -> Contents:
+           loads: ActuatorLoads | None = None, motion_envelope: dict | None = None,
+           capability=None) -> Contents:
     """The report in the order of :data:`results.TOP_KEYS`, then the details."""
     rep: dict = dict.fromkeys(results.TOP_KEYS)
     rep["name"] = settings.design.name
@@ -539,6 +549,11 @@ def report(settings: Settings, tell: Tell, kinematics: Kinematics, home_motions:
 
         rep["envelope"] = with_extremes(motion_envelope, extremes,
                                         kinematics.sim.home.o2[0])
+    if capability is not None:
+        rep.update({k: capability.section[k] for k in results.CAPABILITY_KEYS})
+        rep["capability"] = {"tilt_field": capability.section["tilt_field"],
+                             "note": capability.section["note"]}
+        files.update(capability.files)
     rep["home"] = home_motions
     rep["sub_workspaces"] = sub_workspaces
     rep["symmetry"] = symmetry
@@ -550,7 +565,9 @@ def report(settings: Settings, tell: Tell, kinematics: Kinematics, home_motions:
     rep["version"] = __version__
     rep["notes"] = notes(rep)
     files[results.MAPS] = results.encode_npz(
-        {**maps.arrays, **(loads.arrays if loads is not None else {})})
+        {**maps.arrays, **(loads.arrays if loads is not None else {}),
+         **({f"capability_{k}": v for k, v in capability.arrays.items()}
+            if capability is not None else {})})
     grid = reachable.workspace.grid if reachable is not None else paper.grid
     solids = {}
     if reachable is not None:

@@ -431,6 +431,81 @@ def mechanism(maps: dict, grids: dict, report: dict, dpi: int = DPI) -> bytes:
 # -- a whole folder -----------------------------------------------------------------------
 
 
+_TILT_COLOURS = ("#b30000", "#e34a33", "#fc8d59", "#fdbb84", "#fdd49e", "#fef0d9", "#999999",
+                 "#666666")
+
+
+def capability_sections(maps: dict, workspace, report: dict, dpi: int = DPI) -> bytes:
+    """The nested tilt-limited workspaces (tilt <= phi at any yaw) as contours of the least
+    tilt, inside the reachable workspace (filled), on a vertical cut through the z axis and a
+    horizontal cut at home height; the dexterous and constant-orientation volumes beside."""
+    tau = np.rad2deg(maps["capability_tau_rad"].astype(float))
+    origin, h = maps["capability_tau_origin"], float(maps["capability_tau_h"])
+    tilts = [x["tilt_deg"] for x in report["tilt_limited"]]
+    home = maps["capability_home_o2"]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 5.2), gridspec_kw={"width_ratios": [1, 1, 0.8]})
+    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.12, top=0.86, wspace=0.28)
+    centres = [origin[k] + (np.arange(tau.shape[k]) + 0.5) * h for k in range(3)]
+    for ax, (axis, at) in zip(axes[:2], ((1, float(home[1])), (2, float(home[2]))),
+                              strict=True):
+        free = [k for k in range(3) if k != axis]
+        loops = mesh_section(workspace, axis, at)
+        if loops:
+            _filled(ax, loops, facecolor="#deebf7", edgecolor="none")
+            for loop in loops:
+                closed = np.vstack([loop, loop[:1]])
+                ax.plot(closed[:, 0], closed[:, 1], "-", color="#08519c", lw=1.2)
+        i = int(np.clip(np.round((at - origin[axis]) / h - 0.5), 0, tau.shape[axis] - 1))
+        layer = np.take(tau, i, axis=axis)
+        u, v = centres[free[0]], centres[free[1]]
+        cs = ax.contour(u, v, layer.T, levels=sorted(tilts),
+                        colors=list(_TILT_COLOURS[:len(tilts)]), linewidths=1.4)
+        if loops:  # tau is extended beyond the workspace: its contours end at the boundary
+            verts, codes = [], []
+            for loop in loops:
+                verts += [*loop, loop[0]]
+                codes += [MplPath.MOVETO] + [MplPath.LINETO] * (len(loop) - 1) + \
+                    [MplPath.CLOSEPOLY]
+            clip = PathPatch(MplPath(np.asarray(verts), codes), transform=ax.transData,
+                             facecolor="none", edgecolor="none")
+            ax.add_patch(clip)
+            cs.set_clip_path(clip)
+        ax.set_aspect("equal")
+        names = "xyz"
+        ax.set_xlabel(f"{names[free[0]]} [m]", fontsize=8)
+        ax.set_ylabel(f"{names[free[1]]} [m]", fontsize=8)
+        ax.set_title(f"{names[axis]} = {at:.3f} m", fontsize=9)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+    handles = [plt.Line2D([], [], color=_TILT_COLOURS[k], lw=1.4,
+                          label=f"tilt <= {t:g} deg") for k, t in enumerate(tilts)]
+    handles.append(plt.Line2D([], [], color="#08519c", lw=1.2, label="any orientation"))
+    axes[0].legend(handles=handles, fontsize=7, loc="lower left")
+    text = ["Volumes [m^3]", ""]
+    total = report.get("volume_m3")
+    if total:
+        text.append(f"any orientation     {total:.4f}")
+    for x in report["tilt_limited"]:
+        text.append(f"tilt <= {x['tilt_deg']:<4g} deg    {x['volume_m3']:.4f} +- "
+                    f"{x['volume_error_m3']:.4f}")
+    text += ["", "Dexterous (every tilt <= phi, torsion within +-psi)"]
+    for x in report.get("dexterous") or []:
+        what = (f"{x['volume_m3']:.2e} +- {x['volume_error_m3']:.1e}" if not x["empty"]
+                else "empty")
+        text.append(f"phi {x['tilt_deg']:g}, psi {x['yaw_deg']:g} deg: {what}")
+    text += ["", "Constant orientation (roll, pitch, yaw)"]
+    for x in report.get("constant_orientation") or []:
+        what = ("no volume" if x.get("degenerate") else
+                f"{x['volume_m3']:.2e} +- {x['volume_error_m3']:.1e}")
+        text.append(f"{tuple(x['rpy_deg'])} deg: {what}")
+    axes[2].axis("off")
+    axes[2].text(0.0, 1.0, "\n".join(text), va="top", ha="left", family="monospace",
+                 fontsize=8, transform=axes[2].transAxes, wrap=True)
+    fig.suptitle(f"{report['name']}: where the chair goes at limited tilt (contours of the "
+                 f"least tilt reachable at each point)", fontsize=10)
+    return _png(fig, dpi)
+
+
 def _jobs(report: dict, meshes: dict, grids: dict, maps: dict, views, dpi: int) -> list:
     """Every picture of one result as (file name, function, arguments)."""
     jobs = []
@@ -460,6 +535,9 @@ def _jobs(report: dict, meshes: dict, grids: dict, maps: dict, views, dpi: int) 
         jobs.append((results.MECHANISM_HOME, mechanism, (maps, grids, report, dpi)))
         if report.get("envelope"):
             jobs.append((results.ENVELOPE, envelope_chart, (report, dpi)))
+        if "capability_tau_rad" in maps and "workspace" in meshes and report.get("tilt_limited"):
+            jobs.append((results.CAPABILITY, capability_sections,
+                         (maps, meshes["workspace"], report, dpi)))
         if "loads_x" in maps and report.get("loads"):
             jobs.append((results.LOADS_MAP, loads_map, (maps, report, dpi)))
     return jobs

@@ -298,6 +298,31 @@ def _value(v, unit: str) -> str:
     return " / ".join(f"{x:.6g}" for x in v) + f" {unit} (legs 1/2/3)"
 
 
+def capability_lines(rep: dict) -> list[str]:
+    """The tilt-limited, dexterous and constant-orientation workspaces, in plain words."""
+    total = rep.get("volume_m3")
+    L = ["Where the chair can go without tilting far (at any yaw; `tilt_limited`, "
+         "`capability.png`):", ""]
+    for x in rep["tilt_limited"]:
+        share = f", {100 * x['share_of_workspace']:.1f}% of the workspace" if total else ""
+        L.append(f"- tilt <= {x['tilt_deg']:g} deg: {x['volume_m3']:.4f} +- "
+                 f"{x['volume_error_m3']:.4f} m^3{share}"
+                 + (f" (`{x['mesh']}`)" if x["mesh"] else " (empty)"))
+    L += ["", "Where it can take every orientation with tilt <= phi and torsion within "
+              "+-psi (`dexterous`):", ""]
+    for x in rep["dexterous"]:
+        what = (f"{x['volume_m3']:.3g} +- {x['volume_error_m3']:.2g} m^3" if not x["empty"]
+                else f"empty: {x['reason']}")
+        L.append(f"- phi {x['tilt_deg']:g} deg, psi {x['yaw_deg']:g} deg: {what}")
+    L += ["", "Where it can go holding one orientation (`constant_orientation`):", ""]
+    for x in rep["constant_orientation"]:
+        rpy = ", ".join(f"{v:g}" for v in x["rpy_deg"])
+        what = (f"no volume: {x['degenerate']}" if x.get("degenerate") else
+                f"{x['volume_m3']:.3g} +- {x['volume_error_m3']:.2g} m^3")
+        L.append(f"- roll, pitch, yaw ({rpy}) deg: {what}")
+    return L
+
+
 def markdown(rep: dict, pictures: list[str]) -> str:
     """The whole page. ``pictures``: the PNG files present in the folder."""
     cfg = rep["config"]
@@ -308,7 +333,10 @@ def markdown(rep: dict, pictures: list[str]) -> str:
          "", "## Reading", ""]
     if rep.get("envelope"):
         L += ["### What the chair can do", "", *chair_can_do(rep["envelope"]), "",
-              *envelope_lines(rep["envelope"]), "", "### The workspace", ""]
+              *envelope_lines(rep["envelope"]), ""]
+        if rep.get("tilt_limited"):
+            L += [*capability_lines(rep), ""]
+        L += ["### The workspace", ""]
     L += [f"- {line}" for line in reading(rep)]
     L += ["", "## Design", "", "| quantity | value |", "|---|---|"]
     for k, v in g.items():
@@ -631,6 +659,10 @@ def summary(rep: dict, target: Path, paths: list[Path]) -> list[str]:
                  if e["max"] - e["min"] > 2 * e["resolution"]]
         out.append("  from home, alone: " + (", ".join(alone) if alone else "none")
                    + f"; tilt anywhere up to {env['combined']['tilt']['max']:.1f} deg")
+    if rep.get("tilt_limited"):
+        out.append("  tilt-limited workspaces: " + ", ".join(
+            f"tilt <= {x['tilt_deg']:g} deg {x['volume_m3']:.3f} +- {x['volume_error_m3']:.3f}"
+            for x in rep["tilt_limited"]) + " m^3")
     ld = rep.get("loads")
     if ld and not ld.get("degenerate"):
         acts = ld["actuators"]

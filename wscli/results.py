@@ -54,6 +54,9 @@ DEGENERATE_MAP = "singularity_maps.png"
 ACTUATOR_MAP = "actuator_map.png"
 LOADS_MAP = "actuator_loads.png"
 ENVELOPE = "envelope.png"
+CAPABILITY = "capability.png"
+#: The report keys of the capability stage (wscli.analysis.capability).
+CAPABILITY_KEYS = ("tilt_limited", "dexterous", "constant_orientation")
 
 
 def singularity_map(indicator: str) -> str:

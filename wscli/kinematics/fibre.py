@@ -1,0 +1,209 @@
+"""The fibre of a position: the actuator sets that put o2 at a given point x, a 3-D set in the
+6-D actuator box, and least squares over it.
+
+The orientations the chair can take at x are the images of the fibre (DESIGN.md s.7), so
+questions such as "the smallest tilt at x" are least-squares problems on it: minimise
+|r(q)|^2 subject to o2(q) = x (Eq. 4a, 5b), theta and r within their limits, on the home
+branch. :func:`least_squares` solves them for N points at once by a damped Gauss-Newton
+(Levenberg-Marquardt) iteration on the equality-constrained linearisation (the KKT system of
+the step), with the actuators at a limit that the step would push out held there (an active
+set). Derivatives are central differences of the forward kinematics: twelve FK per point
+and step, cheaper than the analytic S-PM Jacobian (Eq. 32) at these batch sizes and exact to
+about 1e-9.
+
+For the tilt (the angle between the chair's z axis and the base z axis, DESIGN.md s.7) the
+residual is the horizontal part (z1, z2) of the chair's z axis R_rel e3: its norm is
+sin(tilt), so its least squares give the least tilt.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from wscli.kinematics.simulator import Simulator
+from wscli.rotations import vee
+
+#: Central-difference step, as a share of each actuator's span.
+_FD = 1e-7
+#: Iterations of the damped Gauss-Newton.
+STEPS = 40
+#: The position residual |o2 - x| [m] below which a point is on the fibre.
+ON_FIBRE = 1e-9
+#: Weight of the position residual in the merit |r|^2 + w |o2 - x|^2 [1/m^2]: the steps hold
+#: the position exactly to first order, the merit only guards against a step that leaves it.
+_MERIT_POSITION = 1e6
+#: Relative gain of the merit below which a point has settled.
+_SETTLED = 1e-6
+#: Chord steps that bring a trial step back onto the fibre.
+_CHORD_STEPS = 3
+
+
+def tilt(R: np.ndarray, R_home: np.ndarray) -> np.ndarray:
+    """(N,) tilt [rad] of (N, 3, 3) orientations: arccos of R_rel[2, 2], R_rel = R R_home^T."""
+    z = (R @ R_home.T)[:, 2, 2]
+    return np.arccos(np.clip(z, -1.0, 1.0))
+
+
+def tilt_residual(R_home: np.ndarray) -> Callable:
+    """The residual (N, 2) whose norm is sin(tilt): the horizontal part of R_rel e3."""
+
+    def residual(fk) -> np.ndarray:
+        return (fk.R @ R_home.T)[:, :2, 2]
+
+    return residual
+
+
+def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Callable,
+                  steps: int = STEPS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Minimise |residual(fk(q))|^2 over the fibres of the points x (N, 3), from q0 (N, 6).
+
+    returns q (N, 6); value (N,) |residual| there (inf where the point never reached its
+    fibre); on (N,) whether o2(q) = x to :data:`ON_FIBRE` within the box on the home branch.
+    q0 need not be on the fibre: the first steps bring it there (least-norm)."""
+    m = sim.machine
+    lo, span = m.lower, m.upper - m.lower
+    x = np.asarray(x, float)
+    u = np.clip((restore(sim, q0, x) - lo) / span, 0.0, 1.0)
+    N = len(u)
+    lam = np.full(N, 1e-3)
+    fk = sim.fk(lo + span * u, bulk=True)
+    r, c = _residuals(fk, x, residual)
+    merit = _merit(r, c)
+    eye = np.eye(6)
+    for _ in range(steps):
+        # Settled where the damping has grown past any useful step.
+        live = np.flatnonzero(np.isfinite(merit) & (lam < 1e8))
+        if not len(live):
+            break
+        ul = u[live]
+        up = np.minimum(ul[:, None, :] + _FD * eye, 1.0)  # one-sided at a limit
+        down = np.maximum(ul[:, None, :] - _FD * eye, 0.0)
+        width = (up - down)[:, np.arange(6), np.arange(6)]  # (k, 6)
+        trial = sim.fk(lo + span * np.concatenate([up, down], axis=1).reshape(-1, 6),
+                       bulk=True)
+        rt, ct = _residuals(trial, np.repeat(x[live], 12, axis=0), residual)
+        k, nr = len(live), r.shape[1]
+        rt, ct = rt.reshape(k, 12, nr), ct.reshape(k, 12, 3)
+        A = np.swapaxes((rt[:, :6] - rt[:, 6:]) / width[..., None], 1, 2)  # (k, nr, 6)
+        C = np.swapaxes((ct[:, :6] - ct[:, 6:]) / width[..., None], 1, 2)  # (k, 3, 6)
+        good = np.isfinite(A).all(axis=(1, 2)) & np.isfinite(C).all(axis=(1, 2))
+        d = _step(A, C, r[live], c[live], lam[live], ul, good)
+        cand = np.clip(ul + d, 0.0, 1.0)
+        # Back onto the fibre before judging the step (a step along the fibre leaves it at
+        # second order, which the merit would weigh above the gain: the Maratos effect):
+        # chord steps through this point's C, one FK each.
+        back = np.linalg.pinv(np.where(good[:, None, None], C, 0.0), rcond=1e-9)
+        for _ in range(_CHORD_STEPS):
+            tf = sim.fk(lo + span * cand, bulk=True)
+            rn, cn = _residuals(tf, x[live], residual)
+            fix = np.einsum("kij,kj->ki", back, np.nan_to_num(cn))
+            cand = np.clip(cand - fix, 0.0, 1.0)
+        tf = sim.fk(lo + span * cand, bulk=True)
+        rn, cn = _residuals(tf, x[live], residual)
+        mn = _merit(rn, cn)
+        better = good & (mn < merit[live])
+        # Settled: a step that gains almost nothing ends the point's iteration.
+        lam[live[better & (merit[live] - mn < _SETTLED * merit[live] + 1e-20)]] = np.inf
+        take = live[better]
+        u[take], r[take], c[take], merit[take] = cand[better], rn[better], cn[better], \
+            mn[better]
+        lam[take] = np.maximum(lam[take] / 3.0, 1e-9)  # (inf stays inf)
+        lam[live[~better]] *= 4.0
+    q = restore(sim, lo + span * u, x)
+    fk = sim.fk(q, bulk=True)
+    r, c = _residuals(fk, x, residual)
+    on = fk.assembled & (np.linalg.norm(c, axis=1) < ON_FIBRE)
+    value = np.where(on, np.linalg.norm(r, axis=1), np.inf)
+    return q, value, on
+
+
+def restore(sim: Simulator, q: np.ndarray, x: np.ndarray, steps: int = 6) -> np.ndarray:
+    """q (N, 6) moved onto the fibres of x (N, 3) by least-norm Newton steps on the position
+    alone (the actuators at a limit held), so that o2 = x to rounding."""
+    m = sim.machine
+    lo, span = m.lower, m.upper - m.lower
+    u = np.clip((np.asarray(q, float) - lo) / span, 0.0, 1.0)
+    eye = np.eye(6)
+    none = lambda fk: np.zeros((len(fk.o2), 0))  # noqa: E731 - no objective
+    for _ in range(steps):
+        fk = sim.fk(lo + span * u, bulk=True)
+        _, c = _residuals(fk, x, none)
+        todo = np.flatnonzero(np.isfinite(c).all(axis=1) & (np.abs(c).max(axis=1) > 1e-13))
+        if not len(todo):
+            break
+        ul = u[todo]
+        up = np.minimum(ul[:, None, :] + _FD * eye, 1.0)
+        down = np.maximum(ul[:, None, :] - _FD * eye, 0.0)
+        width = (up - down)[:, np.arange(6), np.arange(6)]
+        trial = sim.fk(lo + span * np.concatenate([up, down], axis=1).reshape(-1, 6), bulk=True)
+        ct = (trial.o2 - np.repeat(x[todo], 12, axis=0)).reshape(len(todo), 12, 3)
+        C = np.swapaxes((ct[:, :6] - ct[:, 6:]) / width[..., None], 1, 2)
+        good = np.isfinite(C).all(axis=(1, 2))
+        d = _step(np.zeros((len(todo), 0, 6)), C, np.zeros((len(todo), 0)), c[todo],
+                  np.zeros(len(todo)), ul, good)
+        u[todo[good]] = np.clip(ul[good] + d[good], 0.0, 1.0)
+    return lo + span * u
+
+
+def _residuals(fk, x, residual) -> tuple[np.ndarray, np.ndarray]:
+    """(residual (N, nr), position error o2 - x (N, 3)); NaN where FK did not assemble."""
+    r = residual(fk)
+    c = fk.o2 - x
+    bad = ~fk.assembled
+    r = np.where(bad[:, None], np.nan, r)
+    c = np.where(bad[:, None], np.nan, c)
+    return r, c
+
+
+def _merit(r: np.ndarray, c: np.ndarray) -> np.ndarray:
+    value = (r**2).sum(axis=1) + _MERIT_POSITION * (c**2).sum(axis=1)
+    return np.where(np.isfinite(value), value, np.inf)
+
+
+def _step(A, C, r, c, lam, u, good) -> np.ndarray:
+    """(k, 6) the damped constrained Gauss-Newton step in the normalised actuators u, by the
+    null-space method: the least-norm step d0 that restores the position (C d = -c) plus the
+    damped Gauss-Newton step y in the null space Z of C, (B^T B + lam s I) y = -B^T (r + A d0)
+    with B = A Z and s the mean curvature of B^T B (the damping is scaled within the fibre:
+    on a badly conditioned design the fibre turns the chair far less than the box does).
+    The actuators at a limit that the step would push out are held (rows e_i d = 0 join the
+    constraint), solved up to three times."""
+    k = len(u)
+    held = np.zeros((k, 6), dtype=bool)
+    A = np.where(good[:, None, None], A, 0.0)
+    C = np.where(good[:, None, None], C, 0.0)
+    r = np.where(good[:, None], r, 0.0)
+    c = np.where(good[:, None], c, 0.0)
+    d = np.zeros((k, 6))
+    eye = np.eye(6)
+    for _ in range(3):
+        M = np.concatenate([C, np.where(held[:, :, None], eye, 0.0)], axis=1)  # (k, 9, 6)
+        _, sv, Vt = np.linalg.svd(M)  # sv (k, 6), Vt (k, 6, 6)
+        rank = sv > 1e-9 * np.maximum(sv[:, :1], 1e-300)
+        rhs = np.concatenate([-c, np.zeros((k, 6))], axis=1)
+        d0 = np.einsum("kij,kj->ki", np.linalg.pinv(M, rcond=1e-9), rhs)
+        Z = np.swapaxes(Vt, 1, 2) * (~rank)[:, None, :]  # (k, 6, 6), null directions only
+        if A.shape[1]:
+            B = A @ Z  # (k, nr, 6)
+            G = np.swapaxes(B, 1, 2) @ B
+            nz = np.maximum((~rank).sum(axis=1), 1)
+            s = np.maximum(np.trace(G, axis1=1, axis2=2) / nz, 1e-300)
+            G = G + (lam * s)[:, None, None] * eye + np.where(rank[:, :, None], eye, 0.0)
+            g = np.einsum("kij,ki->kj", B, r + np.einsum("kij,kj->ki", A, d0))
+            y = -np.linalg.solve(G, g[..., None])[..., 0]
+            d = d0 + np.einsum("kij,kj->ki", Z, y)
+        else:
+            d = d0
+        d = np.where(held, 0.0, d)
+        push = ((u <= 0.0) & (d < 0.0)) | ((u >= 1.0) & (d > 0.0))
+        if not (push & ~held).any():
+            break
+        held |= push
+    return d
+
+
+def rotation_error(fk, R: np.ndarray) -> np.ndarray:
+    """(N, 3) spatial rotation vector of R fk.R^T [rad], small-angle."""
+    return vee(R @ np.swapaxes(fk.R, 1, 2))

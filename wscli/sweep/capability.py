@@ -1,0 +1,383 @@
+"""Where the chair can go at limited orientations: the tilt-limited workspaces (o2 reachable
+with tilt <= phi at any yaw), the constant-orientation workspaces and the dexterous ones
+(every orientation with tilt <= phi and torsion |sigma| <= psi reachable), DESIGN.md s.7.
+
+**Tilt-limited: a level set of the least tilt.** tau(x), the least tilt over the fibre of x
+(every actuator set within the limits that puts o2 at x on the home branch,
+:mod:`wscli.kinematics.fibre`), makes the tilt-limited workspace of every phi one level set,
+W_phi = {x in W : tau(x) <= phi}, so the workspaces nest by construction. tau is found at the
+nodes of a grid over the reachable workspace W: random actuator sets through FK give each
+node's cell its sample of least tilt (an upper bound on tau there, the brute-force estimate),
+and from it the fibre's least squares find tau at the node itself. Marching cubes of
+tau - phi on the nodes (linear along each edge: tau is smooth where it is below the limits'
+reach) gives {tau <= phi} to a fraction of a node spacing, and a manifold3d intersection with
+the reachable workspace's own sub-voxel mesh cuts it where W ends first. The volume's error
+comes from the same construction on every second and fourth node (the sequence of
+:func:`wscli.surface.volume`), plus, where W's boundary bounds it, W's own error in proportion.
+
+**Constant orientation and dexterous: a predicate solid.** At a fixed orientation the
+workspace is where the home-branch inverse kinematics has a solution within the limits
+(:func:`wscli.kinematics.ik.home_ik`); the dexterous workspace is where every orientation of a
+set is reachable. :func:`predicate_solid` evaluates such a predicate at voxel centres, finds
+the boundary between unlike neighbours by bisection, and builds the sub-voxel surface from
+those boundary points (:func:`wscli.surface.reconstruct`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+from scipy import ndimage
+
+from wscli import surface
+from wscli.grid import Grid, Volume, fill
+from wscli.kinematics import fibre, ik
+from wscli.kinematics.simulator import Simulator
+from wscli.mesh import MeshError, from_field
+from wscli.sweep.marking import mark_points
+
+#: Random actuator sets per batch of the forward seeds.
+SEED_CHUNK = 500_000
+#: Nodes whose seed tilt is above the largest phi by more than this keep the seed's value
+#: (an upper bound on tau, far above every level asked for) [rad].
+CEILING_MARGIN = np.deg2rad(8.0)
+
+TILT_NOTE = (
+    "The volume is that of {tau <= phi} (marching cubes of tau - phi on the grid nodes, "
+    "tau the least tilt at each node, found by least squares over the node's fibre) "
+    "intersected with the reachable workspace's sub-voxel mesh (manifold3d). Its error is "
+    "measured on the same construction from every second and every fourth node (the "
+    "self-similar sequence of the dense volume), plus, where the reachable workspace's "
+    "boundary bounds it, that workspace's error in proportion to the volumes.")
+
+
+@dataclass
+class TiltField:
+    """The least tilt tau [rad] at the nodes of ``grid`` (its voxel centres).
+
+    tau : (nx, ny, nz), extended to every node from the nearest found one; found : where the
+    fibre's least squares converged; seed : the least sampled tilt of each node's cell (inf
+    where no sample fell); q : (nx, ny, nz, 6) the witness actuators of each found node
+    (NaN elsewhere); stats : counts for the report."""
+
+    grid: Grid
+    tau: np.ndarray
+    found: np.ndarray
+    seed: np.ndarray
+    q: np.ndarray
+    stats: dict
+
+
+def _cell_bests(sim: Simulator, grid: Grid, samples: int, seed: int
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Per cell of ``grid``: the least tilt of the random actuator sets whose o2 falls in it
+    (inf where none) and that set (flat arrays over the cells)."""
+    m = sim.machine
+    R_home = sim.home.R[0]
+    best = np.full(grid.voxels, np.inf)
+    best_q = np.full((grid.voxels, 6), np.nan)
+    rng = np.random.default_rng(seed)
+    shape = np.array(grid.shape)
+    for start in range(0, samples, SEED_CHUNK):
+        n = min(SEED_CHUNK, samples - start)
+        q = rng.uniform(m.lower, m.upper, (n, 6))
+        fk = sim.fk(q, bulk=True)
+        a = fk.assembled
+        idx = grid.index(fk.o2[a])
+        inside = np.all((idx >= 0) & (idx < shape), axis=1)
+        flat = np.ravel_multi_index(tuple(idx[inside].T), grid.shape)
+        t = fibre.tilt(fk.R[a][inside], R_home)
+        qa = q[a][inside]
+        order = np.lexsort((t, flat))
+        flat, t, qa = flat[order], t[order], qa[order]
+        first = np.r_[True, flat[1:] != flat[:-1]]
+        flat, t, qa = flat[first], t[first], qa[first]
+        better = t < best[flat]
+        best[flat[better]] = t[better]
+        best_q[flat[better]] = qa[better]
+    return best, best_q
+
+
+def tilt_field(sim: Simulator, lo: np.ndarray, hi: np.ndarray, h: float, ceiling: float,
+               samples: int, seed: int = 0, steps: int = 30,
+               progress: Callable[[str], None] = lambda _: None) -> TiltField:
+    """tau on a grid of node spacing h over [lo, hi] (the reachable workspace's bounds),
+    solved where the seed tilt is below ``ceiling`` + :data:`CEILING_MARGIN` [rad]."""
+    grid = Grid.around(lo, hi, h, 2.0 * h, multiple=4)
+    progress("forward seeds")
+    best, best_q = _cell_bests(sim, grid, samples, seed)
+    todo = np.flatnonzero(best < ceiling + CEILING_MARGIN)
+    progress(f"least tilt at {len(todo)} nodes")
+    x = grid.centres(np.column_stack(np.unravel_index(todo, grid.shape)))
+    q, value, on = fibre.least_squares(sim, best_q[todo], x,
+                                       fibre.tilt_residual(sim.home.R[0]), steps)
+    found = np.zeros(grid.voxels, dtype=bool)
+    # The seed is a sample elsewhere in the node's cell: its tilt bounds nothing at the node,
+    # so a node whose least squares did not reach its fibre keeps no value (it is filled from
+    # its nearest solved neighbour below; outside the workspace the mesh cuts it anyway).
+    solved = np.arcsin(np.clip(value, 0.0, 1.0))
+    ok = on
+    tau = np.where(np.isfinite(best), np.maximum(best, ceiling + CEILING_MARGIN), np.inf)
+    tau[todo] = np.inf
+    tau[todo[ok]] = solved[ok]
+    found[todo[ok]] = True
+    witness = np.full((grid.voxels, 6), np.nan)
+    witness[todo[ok]] = q[ok]
+    tau = tau.reshape(grid.shape)
+    known = np.isfinite(tau)
+    if not known.any():
+        raise MeshError("tilt-limited workspaces: no random actuator set assembles")
+    near = ndimage.distance_transform_edt(~known, return_distances=False, return_indices=True)
+    tau = tau[tuple(near)]
+    stats = {"node_spacing_m": h, "nodes": grid.voxels, "seed_samples": samples,
+             "nodes_with_seed": int(known.sum()), "nodes_solved": int(len(todo)),
+             "nodes_converged": int(ok.sum())}
+    return TiltField(grid, tau, found.reshape(grid.shape), best.reshape(grid.shape),
+                     witness.reshape(grid.shape + (6,)), stats)
+
+
+def _node_grid(grid: Grid, k: int) -> Grid:
+    """The grid whose centres are every k-th centre of ``grid`` (marching cubes on them)."""
+    return Grid(grid.origin - 0.5 * (k - 1) * grid.h, grid.h * k,
+                tuple(int(np.ceil(s / k)) for s in grid.shape))
+
+
+def level_mesh(field: TiltField, phi: float, k: int = 1) -> trimesh.Trimesh | None:
+    """{tau <= phi} on every k-th node, a closed mesh (None if no node is below phi)."""
+    f = (field.tau[::k, ::k, ::k] - phi).astype(np.float32)
+    if not (f < 0).any():
+        return None
+    return from_field(f, _node_grid(field.grid, k), f"tilt <= {np.rad2deg(phi):g} deg")
+
+
+@dataclass
+class TiltSolid:
+    """One tilt-limited workspace: mesh (None if empty), volume, and what bounds it."""
+
+    tilt: float
+    mesh: trimesh.Trimesh | None
+    volume: Volume
+    cut_by_workspace: bool
+
+
+def intersect(a: trimesh.Trimesh, b: trimesh.Trimesh, what: str) -> trimesh.Trimesh | None:
+    """a n b by manifold3d (None when empty)."""
+    from wscli.analysis.symmetry import checked, manifold
+
+    inter = checked(manifold(a.vertices, a.faces, what) ^ manifold(b.vertices, b.faces, what),
+                    f"{what}: intersection", may_be_empty=True)
+    if inter.is_empty():
+        return None
+    mesh = inter.to_mesh()
+    return trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3],
+                           np.asarray(mesh.tri_verts), process=False)
+
+
+def tilt_limited(field: TiltField, workspace: trimesh.Trimesh, workspace_volume: Volume,
+                 tilts: list[float]) -> list[TiltSolid]:
+    """The tilt-limited workspace of every phi in ``tilts`` [rad]."""
+    out = []
+    for phi in tilts:
+        levels, meshes, cut = [], [], False
+        for k in (1, 2, 4):
+            raw = level_mesh(field, phi, k)
+            mesh = None if raw is None else intersect(raw, workspace,
+                                                      f"tilt <= {np.rad2deg(phi):g} deg")
+            levels.append(0.0 if mesh is None else float(mesh.volume))
+            meshes.append(mesh)
+            if k == 1 and raw is not None:
+                cut = float(raw.volume) > levels[0] * (1 + 1e-6)
+        vol = surface.volume(levels, field.grid.h, TILT_NOTE, (1.0, 1.0, 1.0))
+        if cut and workspace_volume.value_m3 > 0:
+            share = min(1.0, vol.value_m3 / workspace_volume.value_m3)
+            vol = Volume(vol.value_m3, vol.error_m3 + share * workspace_volume.error_m3,
+                         vol.voxel_m, vol.sequence_m3, vol.density, vol.observed_ratio,
+                         vol.method)
+        out.append(TiltSolid(phi, meshes[0], vol, cut))
+    return out
+
+
+# -- predicate solids: constant-orientation and dexterous workspaces -------------------------
+
+#: Bisections of an edge between unlike voxel centres: the boundary to h / 2^6.
+BISECTIONS = 6
+
+
+@dataclass
+class PredicateSolid:
+    """A solid known by a predicate: grid, solid (voxels holding an inside point), surface
+    (None if empty), volume, stats."""
+
+    grid: Grid
+    solid: np.ndarray
+    surface: surface.Surface | None
+    volume: Volume
+    stats: dict
+
+
+def _boundary_points(grid: Grid, inside: np.ndarray, predicate: Callable) -> np.ndarray:
+    """Points on the boundary between face-neighbour centres of unlike predicate value, by
+    bisection (the inside end of each final bracket)."""
+    pts = []
+    for axis in range(3):
+        a = [slice(None)] * 3
+        b = [slice(None)] * 3
+        a[axis], b[axis] = slice(0, -1), slice(1, None)
+        differ = inside[tuple(a)] != inside[tuple(b)]
+        idx = np.argwhere(differ)
+        if not len(idx):
+            continue
+        step = np.zeros(3, dtype=int)
+        step[axis] = 1
+        p, q = grid.centres(idx), grid.centres(idx + step)
+        in_p = inside[tuple(idx.T)]
+        lo = np.where(in_p[:, None], p, q)  # inside end
+        hi = np.where(in_p[:, None], q, p)
+        for _ in range(BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            ok = predicate(mid)
+            lo = np.where(ok[:, None], mid, lo)
+            hi = np.where(ok[:, None], hi, mid)
+        pts.append(lo)
+    return np.concatenate(pts) if pts else np.empty((0, 3))
+
+
+def _one_level(grid: Grid, predicate: Callable, known: np.ndarray | None = None
+               ) -> tuple[np.ndarray, np.ndarray, int]:
+    """(inside at the centres, boundary points, predicate calls) on one grid; ``known`` (the
+    coarser level's verdict carried down, NaN where to evaluate) saves the deep inside and
+    far outside."""
+    centres = grid.centres(np.argwhere(np.ones(grid.shape, dtype=bool)))
+    inside = np.zeros(grid.voxels, dtype=bool)
+    todo = np.ones(grid.voxels, dtype=bool) if known is None else np.isnan(known.ravel())
+    if known is not None:
+        inside[~todo] = known.ravel()[~todo] > 0.5
+    inside[todo] = predicate(centres[todo])
+    inside = inside.reshape(grid.shape)
+    pts = _boundary_points(grid, inside, predicate)
+    return inside, pts, int(todo.sum() + BISECTIONS * len(pts))
+
+
+def _carried(coarse_inside: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
+    """The coarse verdict on the nested finer grid (2x), NaN within one coarse voxel of its
+    boundary (to be evaluated there)."""
+    fine = np.repeat(np.repeat(np.repeat(coarse_inside, 2, 0), 2, 1), 2, 2).astype(float)
+    edge = ndimage.binary_dilation(coarse_inside, np.ones((3, 3, 3), bool)) & \
+        ~ndimage.binary_erosion(coarse_inside, np.ones((3, 3, 3), bool), border_value=0)
+    edge = np.repeat(np.repeat(np.repeat(edge, 2, 0), 2, 1), 2, 2)
+    fine[edge] = np.nan
+    out = np.full(shape, np.nan)
+    s = tuple(min(a, b) for a, b in zip(shape, fine.shape, strict=True))
+    out[: s[0], : s[1], : s[2]] = fine[: s[0], : s[1], : s[2]]
+    return out
+
+
+def _surface_of(grid: Grid, inside: np.ndarray, pts: np.ndarray, what: str):
+    hit = inside.copy()
+    mark_points(grid, hit, pts)
+    solid = fill(hit)
+    if not solid.any():
+        return solid, None
+    b = surface.band(solid)
+    everything = np.concatenate([grid.centres(np.argwhere(inside)), pts])
+    record = surface.outermost(grid, b, everything)
+    try:
+        return solid, surface.reconstruct(grid, solid, record, b, what, b)
+    except MeshError:
+        return solid, None
+
+
+def predicate_solid(grid: Grid, predicate: Callable[[np.ndarray], np.ndarray], what: str,
+                    note: str) -> PredicateSolid:
+    """The solid where ``predicate`` (N, 3) -> (N,) bool holds, on ``grid`` (shape a multiple
+    of 4), with its sub-voxel surface and the volume's error from the grids 2h and 4h."""
+    levels, calls = [], 0
+    known = None
+    results = {}
+    for k in (4, 2, 1):
+        g = grid.coarser(k)
+        inside, pts, n = _one_level(g, predicate, known)
+        calls += n
+        solid, surf = _surface_of(g, inside, pts, f"{what} (voxel {g.h:g} m)")
+        results[k] = (inside, solid, surf, pts)
+        levels.append(0.0 if surf is None else surf.volume_m3)
+        # 4h and 2h are evaluated everywhere (a part thinner than 4h would vanish from the
+        # coarsest level); h only within a 2h voxel of the 2h level's boundary.
+        if k == 2:
+            known = _carried(inside, grid.shape)
+    inside, solid, surf, pts = results[1]
+    vol = surface.volume(levels[::-1], grid.h, note, (1.0, 1.0, 1.0))
+    return PredicateSolid(grid, solid, surf, vol, {
+        "voxel_m": grid.h, "voxels": grid.voxels, "inside_centres": int(inside.sum()),
+        "boundary_points": int(len(pts)), "predicate_calls": calls})
+
+
+PREDICATE_NOTE = (
+    "The volume is that of the sub-voxel surface through boundary points found by bisection "
+    "between unlike neighbouring voxel centres (to 1/64 of a voxel). Its error is measured "
+    "on the same construction at voxel 2h and 4h (the self-similar sequence of the dense "
+    "volume).")
+
+
+def reachable_at(sim: Simulator, R: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """The predicate of the constant-orientation workspace at R: a home-branch IK solution
+    within the limits (:func:`wscli.kinematics.ik.home_ik`)."""
+
+    def predicate(points: np.ndarray) -> np.ndarray:
+        if not len(points):
+            return np.zeros(0, dtype=bool)
+        sol = ik.home_ik(sim, points, np.broadcast_to(R, (len(points), 3, 3)).copy())
+        return sol.status == ik.REACHABLE
+
+    return predicate
+
+
+def reachable_at_all(sim: Simulator, rotations: np.ndarray
+                     ) -> Callable[[np.ndarray], np.ndarray]:
+    """The predicate of the dexterous workspace: every orientation of ``rotations`` (K, 3, 3)
+    reachable (each tried only where all before it were)."""
+    singles = [reachable_at(sim, R) for R in rotations]
+
+    def predicate(points: np.ndarray) -> np.ndarray:
+        ok = np.ones(len(points), dtype=bool)
+        for one in singles:
+            live = np.flatnonzero(ok)
+            if not len(live):
+                break
+            ok[live] = one(points[live])
+        return ok
+
+    return predicate
+
+
+def tilt_torsion(azimuth: np.ndarray, tilt: np.ndarray, torsion: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) R_rel = Rz(phi) Ry(tilt) Rz(-phi) Rz(sigma) (Bonev; DESIGN.md s.7)."""
+    def rz(a):
+        c, s = np.cos(a), np.sin(a)
+        z, o = np.zeros_like(a), np.ones_like(a)
+        return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1),
+                         np.stack([z, z, o], -1)], -2)
+
+    def ry(a):
+        c, s = np.cos(a), np.sin(a)
+        z, o = np.zeros_like(a), np.ones_like(a)
+        return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1),
+                         np.stack([-s, z, c], -1)], -2)
+
+    a, t, s = (np.asarray(v, float) for v in (azimuth, tilt, torsion))
+    return rz(a) @ ry(t) @ rz(-a) @ rz(s)
+
+
+def dexterous_set(phi: float, psi: float, azimuths: int = 8) -> np.ndarray:
+    """(K, 3, 3) relative orientations that stand for {tilt <= phi, |sigma| <= psi}: its
+    boundary (tilt phi at ``azimuths`` azimuths and tilt 0, torsion -psi, 0, psi) and the
+    half-tilt ring. The set is checked at these; the workspace is where all are reachable."""
+    az = np.arange(azimuths) * 2 * np.pi / azimuths
+    rows = [(0.0, 0.0, s) for s in (-psi, 0.0, psi)]
+    for t in (0.5 * phi, phi):
+        rows += [(a, t, s) for a in az for s in (-psi, 0.0, psi)]
+    a, t, s = np.array(rows).T
+    return tilt_torsion(a, t, s)
