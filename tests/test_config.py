@@ -68,6 +68,12 @@ BAD = [
     ("name", "", "name"),
     ("name", "../escape", "name"),
     ("sweep.theta_step_deg", 0.0, "sweep.theta_step_deg"),
+    # Tilts out of (0, 90], a torsion that is negative or not finite (DESIGN.md s.7).
+    ("capability", {"tilt_deg": [0.0]}, "capability.tilt_deg.0"),
+    ("capability", {"tilt_deg": [5.0, 95.0]}, "capability.tilt_deg.1"),
+    ("capability", {"tilt_deg": [float("nan")]}, "capability.tilt_deg.0"),
+    ("capability", {"yaw_deg": -1.0}, "capability.yaw_deg"),
+    ("capability", {"yaw_deg": float("inf")}, "capability.yaw_deg"),
 ]
 
 

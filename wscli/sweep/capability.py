@@ -58,7 +58,7 @@ TILT_NOTE = (
 class TiltField:
     """The least tilt tau [rad] at the nodes of ``grid`` (its voxel centres).
 
-    tau : (nx, ny, nz), extended to every node from the nearest found one; found : where the
+    tau : (nx, ny, nz), pi/2 at nodes without a witness (outside every level); found : where the
     fibre's least squares converged; seed : the least sampled tilt of each node's cell (inf
     where no sample fell); q : (nx, ny, nz, 6) the witness actuators of each found node
     (NaN elsewhere); stats : counts for the report."""
@@ -130,8 +130,9 @@ def tilt_field(sim: Simulator, lo: np.ndarray, hi: np.ndarray, h: float, ceiling
     known = np.isfinite(tau)
     if not known.any():
         raise MeshError("tilt-limited workspaces: no random actuator set assembles")
-    near = ndimage.distance_transform_edt(~known, return_distances=False, return_indices=True)
-    tau = tau[tuple(near)]
+    # A node without a witness is outside every level: no sample says otherwise. (Taking its
+    # nearest neighbour's tau instead over-reaches where the workspace thins, by a fold.)
+    tau = np.where(known, tau, np.pi / 2)
     stats = {"node_spacing_m": h, "nodes": grid.voxels, "seed_samples": samples,
              "nodes_with_seed": int(known.sum()), "nodes_solved": int(len(todo)),
              "nodes_converged": int(ok.sum())}

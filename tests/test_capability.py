@@ -1,0 +1,193 @@
+"""The tilt-limited, constant-orientation and dexterous workspaces (wscli.sweep.capability):
+the least tilt checked on its fibre and against brute force (random 6-D actuator sets through
+FK), the nesting, convergence with the node spacing, and the predicate solids."""
+
+import numpy as np
+import pytest
+from helpers import machine, random_actuators
+from scipy.interpolate import RegularGridInterpolator
+
+from wscli.grid import Grid
+from wscli.kinematics import fibre
+from wscli.kinematics.simulator import Simulator
+from wscli.sweep import capability as cap
+from wscli.sweep import reachable
+
+TILTS = np.deg2rad([5.0, 10.0, 20.0])
+
+
+def test_least_tilt_is_on_the_fibre_and_below_every_other_point_of_it():
+    """From random starts, the fibre's least squares end with o2 = x within the box; the best
+    of six starts is at a tilt no other point of the same fibre (found by the position-only
+    Newton from many more random starts) goes below. (One start alone can end in a local
+    minimum 0.1 deg above it: the sweep starts from the least-tilt sample of each cell.)"""
+    m = machine("paper")
+    sim = Simulator(m)
+    R_home = sim.home.R[0]
+    q0 = random_actuators(m, 400, seed=3)
+    fk = sim.fk(q0, bulk=True)
+    x = fk.o2[:4]
+    starts = 6
+    q, value, on = fibre.least_squares(sim, q0[4:4 + 4 * starts], np.repeat(x, starts, axis=0),
+                                       fibre.tilt_residual(R_home))
+    assert on.mean() > 0.9
+    best = np.argmin(np.where(on, value, np.inf).reshape(4, starts), axis=1)
+    pick = np.arange(4) * starts + best
+    q, value = q[pick], value[pick]
+    out = sim.fk(q, bulk=True)
+    assert np.abs(out.o2 - x).max() < 1e-9
+    assert np.all((q >= m.lower - 1e-12) & (q <= m.upper + 1e-12))
+    tau = np.arcsin(value)
+    assert np.allclose(tau, fibre.tilt(out.R, R_home), atol=1e-9)
+    # Many other points of each fibre: position-only Newton from random starts.
+    starts = random_actuators(m, 4 * 300, seed=4)
+    others = fibre.restore(sim, starts, np.repeat(x, 300, axis=0), steps=12)
+    ofk = sim.fk(others, bulk=True)
+    near = ofk.assembled & (np.linalg.norm(ofk.o2 - np.repeat(x, 300, axis=0), axis=1) < 1e-9)
+    tilt = np.where(near, fibre.tilt(ofk.R, R_home), np.inf).reshape(4, 300)
+    assert near.reshape(4, 300).sum(axis=1).min() > 20
+    assert np.all(tilt.min(axis=1) >= tau - np.deg2rad(0.05))
+
+
+def _tau_at(field: cap.TiltField, points: np.ndarray) -> np.ndarray:
+    """tau interpolated at the points whose eight surrounding nodes were all solved (NaN
+    elsewhere: an unsolved node stands at pi/2, outside every level)."""
+    g = field.grid
+    axes = [g.origin[k] + (np.arange(g.shape[k]) + 0.5) * g.h for k in range(3)]
+    tau = RegularGridInterpolator(axes, field.tau, bounds_error=False,
+                                  fill_value=np.nan)(points)
+    solved = RegularGridInterpolator(axes, field.found.astype(float), bounds_error=False,
+                                     fill_value=0.0)(points)
+    return np.where(solved > 1 - 1e-12, tau, np.nan)
+
+
+@pytest.fixture(scope="module", params=["paper", "long-links", "decoupled"])
+def solved(request):
+    sim = Simulator(machine(request.param))
+    ws = reachable.compute(sim, 0.04)
+    lo, hi = ws.surface.mesh.bounds
+    field = cap.tilt_field(sim, lo, hi, 0.06, TILTS.max(), 1_000_000, seed=0)
+    solids = cap.tilt_limited(field, ws.surface.mesh, ws.volume, list(TILTS))
+    return request.param, sim, ws, field, solids
+
+
+@pytest.mark.slow
+def test_tilt_limited_workspaces_nest(solved):
+    """5 <= 10 <= 20 deg <= any orientation, within the stated errors."""
+    _, _, ws, _, solids = solved
+    vols = [s.volume for s in solids] + [ws.volume]
+    for a, b in zip(vols, vols[1:], strict=False):
+        assert a.value_m3 > 0
+        assert a.value_m3 <= b.value_m3 + a.error_m3 + b.error_m3
+
+
+@pytest.mark.slow
+def test_least_tilt_against_brute_force(solved):
+    """Random 6-D actuator sets through FK: none reaches a point at a tilt below tau there
+    (beyond the interpolation between nodes), and the witnesses reproduce their nodes."""
+    _, sim, _, field, _ = solved
+    m = sim.machine
+    q = random_actuators(m, 400_000, seed=11)
+    fk = sim.fk(q, bulk=True)
+    a = fk.assembled
+    tilt = fibre.tilt(fk.R[a], sim.home.R[0])
+    tau = _tau_at(field, fk.o2[a])
+    interest = (tilt < TILTS.max()) & np.isfinite(tau)
+    assert interest.sum() > 10_000
+    below = tilt < tau - np.deg2rad(1.0)
+    # Linear interpolation between nodes 6 cm apart on a curved tau: a sample can sit a
+    # little under it, never far under it, and only rarely.
+    assert below[interest].mean() < 2e-3
+    assert np.all(tilt[interest] >= tau[interest] - np.deg2rad(3.0))
+    idx = np.argwhere(field.found)[:200]
+    w = field.q[tuple(idx.T)]
+    wfk = sim.fk(w, bulk=True)
+    assert wfk.assembled.all()
+    assert np.abs(wfk.o2 - field.grid.centres(idx)).max() < 1e-9
+    assert np.allclose(fibre.tilt(wfk.R, sim.home.R[0]), field.tau[tuple(idx.T)], atol=1e-9)
+
+
+@pytest.mark.slow
+def test_tilt_limited_volume_against_brute_force_voxels(solved):
+    """The brute-force estimate, random actuator sets with tilt <= phi marked on voxels and
+    filled, brackets the volume: the filled hits over-reach by up to a half-voxel shell and
+    miss what the samples did not reach."""
+    _, sim, _, _, solids = solved
+    m = sim.machine
+    rng = np.random.default_rng(5)
+    h = 0.03
+    pts, tilts = [], []
+    for _ in range(4):
+        q = rng.uniform(m.lower, m.upper, (500_000, 6))
+        fk = sim.fk(q, bulk=True)
+        a = fk.assembled
+        pts.append(fk.o2[a])
+        tilts.append(fibre.tilt(fk.R[a], sim.home.R[0]))
+    pts, tilts = np.concatenate(pts), np.concatenate(tilts)
+    for s in solids:
+        p = pts[tilts <= s.tilt]
+        g = Grid.around(p.min(axis=0), p.max(axis=0), h, 2 * h)
+        hit = np.zeros(g.shape, dtype=bool)
+        idx = g.index(p)
+        hit[tuple(idx.T)] = True
+        brute = hit.sum() * h**3
+        shell = 0.5 * h * s.mesh.area
+        assert brute - shell - s.volume.error_m3 <= s.volume.value_m3, s.tilt
+        assert s.volume.value_m3 <= brute + shell + s.volume.error_m3, s.tilt
+
+
+@pytest.mark.slow
+def test_tilt_limited_volume_converges_with_the_node_spacing():
+    sim = Simulator(machine("paper"))
+    ws = reachable.compute(sim, 0.04)
+    lo, hi = ws.surface.mesh.bounds
+    out = []
+    for spacing in (0.08, 0.05):
+        field = cap.tilt_field(sim, lo, hi, spacing, TILTS.max(), 1_000_000, seed=0)
+        out.append(cap.tilt_limited(field, ws.surface.mesh, ws.volume, list(TILTS[1:])))
+    for a, b in zip(*out, strict=True):
+        assert abs(a.volume.value_m3 - b.volume.value_m3) <= a.volume.error_m3 + \
+            b.volume.error_m3
+
+
+def test_predicate_solid_of_a_ball():
+    """A ball known only by its predicate: volume within its stated error, and the error
+    small."""
+    centre, radius = np.array([0.1, -0.2, 0.3]), 0.25
+    grid = Grid.around(centre - radius, centre + radius, 0.02, 0.04)
+    solid = cap.predicate_solid(grid, lambda p: np.linalg.norm(p - centre, axis=1) <= radius,
+                                "ball", cap.PREDICATE_NOTE)
+    true = 4.0 / 3.0 * np.pi * radius**3
+    assert abs(solid.volume.value_m3 - true) <= solid.volume.error_m3
+    assert solid.volume.error_m3 < 0.02 * true
+    assert solid.surface.mesh.is_watertight
+
+
+@pytest.mark.slow
+def test_constant_orientation_points_are_reachable_at_that_orientation():
+    """On the decoupled design the level chair has a workspace of volume: the centres the
+    predicate solid calls inside solve by IK at that orientation, and the solid lies within
+    the tilt-limited workspace of every tilt."""
+    from wscli.analysis.capability import constant_orientation
+    from wscli.kinematics import ik
+
+    sim = Simulator(machine("decoupled"))
+    entry, solid = constant_orientation(sim, np.eye(3), seed=0)
+    assert entry["degenerate"] is None and entry["volume_m3"] > entry["volume_error_m3"] > 0
+    idx = np.argwhere(solid.solid)
+    pts = solid.grid.centres(idx[:: max(1, len(idx) // 300)])
+    R = np.broadcast_to(sim.home.R[0], (len(pts), 3, 3)).copy()
+    inside = ik.home_ik(sim, pts, R).status == ik.REACHABLE
+    # The solid's voxels hold inside points, not always their centres: most centres solve.
+    assert inside.mean() > 0.8
+
+
+def test_tilt_torsion_matches_the_definition():
+    """R_rel = Rz(phi) Ry(tilt) Rz(-phi) Rz(sigma) has tilt arccos(R[2, 2]) and azimuth
+    atan2(R[1, 2], R[0, 2]) (DESIGN.md s.7)."""
+    rng = np.random.default_rng(0)
+    az, tilt, sigma = rng.uniform(-3, 3, 50), rng.uniform(0.01, 1.2, 50), rng.uniform(-1, 1, 50)
+    R = cap.tilt_torsion(az, tilt, sigma)
+    assert np.allclose(np.arccos(R[:, 2, 2]), tilt)
+    assert np.allclose(np.arctan2(R[:, 1, 2], R[:, 0, 2]), az)
+    assert np.allclose(R @ np.swapaxes(R, 1, 2), np.eye(3), atol=1e-12)
