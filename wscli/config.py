@@ -274,9 +274,9 @@ class Capability(_Section):
     constant_orientation: Annotated[list[Orientation], Field(max_length=8)] = [
         Orientation(rpy_deg=(0.0, 0.0, 0.0)), Orientation(rpy_deg=(0.0, 10.0, 0.0))]
     # Node spacing of the least-tilt field [m] (None: twice the dense voxel) and the random
-    # actuator sets that seed it.
+    # actuator sets that seed it (None: 2,000,000 at 4 cm nodes, as many per cell otherwise).
     node_spacing: Annotated[Finite, Field(gt=0.0)] | None = None
-    seed_samples: Annotated[int, Field(ge=10_000, le=100_000_000)] = 2_000_000
+    seed_samples: Annotated[int, Field(ge=10_000, le=100_000_000)] | None = None
 
 
 class Design(_Section):

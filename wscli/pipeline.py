@@ -475,10 +475,15 @@ def loads(settings: Settings, tell: Tell, kinematics: Kinematics, maps: Maps) ->
 def capability(settings: Settings, tell: Tell, kinematics: Kinematics,
                reachable: Reachable, dense_mesh: Mesh):
     """The tilt-limited, dexterous and constant-orientation workspaces."""
+    from scipy import ndimage
+
     from wscli.analysis import capability as capability_method
 
+    ws = reachable.workspace
+    deep = ndimage.binary_erosion(ws.solid, np.ones((3, 3, 3), bool))
     return capability_method.of_design(kinematics.sim, settings.design, dense_mesh.mesh,
-                                       reachable.workspace.volume, settings.voxel, tell)
+                                       ws.volume, settings.voxel,
+                                       lambda p: ws.grid.contains(deep, p), tell)
 
 
 @dataclass

@@ -27,6 +27,9 @@ PICTURES = (
     (results.DEGENERATE_MAP, "Why there is no constant-orientation map."),
     (results.ACTUATOR_MAP, "The outer actuator box: assembly on the home branch and the fold."),
     (results.ENVELOPE, "The motion envelope: each DOF alone from home, and its range anywhere."),
+    (results.CAPABILITY, "Where the chair goes at limited tilt: contours of the least tilt "
+                         "reachable at each point (5, 10, 20 deg by default) inside the "
+                         "workspace, with the dexterous and constant-orientation volumes."),
     (results.LOADS_MAP, "Actuator efforts: holding the chair (static) and the worst case of the "
                         "acceleration spec (peak)."),
 )

@@ -20,6 +20,12 @@ from wscli.sweep import capability as cap
 #: most voxels in its grid.
 ACROSS = 10
 MAX_VOXELS = 40_000
+#: ... and no finer than this share of the dense voxel.
+FINEST_SHARE = 0.25
+#: Random actuator sets seeding the least-tilt field by default: as many per node cell as
+#: 2,000,000 give at 4 cm nodes (about 100 per cell on the paper design), at least 200,000.
+SEEDS_AT_4CM = 2_000_000
+MIN_SEEDS = 200_000
 #: The probe around home that finds a constant-orientation workspace the Newton pull misses:
 #: points per axis over +-PROBE_M [m].
 PROBE = 9
@@ -52,14 +58,18 @@ def _bounds(mesh: trimesh.Trimesh | None) -> dict:
     return {"bbox_min": [float(v) for v in lo], "bbox_max": [float(v) for v in hi]}
 
 
-def _grid_over(lo: np.ndarray, hi: np.ndarray) -> Grid:
+def _grid_over(lo: np.ndarray, hi: np.ndarray, finest: float = 0.0) -> Grid:
+    """A grid over [lo, hi]: ACROSS voxels over the thinnest extent, but at most MAX_VOXELS
+    and no finer than ``finest`` [m]."""
     extent = np.maximum(hi - lo, 1e-3)
-    h = float(max(extent.min() / ACROSS, np.cbrt(np.prod(extent + 0.0) / MAX_VOXELS)))
+    h = float(max(extent.min() / ACROSS, np.cbrt(np.prod(extent + 0.0) / MAX_VOXELS), finest))
     return Grid.around(lo, hi, h, 2.0 * h, multiple=4)
 
 
-def constant_orientation(sim: Simulator, R_rel: np.ndarray, seed: int) -> tuple[dict, object]:
-    """One constant-orientation workspace: (entry, PredicateSolid or None)."""
+def constant_orientation(sim: Simulator, R_rel: np.ndarray, seed: int, finest: float = 0.0
+                         ) -> tuple[dict, object]:
+    """One constant-orientation workspace: (entry, PredicateSolid or None), on voxels no
+    finer than ``finest`` [m]."""
     from wscli.analysis.maps import degenerate_legs, orientation_points
 
     R = R_rel @ sim.home.R[0]
@@ -83,13 +93,14 @@ def constant_orientation(sim: Simulator, R_rel: np.ndarray, seed: int) -> tuple[
                 "mesh": None}, None
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     pad = 0.2 * (hi - lo) + 0.005  # the seeds under-reach the set's edges
-    solid = cap.predicate_solid(_grid_over(lo - pad, hi + pad), cap.reachable_at(sim, R),
+    solid = cap.predicate_solid(_grid_over(lo - pad, hi + pad, finest), cap.reachable_at(sim, R),
                                 "constant-orientation workspace", cap.PREDICATE_NOTE)
     return {"degenerate": None, **_volume_entry(solid.volume), **solid.stats,
             **_bounds(None if solid.surface is None else solid.surface.mesh)}, solid
 
 
-def dexterous(sim: Simulator, home_solid, phi: float, psi: float) -> tuple[dict, object]:
+def dexterous(sim: Simulator, home_solid, phi: float, psi: float, finest: float = 0.0
+              ) -> tuple[dict, object]:
     """The dexterous workspace for tilt phi and torsion psi [rad], searched over the
     home-orientation workspace (which it lies in)."""
     if home_solid is None or home_solid.surface is None:
@@ -99,7 +110,7 @@ def dexterous(sim: Simulator, home_solid, phi: float, psi: float) -> tuple[dict,
                 "volume_error_m3": 0.0, "mesh": None}, None
     lo, hi = home_solid.surface.mesh.bounds
     rotations = cap.dexterous_set(phi, psi) @ sim.home.R[0]
-    solid = cap.predicate_solid(_grid_over(lo, hi), cap.reachable_at_all(sim, rotations),
+    solid = cap.predicate_solid(_grid_over(lo, hi, finest), cap.reachable_at_all(sim, rotations),
                                 "dexterous workspace", cap.PREDICATE_NOTE)
     empty = solid.surface is None
     return {"empty": empty, "reason": "no position of the home-orientation workspace takes "
@@ -109,7 +120,8 @@ def dexterous(sim: Simulator, home_solid, phi: float, psi: float) -> tuple[dict,
 
 
 def of_design(sim: Simulator, design: Design, workspace: trimesh.Trimesh,
-              workspace_volume: Volume, voxel: float, tell=lambda _: None) -> Capability:
+              workspace_volume: Volume, voxel: float, inside=None,
+              tell=lambda _: None) -> Capability:
     """The capability section: tilt-limited (a list, one per tilt), dexterous (one per tilt),
     constant-orientation (one per orientation), with the mesh files and picture arrays."""
     cfg = design.capability
@@ -117,7 +129,9 @@ def of_design(sim: Simulator, design: Design, workspace: trimesh.Trimesh,
     tilts = sorted(np.deg2rad(cfg.tilt_deg))
     lo, hi = workspace.bounds
     spacing = cfg.node_spacing if cfg.node_spacing is not None else 2.0 * voxel
-    field = cap.tilt_field(sim, lo, hi, spacing, max(tilts), cfg.seed_samples, seed,
+    samples = cfg.seed_samples if cfg.seed_samples is not None else int(np.clip(
+        SEEDS_AT_4CM * (0.04 / spacing) ** 3, MIN_SEEDS, SEEDS_AT_4CM))
+    field = cap.tilt_field(sim, lo, hi, spacing, max(tilts), samples, seed, inside=inside,
                            progress=tell)
     tell("tilt-limited meshes")
     solids = cap.tilt_limited(field, workspace, workspace_volume, tilts)
@@ -141,7 +155,7 @@ def of_design(sim: Simulator, design: Design, workspace: trimesh.Trimesh,
     constant, home_solid = [], None
     for o in cfg.constant_orientation:
         R_rel = matrix_from_rpy(np.deg2rad(np.asarray(o.rpy_deg, float)))
-        entry, solid = constant_orientation(sim, R_rel, seed)
+        entry, solid = constant_orientation(sim, R_rel, seed, FINEST_SHARE * voxel)
         if solid is not None and solid.surface is not None:
             name = mesh_name("constant_orientation", tuple(o.rpy_deg))
             out.files[name] = encode(solid.surface.mesh, "stl")
@@ -153,7 +167,7 @@ def of_design(sim: Simulator, design: Design, workspace: trimesh.Trimesh,
         constant.append({"rpy_deg": list(o.rpy_deg), **entry})
     if home_solid is None and not any(np.allclose(o.rpy_deg, 0.0)
                                       for o in cfg.constant_orientation):
-        _, home_solid = constant_orientation(sim, np.eye(3), seed)
+        _, home_solid = constant_orientation(sim, np.eye(3), seed, FINEST_SHARE * voxel)
     tell("dexterous workspaces")
     dex, last = [], home_solid
     psi = float(np.deg2rad(cfg.yaw_deg))
@@ -165,7 +179,7 @@ def of_design(sim: Simulator, design: Design, workspace: trimesh.Trimesh,
                                   f"set of orientations only grows)", "volume_m3": 0.0,
                         "volume_error_m3": 0.0, "mesh": None})
             continue
-        entry, solid = dexterous(sim, last, phi, psi)
+        entry, solid = dexterous(sim, last, phi, psi, FINEST_SHARE * voxel)
         if solid is not None and solid.surface is not None:
             name = mesh_name("dexterous", deg)
             out.files[name] = encode(solid.surface.mesh, "stl")

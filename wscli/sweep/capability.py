@@ -58,7 +58,8 @@ TILT_NOTE = (
 class TiltField:
     """The least tilt tau [rad] at the nodes of ``grid`` (its voxel centres).
 
-    tau : (nx, ny, nz), pi/2 at nodes without a witness (outside every level); found : where the
+    tau : (nx, ny, nz); at nodes without a witness pi/2 within the workspace (outside every
+    level), the nearest witness's beyond it; found : where the
     fibre's least squares converged; seed : the least sampled tilt of each node's cell (inf
     where no sample fell); q : (nx, ny, nz, 6) the witness actuators of each found node
     (NaN elsewhere); stats : counts for the report."""
@@ -103,39 +104,62 @@ def _cell_bests(sim: Simulator, grid: Grid, samples: int, seed: int
 
 def tilt_field(sim: Simulator, lo: np.ndarray, hi: np.ndarray, h: float, ceiling: float,
                samples: int, seed: int = 0, steps: int = 30,
+               inside: Callable[[np.ndarray], np.ndarray] | None = None,
                progress: Callable[[str], None] = lambda _: None) -> TiltField:
     """tau on a grid of node spacing h over [lo, hi] (the reachable workspace's bounds),
-    solved where the seed tilt is below ``ceiling`` + :data:`CEILING_MARGIN` [rad]."""
+    solved where the seed tilt is below ``ceiling`` + :data:`CEILING_MARGIN` [rad];
+    ``inside`` (N, 3) -> (N,) tells the points surely inside the workspace (its voxel solid
+    less the boundary layer: a node in a boundary voxel may lie just outside)."""
     grid = Grid.around(lo, hi, h, 2.0 * h, multiple=4)
     progress("forward seeds")
     best, best_q = _cell_bests(sim, grid, samples, seed)
     todo = np.flatnonzero(best < ceiling + CEILING_MARGIN)
     progress(f"least tilt at {len(todo)} nodes")
+    R_home = sim.home.R[0]
     x = grid.centres(np.column_stack(np.unravel_index(todo, grid.shape)))
-    q, value, on = fibre.least_squares(sim, best_q[todo], x,
-                                       fibre.tilt_residual(sim.home.R[0]), steps)
-    found = np.zeros(grid.voxels, dtype=bool)
-    # The seed is a sample elsewhere in the node's cell: its tilt bounds nothing at the node,
-    # so a node whose least squares did not reach its fibre keeps no value (it is filled from
-    # its nearest solved neighbour below; outside the workspace the mesh cuts it anyway).
-    solved = np.arcsin(np.clip(value, 0.0, 1.0))
-    ok = on
+    q, value, on = fibre.least_squares(sim, best_q[todo], x, fibre.tilt_residual(R_home), steps)
+    # The seed is a sample elsewhere in the node's cell: its tilt bounds nothing at the node.
+    # A node that did not reach its fibre has no value yet; nor has a node inside the
+    # workspace whose cell no sample reached (the workspace thins to its boundary, where few
+    # random samples land).
     tau = np.where(np.isfinite(best), np.maximum(best, ceiling + CEILING_MARGIN), np.inf)
     tau[todo] = np.inf
-    tau[todo[ok]] = solved[ok]
-    found[todo[ok]] = True
+    tau[todo[on]] = np.arcsin(np.clip(value[on], 0.0, 1.0))
     witness = np.full((grid.voxels, 6), np.nan)
-    witness[todo[ok]] = q[ok]
-    tau = tau.reshape(grid.shape)
+    witness[todo[on]] = q[on]
+    centres = grid.centres(np.argwhere(np.ones(grid.shape, dtype=bool)))
+    within = np.ones(grid.voxels, dtype=bool) if inside is None else inside(centres)
+    found = np.isfinite(witness[:, 0])
+    if not found.any():
+        raise MeshError("tilt-limited workspaces: no node reached its fibre")
+    # Those are solved again from the nearest witness (its actuators are on a neighbouring
+    # fibre), where that witness is below the ceiling.
+    nearest = ndimage.distance_transform_edt(~found.reshape(grid.shape), return_distances=False,
+                                             return_indices=True)
+    nearest = np.ravel_multi_index(tuple(nearest), grid.shape).ravel()
+    again = np.flatnonzero(within & ~np.isfinite(tau) | within & ~np.isfinite(best))
+    again = again[~found[again] & (tau[nearest[again]] < ceiling + CEILING_MARGIN)]
+    if len(again):
+        progress(f"least tilt at {len(again)} more nodes")
+        q2, value2, on2 = fibre.least_squares(sim, witness[nearest[again]], centres[again],
+                                              fibre.tilt_residual(R_home), steps)
+        tau[again[on2]] = np.arcsin(np.clip(value2[on2], 0.0, 1.0))
+        witness[again[on2]] = q2[on2]
+        found[again[on2]] = True
+    # A node left without a witness inside the workspace is outside every level: no sample
+    # says otherwise. Outside the workspace it takes its nearest witness's tau, so that the
+    # workspace's own sub-voxel mesh, not the last node, cuts a level that reaches it.
     known = np.isfinite(tau)
-    if not known.any():
-        raise MeshError("tilt-limited workspaces: no random actuator set assembles")
-    # A node without a witness is outside every level: no sample says otherwise. (Taking its
-    # nearest neighbour's tau instead over-reaches where the workspace thins, by a fold.)
-    tau = np.where(known, tau, np.pi / 2)
+    unwitnessed = int((within & ~known).sum())
+    near = ndimage.distance_transform_edt(~known.reshape(grid.shape), return_distances=False,
+                                          return_indices=True)
+    filled = tau.reshape(grid.shape)[tuple(near)].ravel()
+    tau = np.where(known, tau, np.where(within, np.pi / 2, filled)).reshape(grid.shape)
     stats = {"node_spacing_m": h, "nodes": grid.voxels, "seed_samples": samples,
-             "nodes_with_seed": int(known.sum()), "nodes_solved": int(len(todo)),
-             "nodes_converged": int(ok.sum())}
+             "nodes_with_seed": int(np.isfinite(best).sum()),
+             "nodes_solved": int(len(todo) + len(again)),
+             "nodes_with_witness": int(found.sum()),
+             "nodes_inside_without_witness": unwitnessed}
     return TiltField(grid, tau, found.reshape(grid.shape), best.reshape(grid.shape),
                      witness.reshape(grid.shape + (6,)), stats)
 
