@@ -22,7 +22,7 @@ PICTURES = ["workspace_views.png", "paper_envelope_views.png", "sections.png",
             "singularity_conditioning.png", "singularity_type_1.png", "singularity_type_2.png",
             "singularity_coupling.png", "actuator_map.png", "mechanism_home.png",
             "actuator_loads.png",  # both bundled designs have a dynamics section
-            "envelope.png", "capability.png"]
+            "envelope.png", "capability.png", "orientation_workspace.png"]
 
 
 def _image(data: bytes) -> np.ndarray:

@@ -149,7 +149,7 @@ _MAPS = ["singularity_conditioning.png", "singularity_type_1.png", "singularity_
          "singularity_coupling.png", "actuator_map.png", "mechanism_home.png", "sections.png",
          "actuator_loads.png", "envelope.png"]
 PICTURES_OF = {"both": ["workspace_views.png", "paper_envelope_views.png", *_MAPS,
-                        "capability.png"],
+                        "capability.png", "orientation_workspace.png"],
                "paper": ["paper_envelope_views.png", *_MAPS]}
 
 

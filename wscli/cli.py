@@ -450,18 +450,23 @@ def envelope(
         "--neutral", help="X,Y,Z [m] of o2 and ROLL,PITCH,YAW [deg] from the home orientation: "
         "the pose the single-DOF excursions start from (default home).",
         show_default=False)] = None,
+    at: Annotated[str | None, typer.Option(
+        "--at", help="X,Y,Z [m]: also the orientation workspace there (every orientation the "
+        "chair takes with o2 at that point).", show_default=False)] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """What the chair can do: how far it surges, sways, heaves, rolls, pitches and yaws from a
     neutral pose with the other five held (continuation on the home branch within the
-    limits), what stops each motion, and each DOF's extreme anywhere in the workspace.
+    limits), what stops each motion, and each DOF's extreme anywhere in the workspace; with
+    --at, the orientations it takes at a point.
 
-    Example: wscli envelope configs/decoupled.yaml --neutral 0,0,0.63,0,0,0
+    Example: wscli envelope configs/decoupled.yaml --neutral 0,0,0.63,0,0,0 --at 0,0,0.63
     """
     from wscli.analysis import envelope as env
-    from wscli.report import chair_can_do, envelope_lines
+    from wscli.report import chair_can_do, envelope_lines, orientation_lines
 
     pose = _numbers(neutral, "--neutral", 6) if neutral is not None else None
+    point = _numbers(at, "--at", 3) if at is not None else None
     design = load_design(config)
     sim = _simulator(config, design)
     length = design.maps.characteristic_length or sim.machine.e2
@@ -470,7 +475,17 @@ def envelope(
                  if pose is not None else env.neutral_pose(sim))
     except env.NotReachable as exc:
         raise WscliError(f"--neutral: {exc}") from None
+    orientations = None
+    if point is not None:
+        from wscli.sweep.orientation import NothingReachable, orientation_workspace
+
+        try:
+            orientations = orientation_workspace(sim, point, design.sweep.seed).as_dict()
+        except NothingReachable as exc:
+            raise WscliError(f"--at: {exc}") from None
     out = env.envelope(sim, length, start, design.sweep.seed)
+    if orientations is not None:
+        out["orientation_workspace"] = orientations
     if as_json:
         from wscli.results import finite
 
@@ -479,6 +494,9 @@ def envelope(
     typer.echo(f"design {design.name}: motion envelope")
     for line in [*chair_can_do(out), "", *envelope_lines(out)]:
         typer.echo(line)
+    if orientations is not None:
+        for line in ["", *orientation_lines(orientations)]:
+            typer.echo(line)
 
 
 MOTION_MARKER = "motion.json"

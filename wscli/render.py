@@ -506,6 +506,51 @@ def capability_sections(maps: dict, workspace, report: dict, dpi: int = DPI) -> 
     return _png(fig, dpi)
 
 
+def orientation_chart(report: dict, dpi: int = DPI) -> bytes:
+    """The orientation workspace at home: the largest tilt reached towards each azimuth (a
+    polar plot) and the torsion range at each tilt."""
+    ow = report["orientation_workspace"]
+    by_az, by_tilt = ow["largest_tilt_by_azimuth"], ow["torsion_by_tilt"]
+    if ow["single_orientation"]:
+        from wscli.report import orientation_lines
+
+        fig, ax = plt.subplots(figsize=(9, 2.4))
+        ax.axis("off")
+        ax.text(0.5, 0.5, "\n".join(textwrap.wrap(orientation_lines(ow)[0], 95)),
+                ha="center", va="center", fontsize=10, transform=ax.transAxes)
+        fig.suptitle(f"{report['name']}: orientations with o2 at home", fontsize=10)
+        return _png(fig, dpi)
+    fig = plt.figure(figsize=(11, 4.8))
+    fig.subplots_adjust(left=0.04, right=0.97, bottom=0.13, top=0.82, wspace=0.3)
+    ax = fig.add_subplot(1, 2, 1, projection="polar")
+    az = np.deg2rad(np.asarray(by_az["azimuth_deg"], float))
+    tilt = np.array([np.nan if t is None else t for t in by_az["tilt_deg"]], float)
+    ok = np.isfinite(tilt)
+    if ok.any():
+        ring = np.r_[az[ok], az[ok][:1]]
+        ax.fill(ring, np.r_[tilt[ok], tilt[ok][:1]], color="#9ecae1", alpha=0.6)
+        ax.plot(ring, np.r_[tilt[ok], tilt[ok][:1]], "-o", color="#08519c", ms=2.5, lw=1.2)
+    ax.set_title("largest tilt reached towards each azimuth [deg]", fontsize=9, pad=14)
+    ax.tick_params(labelsize=7)
+    bx = fig.add_subplot(1, 2, 2)
+    t = np.asarray(by_tilt["tilt_deg"], float)
+    lo = np.array([np.nan if v is None else v for v in by_tilt["min_deg"]], float)
+    hi = np.array([np.nan if v is None else v for v in by_tilt["max_deg"]], float)
+    bx.fill_between(t, lo, hi, color="#c7e9c0", step="mid")
+    bx.plot(t, lo, "-", color="#238b45", lw=1.2, drawstyle="steps-mid")
+    bx.plot(t, hi, "-", color="#238b45", lw=1.2, drawstyle="steps-mid")
+    bx.set_xlabel("tilt [deg]", fontsize=8)
+    bx.set_ylabel("torsion (Bonev) [deg]", fontsize=8)
+    bx.set_title("torsion range sampled at each tilt", fontsize=9)
+    bx.tick_params(labelsize=7)
+    bx.grid(alpha=0.3)
+    at = ", ".join(f"{v:.3f}" for v in ow["at_m"])
+    fig.suptitle(f"{report['name']}: orientations with o2 at home ({at}) m; volume "
+                 f"{ow['volume_deg3']:.3g} +- {ow['volume_error_deg3']:.2g} deg^3 in "
+                 f"(roll, pitch, yaw)", fontsize=10)
+    return _png(fig, dpi)
+
+
 def _jobs(report: dict, meshes: dict, grids: dict, maps: dict, views, dpi: int) -> list:
     """Every picture of one result as (file name, function, arguments)."""
     jobs = []
@@ -538,6 +583,8 @@ def _jobs(report: dict, meshes: dict, grids: dict, maps: dict, views, dpi: int) 
         if "capability_tau_rad" in maps and "workspace" in meshes and report.get("tilt_limited"):
             jobs.append((results.CAPABILITY, capability_sections,
                          (maps, meshes["workspace"], report, dpi)))
+        if (report.get("orientation_workspace") or {}).get("largest_tilt_by_azimuth"):
+            jobs.append((results.ORIENTATIONS, orientation_chart, (report, dpi)))
         if "loads_x" in maps and report.get("loads"):
             jobs.append((results.LOADS_MAP, loads_map, (maps, report, dpi)))
     return jobs

@@ -30,6 +30,8 @@ PICTURES = (
     (results.CAPABILITY, "Where the chair goes at limited tilt: contours of the least tilt "
                          "reachable at each point (5, 10, 20 deg by default) inside the "
                          "workspace, with the dexterous and constant-orientation volumes."),
+    (results.ORIENTATIONS, "The orientations the chair takes with o2 at home: the largest "
+                           "tilt towards each azimuth, and the torsion range at each tilt."),
     (results.LOADS_MAP, "Actuator efforts: holding the chair (static) and the worst case of the "
                         "acceleration spec (peak)."),
 )
@@ -301,6 +303,29 @@ def _value(v, unit: str) -> str:
     return " / ".join(f"{x:.6g}" for x in v) + f" {unit} (legs 1/2/3)"
 
 
+def orientation_lines(ow: dict) -> list[str]:
+    """The orientation workspace at a point, in plain words."""
+    at = ", ".join(f"{v:.3f}" for v in ow["at_m"])
+    if ow["single_orientation"]:
+        rpy = ", ".join(f"{v:+.2f}" for v in ow["rpy_min_deg"])
+        return [f"Orientations with o2 at ({at}) m (`orientation_workspace`): one only, roll, "
+                f"pitch, yaw ({rpy}) deg. Every one of {ow['fibre_samples']} actuator sets "
+                f"that put o2 there gives it (a continuum of actuator sets for one pose): "
+                f"the chair cannot tilt or yaw at all at this point."]
+    tilts = [t for t in ow["largest_tilt_by_azimuth"]["tilt_deg"] if t is not None]
+    lo, hi = ow["rpy_min_deg"], ow["rpy_max_deg"]
+    return [
+        f"Orientations with o2 at ({at}) m (`orientation_workspace`):",
+        f"- volume {ow['volume_deg3']:.4g} +- {ow['volume_error_deg3']:.2g} deg^3 in (roll, "
+        f"pitch, yaw); roll {lo[0]:+.2f}..{hi[0]:+.2f}, pitch {lo[1]:+.2f}..{hi[1]:+.2f}, "
+        f"yaw {lo[2]:+.2f}..{hi[2]:+.2f} deg",
+        f"- tilt {ow['tilt_deg'][0]:.2f}..{ow['tilt_deg'][1]:.2f} deg; the largest tilt "
+        f"reached over the azimuths {min(tilts):.2f}..{max(tilts):.2f} deg" if tilts else
+        "- no tilt reached",
+        f"- torsion {ow['torsion_deg'][0]:+.2f}..{ow['torsion_deg'][1]:+.2f} deg",
+    ]
+
+
 def capability_lines(rep: dict) -> list[str]:
     """The tilt-limited, dexterous and constant-orientation workspaces, in plain words."""
     total = rep.get("volume_m3")
@@ -337,6 +362,8 @@ def markdown(rep: dict, pictures: list[str]) -> str:
     if rep.get("envelope"):
         L += ["### What the chair can do", "", *chair_can_do(rep["envelope"]), "",
               *envelope_lines(rep["envelope"]), ""]
+        if (rep.get("orientation_workspace") or {}).get("at_m"):
+            L += [*orientation_lines(rep["orientation_workspace"]), ""]
         if rep.get("tilt_limited"):
             L += [*capability_lines(rep), ""]
         L += ["### The workspace", ""]

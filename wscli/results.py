@@ -55,8 +55,10 @@ ACTUATOR_MAP = "actuator_map.png"
 LOADS_MAP = "actuator_loads.png"
 ENVELOPE = "envelope.png"
 CAPABILITY = "capability.png"
+ORIENTATIONS = "orientation_workspace.png"
 #: The report keys of the capability stage (wscli.analysis.capability).
-CAPABILITY_KEYS = ("tilt_limited", "dexterous", "constant_orientation")
+CAPABILITY_KEYS = ("orientation_workspace", "tilt_limited", "dexterous",
+                   "constant_orientation")
 
 
 def singularity_map(indicator: str) -> str:

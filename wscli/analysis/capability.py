@@ -191,7 +191,15 @@ def of_design(sim: Simulator, design: Design, workspace: trimesh.Trimesh,
             entry["mesh"] = None
         dex.append({"tilt_deg": deg, "yaw_deg": cfg.yaw_deg, **entry})
         last = solid if solid is not None and solid.surface is not None else None
+    tell("orientation workspace at home")
+    from wscli.sweep.orientation import NothingReachable, orientation_workspace
+
+    try:
+        orientations = orientation_workspace(sim, sim.home.o2[0], seed).as_dict()
+    except NothingReachable as exc:  # pragma: no cover - home is reachable by construction
+        orientations = {"error": str(exc)}
     out.section = {
+        "orientation_workspace": orientations,
         "tilt_limited": limited,
         "dexterous": dex,
         "constant_orientation": constant,

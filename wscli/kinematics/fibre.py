@@ -49,15 +49,17 @@ def tilt(R: np.ndarray, R_home: np.ndarray) -> np.ndarray:
 def tilt_residual(R_home: np.ndarray) -> Callable:
     """The residual (N, 2) whose norm is sin(tilt): the horizontal part of R_rel e3."""
 
-    def residual(fk) -> np.ndarray:
+    def residual(fk, params=None) -> np.ndarray:
         return (fk.R @ R_home.T)[:, :2, 2]
 
     return residual
 
 
 def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Callable,
-                  steps: int = STEPS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Minimise |residual(fk(q))|^2 over the fibres of the points x (N, 3), from q0 (N, 6).
+                  steps: int = STEPS, params: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Minimise |residual(fk(q), params)|^2 over the fibres of the points x (N, 3), from q0
+    (N, 6); ``params`` (N, k), if given, are each point's own parameters of the residual.
 
     returns q (N, 6); value (N,) |residual| there (inf where the point never reached its
     fibre); on (N,) whether o2(q) = x to :data:`ON_FIBRE` within the box on the home branch.
@@ -68,8 +70,9 @@ def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Calla
     u = np.clip((restore(sim, q0, x) - lo) / span, 0.0, 1.0)
     N = len(u)
     lam = np.full(N, 1e-3)
+    P = np.zeros((N, 0)) if params is None else np.asarray(params, float).reshape(N, -1)
     fk = sim.fk(lo + span * u, bulk=True)
-    r, c = _residuals(fk, x, residual)
+    r, c = _residuals(fk, x, residual, P)
     merit = _merit(r, c)
     eye = np.eye(6)
     for _ in range(steps):
@@ -83,7 +86,8 @@ def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Calla
         width = (up - down)[:, np.arange(6), np.arange(6)]  # (k, 6)
         trial = sim.fk(lo + span * np.concatenate([up, down], axis=1).reshape(-1, 6),
                        bulk=True)
-        rt, ct = _residuals(trial, np.repeat(x[live], 12, axis=0), residual)
+        rt, ct = _residuals(trial, np.repeat(x[live], 12, axis=0), residual,
+                            np.repeat(P[live], 12, axis=0))
         k, nr = len(live), r.shape[1]
         rt, ct = rt.reshape(k, 12, nr), ct.reshape(k, 12, 3)
         A = np.swapaxes((rt[:, :6] - rt[:, 6:]) / width[..., None], 1, 2)  # (k, nr, 6)
@@ -94,14 +98,17 @@ def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Calla
         # Back onto the fibre before judging the step (a step along the fibre leaves it at
         # second order, which the merit would weigh above the gain: the Maratos effect):
         # chord steps through this point's C, one FK each.
-        back = np.linalg.pinv(np.where(good[:, None, None], C, 0.0), rcond=1e-9)
+        Cg = np.where(good[:, None, None], C, 0.0)
+        gram = Cg @ np.swapaxes(Cg, 1, 2)
+        gram += (1e-14 * np.trace(gram, axis1=1, axis2=2) + 1e-300)[:, None, None] * np.eye(3)
+        back = np.swapaxes(Cg, 1, 2) @ np.linalg.inv(gram)  # C^T (C C^T)^-1 (k, 6, 3)
         for _ in range(_CHORD_STEPS):
             tf = sim.fk(lo + span * cand, bulk=True)
-            rn, cn = _residuals(tf, x[live], residual)
+            rn, cn = _residuals(tf, x[live], residual, P[live])
             fix = np.einsum("kij,kj->ki", back, np.nan_to_num(cn))
             cand = np.clip(cand - fix, 0.0, 1.0)
         tf = sim.fk(lo + span * cand, bulk=True)
-        rn, cn = _residuals(tf, x[live], residual)
+        rn, cn = _residuals(tf, x[live], residual, P[live])
         mn = _merit(rn, cn)
         better = good & (mn < merit[live])
         # Settled: a step that gains almost nothing ends the point's iteration.
@@ -113,23 +120,28 @@ def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Calla
         lam[live[~better]] *= 4.0
     q = restore(sim, lo + span * u, x)
     fk = sim.fk(q, bulk=True)
-    r, c = _residuals(fk, x, residual)
+    r, c = _residuals(fk, x, residual, P)
     on = fk.assembled & (np.linalg.norm(c, axis=1) < ON_FIBRE)
     value = np.where(on, np.linalg.norm(r, axis=1), np.inf)
     return q, value, on
 
 
-def restore(sim: Simulator, q: np.ndarray, x: np.ndarray, steps: int = 6) -> np.ndarray:
+def restore(sim: Simulator, q: np.ndarray, x: np.ndarray, steps: int = 6,
+            hold: list[int] | None = None) -> np.ndarray:
     """q (N, 6) moved onto the fibres of x (N, 3) by least-norm Newton steps on the position
-    alone (the actuators at a limit held), so that o2 = x to rounding."""
+    alone (the actuators at a limit, and those of ``hold``, held), so that o2 = x to
+    rounding."""
     m = sim.machine
     lo, span = m.lower, m.upper - m.lower
     u = np.clip((np.asarray(q, float) - lo) / span, 0.0, 1.0)
     eye = np.eye(6)
-    none = lambda fk: np.zeros((len(fk.o2), 0))  # noqa: E731 - no objective
+    none = lambda fk, _: np.zeros((len(fk.o2), 0))  # noqa: E731 - no objective
+    fixed = np.zeros(6, dtype=bool)
+    if hold:
+        fixed[list(hold)] = True
     for _ in range(steps):
         fk = sim.fk(lo + span * u, bulk=True)
-        _, c = _residuals(fk, x, none)
+        _, c = _residuals(fk, x, none, None)
         todo = np.flatnonzero(np.isfinite(c).all(axis=1) & (np.abs(c).max(axis=1) > 1e-13))
         if not len(todo):
             break
@@ -142,14 +154,14 @@ def restore(sim: Simulator, q: np.ndarray, x: np.ndarray, steps: int = 6) -> np.
         C = np.swapaxes((ct[:, :6] - ct[:, 6:]) / width[..., None], 1, 2)
         good = np.isfinite(C).all(axis=(1, 2))
         d = _step(np.zeros((len(todo), 0, 6)), C, np.zeros((len(todo), 0)), c[todo],
-                  np.zeros(len(todo)), ul, good)
+                  np.zeros(len(todo)), ul, good, fixed)
         u[todo[good]] = np.clip(ul[good] + d[good], 0.0, 1.0)
     return lo + span * u
 
 
-def _residuals(fk, x, residual) -> tuple[np.ndarray, np.ndarray]:
+def _residuals(fk, x, residual, params) -> tuple[np.ndarray, np.ndarray]:
     """(residual (N, nr), position error o2 - x (N, 3)); NaN where FK did not assemble."""
-    r = residual(fk)
+    r = residual(fk, params)
     c = fk.o2 - x
     bad = ~fk.assembled
     r = np.where(bad[:, None], np.nan, r)
@@ -162,16 +174,18 @@ def _merit(r: np.ndarray, c: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(value), value, np.inf)
 
 
-def _step(A, C, r, c, lam, u, good) -> np.ndarray:
+def _step(A, C, r, c, lam, u, good, fixed=None) -> np.ndarray:
     """(k, 6) the damped constrained Gauss-Newton step in the normalised actuators u, by the
     null-space method: the least-norm step d0 that restores the position (C d = -c) plus the
     damped Gauss-Newton step y in the null space Z of C, (B^T B + lam s I) y = -B^T (r + A d0)
     with B = A Z and s the mean curvature of B^T B (the damping is scaled within the fibre:
     on a badly conditioned design the fibre turns the chair far less than the box does).
     The actuators at a limit that the step would push out are held (rows e_i d = 0 join the
-    constraint), solved up to three times."""
+    constraint), solved up to three times; those of ``fixed`` (6,) always are."""
     k = len(u)
     held = np.zeros((k, 6), dtype=bool)
+    if fixed is not None:
+        held |= fixed
     A = np.where(good[:, None, None], A, 0.0)
     C = np.where(good[:, None, None], C, 0.0)
     r = np.where(good[:, None], r, 0.0)
@@ -180,10 +194,11 @@ def _step(A, C, r, c, lam, u, good) -> np.ndarray:
     eye = np.eye(6)
     for _ in range(3):
         M = np.concatenate([C, np.where(held[:, :, None], eye, 0.0)], axis=1)  # (k, 9, 6)
-        _, sv, Vt = np.linalg.svd(M)  # sv (k, 6), Vt (k, 6, 6)
+        U, sv, Vt = np.linalg.svd(M, full_matrices=False)  # (k, 9, 6), (k, 6), (k, 6, 6)
         rank = sv > 1e-9 * np.maximum(sv[:, :1], 1e-300)
-        rhs = np.concatenate([-c, np.zeros((k, 6))], axis=1)
-        d0 = np.einsum("kij,kj->ki", np.linalg.pinv(M, rcond=1e-9), rhs)
+        # The least-norm restoring step from the same SVD: V diag(1/s) U^T [-c; 0].
+        inv = np.divide(1.0, sv, out=np.zeros_like(sv), where=rank)
+        d0 = np.einsum("kji,kj->ki", Vt, inv * np.einsum("kji,kj->ki", U[:, :3, :], -c))
         Z = np.swapaxes(Vt, 1, 2) * (~rank)[:, None, :]  # (k, 6, 6), null directions only
         if A.shape[1]:
             B = A @ Z  # (k, nr, 6)
