@@ -10,13 +10,15 @@ and imports included). The first run compiles the kernels into an empty numba ca
 fresh install) and is reported as ``first_run_s``; the other figures are the best of the
 following ``--repeat`` runs, with the kernels cached.
 
-Targets (issue 15, 2 cores): warm sweep at most 12 s on the paper design and 25 s on
-long-links, first run at most 30 s; stated volume error at most 0.5 %, and the true error
-within it, measured against a reference computed here: the same method at half the voxel
-(its own error stated too; the check is |V - V_ref| <= err + err_ref); the median distance
-from the mesh's vertices to the true boundary at most 2 mm, found by bisection along the
-vertex normals with an independent membership test (benchmarks/boundary.py). Earlier
-targets kept: peak memory under 4 GiB.
+The stages' times (``stages_s``) include the capability parts of issue 12 (tilt-limited,
+dexterous, constant-orientation and orientation workspaces), whose whole sweep must stay
+under 60 s on the paper design. Targets (issue 15, 2 cores): warm sweep at most 12 s on the
+paper design and 25 s on long-links, first run at most 30 s; stated volume error at most
+0.5 %, and the true error within it, measured against a reference computed here: the same
+method at half the voxel (its own error stated too; the check is |V - V_ref| <= err +
+err_ref); the median distance from the mesh's vertices to the true boundary at most 2 mm,
+found by bisection along the vertex normals with an independent membership test
+(benchmarks/boundary.py). Earlier targets kept: peak memory under 4 GiB.
 """
 
 from __future__ import annotations
@@ -35,7 +37,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = [ROOT / "configs" / "paper.yaml", ROOT / "configs" / "long-links.yaml"]
 TARGETS = {"wall_s": {"paper": 12.0, "long-links": 25.0}, "first_run_s": 30.0,
-           "peak_gib": 4.0, "relative_error": 0.005, "median_vertex_distance_m": 0.002}
+           "peak_gib": 4.0, "relative_error": 0.005, "median_vertex_distance_m": 0.002,
+           # Issue 12: the whole sweep with the capability parts (the stage "capability").
+           "with_capability_wall_s": {"paper": 60.0}}
 
 
 def child(config: str, out: str) -> None:
@@ -138,8 +142,10 @@ def main() -> None:
                 "pairs_marked": rep["dense"]["pairs"],
             }
             limit = TARGETS["wall_s"].get(rep["name"])
+            whole = TARGETS["with_capability_wall_s"].get(rep["name"])
             met = {
                 "wall_s": None if limit is None else entry["wall_s"] <= limit,
+                "with_capability_wall_s": None if whole is None else entry["wall_s"] <= whole,
                 "first_run_s": entry["first_run_s"] <= TARGETS["first_run_s"],
                 "peak_gib": entry["peak_gib"] < TARGETS["peak_gib"],
                 "relative_error": rel <= TARGETS["relative_error"],
