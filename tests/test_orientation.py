@@ -6,9 +6,9 @@ import json
 
 import numpy as np
 import pytest
+from helpers import CONFIGS, machine
 from typer.testing import CliRunner
 
-from helpers import CONFIGS, machine
 from wscli.cli import app
 from wscli.kinematics import ik
 from wscli.kinematics.simulator import Simulator

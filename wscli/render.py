@@ -541,7 +541,7 @@ def orientation_chart(report: dict, dpi: int = DPI) -> bytes:
     bx.plot(t, hi, "-", color="#238b45", lw=1.2, drawstyle="steps-mid")
     bx.set_xlabel("tilt [deg]", fontsize=8)
     bx.set_ylabel("torsion (Bonev) [deg]", fontsize=8)
-    bx.set_title("torsion range sampled at each tilt", fontsize=9)
+    bx.set_title("torsion range reached at each tilt", fontsize=9)
     bx.tick_params(labelsize=7)
     bx.grid(alpha=0.3)
     at = ", ".join(f"{v:.3f}" for v in ow["at_m"])

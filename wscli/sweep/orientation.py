@@ -9,7 +9,8 @@ along the fibre, where the r that goes with theta is within its limits. A seeded
 estimate of that integral gives the volume and its standard error.
 
 The polar picture's largest tilt per azimuth and the torsion range per tilt are pushed out
-by least squares on the fibre from the fibre's samples: each drawn point is an orientation
+by least squares on the fibre from the fibre's samples (towards the azimuth with the
+across-component held; in torsion with the tilt held): each drawn point is an orientation
 actually reached (its actuators solve o2 = x exactly within the limits), so each curve is
 reached, a lower bound on the true extreme where the push stops short.
 """
@@ -143,6 +144,43 @@ def largest_tilt(sim: Simulator, q: np.ndarray, tat: np.ndarray, x: np.ndarray,
     return centres, _binned_max(np.concatenate([tat, pushed]), azimuths)
 
 
+#: How far beyond a sample's torsion the push aims [rad].
+_TORSION_PULL = np.deg2rad(10.0)
+
+
+def torsion_extremes(sim: Simulator, q: np.ndarray, tat: np.ndarray, x: np.ndarray,
+                     edges: np.ndarray) -> np.ndarray:
+    """Orientations reached (tilt, azimuth, torsion) (M, 3) at the least and the most torsion
+    of each tilt bin: the bin's extreme samples pushed further in torsion with the tilt held
+    at the sample's."""
+    R_home = sim.home.R[0]
+    b = np.clip(np.searchsorted(edges, tat[:, 0], side="right") - 1, 0, len(edges) - 2)
+    starts, params = [], []
+    for k in range(len(edges) - 1):
+        rows = np.flatnonzero(b == k)
+        if not len(rows):
+            continue
+        for pick, sign in ((rows[np.argmin(tat[rows, 2])], -1.0),
+                           (rows[np.argmax(tat[rows, 2])], 1.0)):
+            starts.append(pick)
+            params.append((np.sin(tat[pick, 0]), tat[pick, 2] + sign * _TORSION_PULL))
+    if not starts:
+        return np.empty((0, 3))
+    params = np.asarray(params)
+
+    def residual(fk, p):
+        R = fk.R @ R_home.T
+        tilt_sin = np.hypot(R[:, 0, 2], R[:, 1, 2])
+        sigma = np.arctan2(R[:, 1, 0] - R[:, 0, 1], R[:, 0, 0] + R[:, 1, 1])
+        off = (sigma - p[:, 1] + np.pi) % (2 * np.pi) - np.pi
+        return np.column_stack([_HOLD * (tilt_sin - p[:, 0]), off])
+
+    qs, _, on = fibre.least_squares(sim, q[starts],
+                                    np.broadcast_to(x, (len(starts), 3)).copy(), residual,
+                                    params=params)
+    return tilt_azimuth_torsion(_relative(sim, sim.fk(qs[on], bulk=True).R))
+
+
 def _binned_max(tat: np.ndarray, azimuths: int) -> np.ndarray:
     b = np.floor((tat[:, 1] + np.pi) / (2 * np.pi) * azimuths).astype(int) % azimuths
     out = np.full(azimuths, -np.inf)
@@ -191,7 +229,7 @@ class OrientationWorkspace:
             "largest_tilt_by_azimuth": {
                 "azimuth_deg": [float(v) for v in deg(self.azimuth)],
                 "tilt_deg": [None if np.isnan(v) else float(v) for v in deg(self.max_tilt)]},
-            "torsion_by_tilt": {
+            "torsion_by_tilt": {  # sampled, then pushed in torsion
                 "tilt_deg": [float(v) for v in deg(0.5 * (self.tilt_bins[1:]
                                                          + self.tilt_bins[:-1]))],
                 "min_deg": [None if np.isnan(v) else float(v) for v in deg(self.torsion_min)],
@@ -220,6 +258,7 @@ def orientation_workspace(sim: Simulator, x, seed: int = 0, samples: int = VOLUM
     az, max_tilt = largest_tilt(sim, q, tat, x)
     edges = np.linspace(0.0, max(float(np.nanmax(max_tilt)), float(tat[:, 0].max())) + 1e-9,
                         TILT_BINS + 1)
+    tat = np.concatenate([tat, torsion_extremes(sim, q, tat, x, edges)])
     b = np.clip(np.searchsorted(edges, tat[:, 0], side="right") - 1, 0, TILT_BINS - 1)
     tmin, tmax = np.full(TILT_BINS, np.inf), np.full(TILT_BINS, -np.inf)
     np.minimum.at(tmin, b, tat[:, 2])
