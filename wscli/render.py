@@ -514,7 +514,7 @@ def orientation_chart(report: dict, dpi: int = DPI) -> bytes:
     if ow["single_orientation"]:
         from wscli.report import orientation_lines
 
-        fig, ax = plt.subplots(figsize=(9, 2.4))
+        fig, ax = plt.subplots(figsize=(9, 3.4))
         ax.axis("off")
         ax.text(0.5, 0.5, "\n".join(textwrap.wrap(orientation_lines(ow)[0], 95)),
                 ha="center", va="center", fontsize=10, transform=ax.transAxes)
