@@ -514,10 +514,20 @@ def orientation_chart(report: dict, dpi: int = DPI) -> bytes:
     if ow["single_orientation"]:
         from wscli.report import orientation_lines
 
-        fig, ax = plt.subplots(figsize=(9, 3.4))
-        ax.axis("off")
-        ax.text(0.5, 0.5, "\n".join(textwrap.wrap(orientation_lines(ow)[0], 95)),
-                ha="center", va="center", fontsize=10, transform=ax.transAxes)
+        fig = plt.figure(figsize=(11, 4.8))
+        fig.subplots_adjust(left=0.04, right=0.97, bottom=0.13, top=0.82, wspace=0.3)
+        ax = fig.add_subplot(1, 2, 1, projection="polar")
+        ax.plot([0.0], [0.0], "o", color="#08519c", ms=8)
+        ax.set_rmax(5.0)
+        ax.set_title("largest tilt reached towards each azimuth [deg]: none (level only)",
+                     fontsize=9, pad=14)
+        ax.tick_params(labelsize=7)
+        tx = fig.add_subplot(1, 2, 2)
+        tx.axis("off")
+        tx.text(0.0, 0.5, "\n".join(textwrap.wrap(orientation_lines(ow)[0], 52)),
+                ha="left", va="center", fontsize=11, transform=tx.transAxes,
+                bbox={"boxstyle": "round,pad=0.8", "facecolor": "#deebf7",
+                      "edgecolor": "#08519c"})
         fig.suptitle(f"{report['name']}: orientations with o2 at home", fontsize=10)
         return _png(fig, dpi)
     fig = plt.figure(figsize=(11, 4.8))

@@ -307,7 +307,7 @@ def orientation_lines(ow: dict) -> list[str]:
     """The orientation workspace at a point, in plain words."""
     at = ", ".join(f"{v:.3f}" for v in ow["at_m"])
     if ow["single_orientation"]:
-        rpy = ", ".join(f"{v:+.2f}" for v in ow["rpy_min_deg"])
+        rpy = ", ".join(f"{round(v, 2) + 0.0:+.2f}" for v in ow["rpy_min_deg"])
         return [f"Orientations with o2 at ({at}) m (`orientation_workspace`): one only, roll, "
                 f"pitch, yaw ({rpy}) deg. Every one of {ow['fibre_samples']} actuator sets "
                 f"that put o2 there gives it (a continuum of actuator sets for one pose): "

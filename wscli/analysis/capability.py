@@ -23,9 +23,9 @@ MAX_VOXELS = 40_000
 #: ... and no finer than this share of the dense voxel.
 FINEST_SHARE = 0.25
 #: Random actuator sets seeding the least-tilt field by default: as many per node cell as
-#: 2,000,000 give at 4 cm nodes (about 100 per cell on the paper design), at least 200,000.
+#: 2,000,000 give at 4 cm nodes (about 100 per cell on the paper design), at least 100,000.
 SEEDS_AT_4CM = 2_000_000
-MIN_SEEDS = 200_000
+MIN_SEEDS = 100_000
 #: The probe around home that finds a constant-orientation workspace the Newton pull misses:
 #: points per axis over +-PROBE_M [m].
 PROBE = 9
@@ -195,7 +195,11 @@ def of_design(sim: Simulator, design: Design, workspace: trimesh.Trimesh,
     from wscli.sweep.orientation import NothingReachable, orientation_workspace
 
     try:
-        orientations = orientation_workspace(sim, sim.home.o2[0], seed).as_dict()
+        # Fewer samples for a coarse sweep (the volume's standard error says so).
+        share = min(1.0, (0.02 / voxel) ** 2)
+        orientations = orientation_workspace(
+            sim, sim.home.o2[0], seed, samples=max(1000, int(4000 * share)),
+            fibre_count=max(500, int(2000 * share))).as_dict()
     except NothingReachable as exc:  # pragma: no cover - home is reachable by construction
         orientations = {"error": str(exc)}
     out.section = {
