@@ -206,3 +206,38 @@ def test_tilt_torsion_matches_the_definition():
     assert np.allclose(np.arccos(R[:, 2, 2]), tilt)
     assert np.allclose(np.arctan2(R[:, 1, 2], R[:, 0, 2]), az)
     assert np.allclose(R @ np.swapaxes(R, 1, 2), np.eye(3), atol=1e-12)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,rpy_deg", [("paper", (0.0, 10.0, 0.0)),
+                                          ("long-links", (0.0, 10.0, 0.0)),
+                                          ("decoupled", (0.0, 0.0, 0.0))])
+def test_constant_orientation_against_brute_force(name, rpy_deg):
+    """Random 6-D actuator sets through FK whose orientation is within 0.2 deg of R0 put o2
+    inside the constant-orientation solid (a voxel of slack: the orientation blur), and
+    those within 0.5 deg reach as far as the solid does (within three voxels)."""
+    from wscli.analysis.capability import constant_orientation
+    from wscli.rotations import matrix_from_rpy, rotation_vector
+
+    sim = Simulator(machine(name))
+    m = sim.machine
+    R0 = matrix_from_rpy(np.deg2rad(np.array(rpy_deg)))
+    entry, solid = constant_orientation(sim, R0, seed=0)
+    rng = np.random.default_rng(3)
+    pts, angle = [], []
+    for _ in range(16):
+        q = rng.uniform(m.lower, m.upper, (500_000, 6))
+        fk = sim.fk(q, bulk=True)
+        a = fk.assembled
+        rel = fk.R[a] @ sim.home.R[0].T
+        angle.append(np.linalg.norm(rotation_vector(rel @ R0.T), axis=1))
+        pts.append(fk.o2[a])
+    angle, pts = np.rad2deg(np.concatenate(angle)), np.concatenate(pts)
+    slack = ndimage.binary_dilation(solid.solid, np.ones((3, 3, 3), bool))
+    near = pts[angle < 0.2]
+    assert len(near) >= 15
+    assert (~solid.grid.contains(slack, near)).mean() <= 0.02
+    wide = pts[angle < 0.5]
+    h = entry["voxel_m"]
+    assert np.all(np.asarray(entry["bbox_min"]) >= wide.min(axis=0) - 3 * h)
+    assert np.all(np.asarray(entry["bbox_max"]) <= wide.max(axis=0) + 3 * h)
