@@ -23,7 +23,6 @@ from collections.abc import Callable
 import numpy as np
 
 from wscli.kinematics.simulator import Simulator
-from wscli.rotations import vee
 
 #: Central-difference step, as a share of each actuator's span.
 _FD = 1e-7
@@ -217,8 +216,3 @@ def _step(A, C, r, c, lam, u, good, fixed=None) -> np.ndarray:
             break
         held |= push
     return d
-
-
-def rotation_error(fk, R: np.ndarray) -> np.ndarray:
-    """(N, 3) spatial rotation vector of R fk.R^T [rad], small-angle."""
-    return vee(R @ np.swapaxes(fk.R, 1, 2))
