@@ -130,24 +130,20 @@ def test_the_interior_check_runs_in_chunks(monkeypatch, sims):
 
 
 #: (section.field or --flag, value, expected): every size in the design file and the sweep's
-#: flags, huge and tiny. "run": the sweep completes; otherwise it is refused naming the field.
+#: flags, huge and tiny, that is refused naming the field. The sizes that are valid and run
+#: are in RUNS below.
 SIZES = [
     ("sweep.theta_step_deg", 1e-9, "sweep.theta_step_deg"),
-    ("sweep.theta_step_deg", 1e3, "run"),
     ("sweep.r_step", 1e-9, "sweep.r_step"),
-    ("sweep.r_step", 1e3, "run"),
     ("sweep.voxel", 1e-6, "sweep.voxel"),
     ("sweep.voxel", 50.0, "sweep.voxel"),
     ("sweep.point_spacing_voxels", 1e-9, "sweep.point_spacing_voxels"),
     ("sweep.point_spacing_voxels", 1e9, "sweep.point_spacing_voxels"),
     ("sweep.pose_spacing_voxels", 1e-9, "sweep.pose_spacing_voxels"),
     ("sweep.pose_spacing_voxels", 1e9, "sweep.pose_spacing_voxels"),
-    ("sweep.interior_samples", 0, "run"),
     ("sweep.interior_samples", 10**15, "sweep.interior_samples"),
     ("sweep.point_cloud", 0, "sweep.point_cloud"),
     ("sweep.point_cloud", 10**15, "sweep.point_cloud"),
-    ("sweep.seed", 2**62, "run"),
-    ("maps.characteristic_length", 1e-12, "run"),
     ("maps.characteristic_length", 0.0, "maps.characteristic_length"),
     *[(f"maps.{k}", v, f"maps.{k}") for k in ("resolution", "heights", "volume_resolution",
                                                "actuator_resolution", "actuator_slices")
@@ -155,29 +151,14 @@ SIZES = [
     ("--voxel", 1e-9, "--voxel"),
     ("--voxel", 1e9, "--voxel"),
     ("--memory-limit", 1e-9, "sweep.theta_step_deg"),  # the first size checked
-    ("--memory-limit", 1e9, "run"),
 ]
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("where,value,expected", SIZES, ids=[f"{w}={v:g}" for w, v, _ in SIZES])
-def test_every_size_runs_within_4_gib_or_is_refused_by_name(tmp_path, where, value, expected):
-    """Under a 4 GiB address-space limit a sweep either completes or exits 2 naming the
-    field: never MemoryError, a kill or a traceback."""
+def _sweep_under_4_gib(tmp_path, data: dict, flags: list[str]):
     import resource
     import subprocess
     import sys
 
-    data = yaml.safe_load(PAPER)
-    flags = ["--voxel", "0.08"]
-    if where.startswith("--"):
-        flags = [where, repr(value)] + ([] if where == "--voxel" else flags)
-    else:
-        section, key = where.split(".")
-        data[section][key] = value
-        if where != "sweep.voxel":
-            data["sweep"]["voxel"] = 0.08
-        flags = []
     path = tmp_path / "design.yaml"
     path.write_text(yaml.safe_dump(data))
 
@@ -188,8 +169,48 @@ def test_every_size_runs_within_4_gib_or_is_refused_by_name(tmp_path, where, val
                            "--out", str(tmp_path / "out"), *flags], preexec_fn=limit,
                           capture_output=True, text=True, timeout=300)
     assert "Traceback" not in proc.stderr and "MemoryError" not in proc.stderr, proc.stderr
-    if expected == "run":
-        assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("where,value,expected", SIZES, ids=[f"{w}={v:g}" for w, v, _ in SIZES])
+def test_every_size_runs_within_4_gib_or_is_refused_by_name(tmp_path, where, value, expected):
+    """Under a 4 GiB address-space limit a sweep with an out-of-range size exits 2 naming the
+    field: never MemoryError, a kill or a traceback."""
+    data = yaml.safe_load(PAPER)
+    flags = ["--voxel", "0.08"]
+    if where.startswith("--"):
+        flags = [where, repr(value)] + ([] if where == "--voxel" else flags)
     else:
-        assert proc.returncode == 2, (proc.returncode, proc.stderr)
-        assert expected in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
+        section, key = where.split(".")
+        data[section][key] = value
+        if where != "sweep.voxel":
+            data["sweep"]["voxel"] = 0.08
+        flags = []
+    proc = _sweep_under_4_gib(tmp_path, data, flags)
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    assert expected in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
+
+
+#: Extreme sizes that are valid: the sweep completes under 4 GiB. Sizes that touch separate
+#: stages share a run (each run is a whole sweep, ~25 s).
+RUNS = {
+    "coarse steps": ({"sweep.theta_step_deg": 1e3, "sweep.r_step": 1e3}, []),
+    "no interior check, huge seed, tiny length": (
+        {"sweep.interior_samples": 0, "sweep.seed": 2**62,
+         "maps.characteristic_length": 1e-12}, []),
+    "memory limit 1 GB": ({}, ["--memory-limit", "1e9"]),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(RUNS))
+def test_extreme_valid_sizes_run_within_4_gib(tmp_path, name):
+    fields, flags = RUNS[name]
+    data = yaml.safe_load(PAPER)
+    data["sweep"]["voxel"] = 0.08
+    for where, value in fields.items():
+        section, key = where.split(".")
+        data[section][key] = value
+    proc = _sweep_under_4_gib(tmp_path, data, flags + (["--voxel", "0.08"] if flags else []))
+    assert proc.returncode == 0, proc.stderr

@@ -275,7 +275,7 @@ def test_an_interrupted_run_leaves_the_previous_result(tmp_path, sig):
     for byte, or the new run's complete result (the signal came after it had been written,
     or while a library swallowed it): never a mixture, never a partial file."""
     out = tmp_path / "res"
-    first = subprocess.run(_sweep_cmd(out, "0.06"), capture_output=True, text=True)
+    first = subprocess.run(_sweep_cmd(out, "0.08"), capture_output=True, text=True)
     assert first.returncode == 0, first.stderr
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     interrupted = 0
