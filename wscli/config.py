@@ -279,6 +279,66 @@ class Capability(_Section):
     seed_samples: Annotated[int, Field(ge=10_000, le=100_000_000)] | None = None
 
 
+AngleDeg = Annotated[float, AfterValidator(_finite), Field(gt=0.0, le=180.0)]
+
+
+class LinkRadius(_Section):
+    """Radii of the link capsules [m] (DESIGN.md s.8); a body without one is a bare segment
+    (radius 0)."""
+
+    rrs_lower: NonNegative = 0.0
+    rrs_upper: NonNegative = 0.0
+    spr_cylinder: NonNegative = 0.0
+    spr_piston: NonNegative = 0.0
+
+
+class Chair(_Section):
+    """The chair, fixed in {n21}: a box (its edge lengths and its centre) or a closed mesh
+    (a path relative to the design file, in metres in {n21})."""
+
+    size: tuple[Positive, Positive, Positive] | None = None
+    offset: tuple[Finite, Finite, Finite] = (0.0, 0.0, 0.0)
+    mesh: Annotated[str, Field(min_length=1)] | None = None
+
+    @model_validator(mode="after")
+    def _one_shape(self) -> Chair:
+        if (self.size is None) == (self.mesh is None):
+            raise _FieldError("size", "give either size (a box) or mesh, not both or neither")
+        return self
+
+
+class Constraints(_Section):
+    """The real machine's joint stops and solid bodies (DESIGN.md s.8). Every field is
+    optional; a design without the section is the ideal machine."""
+
+    rrs_spherical_max_deg: AngleDeg | None = None
+    spr_spherical_max_deg: AngleDeg | None = None
+    elbow_deg: Range | None = None
+    spr_revolute_deg: Range | None = None
+    link_radius: LinkRadius | None = None
+    # The solid parts of each SPR leg [m]: the cylinder from A_2j, the piston back from
+    # B_2j. None: a cylinder half the leg's shortest length, and the shortest piston that
+    # stays in the cylinder at full stroke (r max less the cylinder).
+    cylinder_length: Positive | None = None
+    piston_length: Positive | None = None
+    chair: Chair | None = None
+    min_clearance: NonNegative = 0.0
+    floor_z: Finite | None = None
+
+    @model_validator(mode="after")
+    def _elbow_within_range(self) -> Constraints:
+        if self.elbow_deg is not None and not (0.0 <= self.elbow_deg[0]
+                                               and self.elbow_deg[1] <= 180.0):
+            raise _FieldError("elbow_deg", "the elbow angle lies in [0, 180] deg")
+        return self
+
+    @property
+    def checks_bodies(self) -> bool:
+        """Interference is checked: some body has a size or the chair is given."""
+        return self.link_radius is not None or self.chair is not None or \
+            self.min_clearance > 0.0
+
+
 class Design(_Section):
     """A whole design file."""
 
@@ -291,6 +351,7 @@ class Design(_Section):
     maps: Maps = Maps()
     dynamics: Dynamics | None = None  # None: no masses (kinematics only)
     capability: Capability = Capability()
+    constraints: Constraints | None = None  # None: the ideal machine
 
     @model_validator(mode="after")
     def _home_within_limits(self) -> Design:
@@ -311,6 +372,8 @@ class Design(_Section):
             del out["geometry"]["inner_base"]
         if out["dynamics"] is None:
             del out["dynamics"]
+        if out["constraints"] is None:
+            del out["constraints"]
         return out
 
 

@@ -35,6 +35,8 @@ ON_FIBRE = 1e-9
 _MERIT_POSITION = 1e6
 #: Relative gain of the merit below which a point has settled.
 _SETTLED = 1e-6
+#: A merit below this is nil: the residual vanishes and the point is on its fibre.
+_NIL = 1e-18
 #: Chord steps that bring a trial step back onto the fibre.
 _CHORD_STEPS = 3
 
@@ -75,8 +77,9 @@ def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Calla
     merit = _merit(r, c)
     eye = np.eye(6)
     for _ in range(steps):
-        # Settled where the damping has grown past any useful step.
-        live = np.flatnonzero(np.isfinite(merit) & (lam < 1e8))
+        # Settled where the damping has grown past any useful step, or where the merit is
+        # already nil (a residual that can vanish: every hinge cleared, on the fibre).
+        live = np.flatnonzero(np.isfinite(merit) & (lam < 1e8) & (merit > _NIL))
         if not len(live):
             break
         ul = u[live]

@@ -45,7 +45,8 @@ class TerminalPoses:
     """Forward kinematics of the S-PM for N actuator sets (Eq. 4a, 5b).
 
     o2, R : terminal platform {n21} in the base {n10}; outer : {n11} in {n10};
-    inner : {n21} in {n20}; assembled : both mechanisms on their home branch.
+    inner : {n21} in {n20}; assembled : both mechanisms on their home branch; q : (N, 6) the
+    actuator sets.
     """
 
     o2: np.ndarray
@@ -53,6 +54,7 @@ class TerminalPoses:
     outer: Poses
     inner: Poses
     assembled: np.ndarray
+    q: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -197,7 +199,7 @@ class Simulator:
         else:
             o2 = outer.o + np.einsum("nij,nj->ni", outer.R, carried.o)
             R = outer.R @ carried.R
-        return TerminalPoses(o2, R, outer, inner, outer.assembled & inner.assembled)
+        return TerminalPoses(o2, R, outer, inner, outer.assembled & inner.assembled, q)
 
     @cached_property
     def home(self) -> TerminalPoses:

@@ -164,7 +164,7 @@ def tilt_field(sim: Simulator, lo: np.ndarray, hi: np.ndarray, h: float, ceiling
                      witness.reshape(grid.shape + (6,)), stats)
 
 
-def _node_grid(grid: Grid, k: int) -> Grid:
+def node_grid(grid: Grid, k: int) -> Grid:
     """The grid whose centres are every k-th centre of ``grid`` (marching cubes on them)."""
     return Grid(grid.origin - 0.5 * (k - 1) * grid.h, grid.h * k,
                 tuple(int(np.ceil(s / k)) for s in grid.shape))
@@ -175,7 +175,7 @@ def level_mesh(field: TiltField, phi: float, k: int = 1) -> trimesh.Trimesh | No
     f = (field.tau[::k, ::k, ::k] - phi).astype(np.float32)
     if not (f < 0).any():
         return None
-    return from_field(f, _node_grid(field.grid, k), f"tilt <= {np.rad2deg(phi):g} deg")
+    return from_field(f, node_grid(field.grid, k), f"tilt <= {np.rad2deg(phi):g} deg")
 
 
 @dataclass

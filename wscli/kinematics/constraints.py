@@ -1,0 +1,745 @@
+"""The real machine's joint stops, solid bodies and floor (DESIGN.md s.8), as margins over
+(N, ...) batches of configurations: a margin >= 0 holds the constraint, < 0 violates it.
+
+* Joint angles from the joint positions:
+  - RRS spherical at B_1j: the angle between the upper-link direction (B_1j - C_1j)/d2 in
+    {n11} and its socket axis (that direction at home);
+  - SPR spherical at A_2j: the angle between the leg direction (B_2j - A_2j)/r in {n20} and
+    its socket axis (that direction at home);
+  - RRS elbow: the interior angle at C_1j between C_1j -> A_1j and C_1j -> B_1j;
+  - SPR revolute at B_2j: the signed angle about R R_j from the chair's z axis to the leg
+    direction B_2j -> A_2j, less its home value.
+* Bodies are capsules (a segment and a radius): RRS lower A_1j - C_1j, RRS upper C_1j -
+  B_1j, SPR cylinder A_2j -> A_2j + L_c delta, SPR piston B_2j - L_p delta -> B_2j (delta the
+  unit leg direction A_2j -> B_2j), and the chair, a box or a closed mesh fixed in {n21}.
+  The clearance of a pair is the distance between their cores less both radii; pairs joined
+  at a common joint are exempt. Capsule pairs use the closest points of two segments
+  (Ericson, Real-Time Collision Detection, 5.1.9), a capsule and the chair box a golden-
+  section search of the box's signed distance along the segment (convex), a capsule and a
+  chair mesh python-fcl (:mod:`wscli.kinematics.chair_mesh`).
+* Floor: the lowest point of every moving body but the RRS lower links at or above floor_z.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from wscli.geometry import AXES, RADIAL, Machine
+from wscli.kinematics.mechanisms import elbow_points
+
+try:
+    import numba
+except ImportError:  # pragma: no cover - numba is a dependency
+    numba = None
+prange = range  # numba.prange once compiled (below)
+
+#: The kinds of constraint, in the order reports list them.
+KINDS = ("rrs_spherical", "spr_spherical", "elbow", "spr_revolute", "interference", "chair",
+         "floor")
+LABELS = {"rrs_spherical": "RRS spherical joints", "spr_spherical": "SPR spherical joints",
+          "elbow": "RRS elbows", "spr_revolute": "SPR revolutes",
+          "interference": "link interference", "chair": "chair interference",
+          "floor": "floor"}
+#: Capsule bodies, legs 1-3 each: index = 3 * body + leg.
+BODIES = ("rrs_lower", "rrs_upper", "spr_cylinder", "spr_piston")
+#: Clearances far above every limit are not computed exactly: a bounding-sphere test returns
+#: a lower bound, clipped to this [m].
+CLEARANCE_CAP = 0.25
+#: Golden-section iterations of the capsule-box distance: the closest point to
+#: 0.618^22 ~ 2.5e-5 of the segment's length (the distance, flat at its least, far closer).
+_GOLDEN_STEPS = 22
+
+
+@dataclass(frozen=True)
+class Hardware:
+    """A design's constraints in SI units (radians, metres), with the home values that
+    define the sockets. Limits that a design leaves out are None."""
+
+    rrs_spherical_max: float | None
+    spr_spherical_max: float | None
+    elbow: tuple[float, float] | None
+    spr_revolute: tuple[float, float] | None
+    radius: np.ndarray  # (12,) capsule radii, index 3 * body + leg
+    cylinder_length: np.ndarray  # (3,)
+    piston_length: np.ndarray  # (3,)
+    bodies: bool  # interference is checked
+    box_half: np.ndarray | None  # (3,) chair box half edges, in {n21}
+    box_centre: np.ndarray | None  # (3,)
+    chair_mesh: object | None  # trimesh.Trimesh in {n21}
+    min_clearance: float
+    floor_z: float | None
+    rrs_socket: np.ndarray = field(repr=False)  # (3, 3) socket axes in {n11}, leg-major
+    spr_socket: np.ndarray = field(repr=False)  # (3, 3) in {n20}
+    revolute_home: np.ndarray = field(repr=False)  # (3,) [rad]
+    pairs: np.ndarray = field(repr=False)  # (P, 2) capsule pairs checked
+    chair_pairs: np.ndarray = field(repr=False)  # (Pc,) capsules checked against the chair
+
+    @property
+    def kinds(self) -> list[str]:
+        """The kinds this design checks."""
+        out = []
+        if self.rrs_spherical_max is not None:
+            out.append("rrs_spherical")
+        if self.spr_spherical_max is not None:
+            out.append("spr_spherical")
+        if self.elbow is not None:
+            out.append("elbow")
+        if self.spr_revolute is not None:
+            out.append("spr_revolute")
+        if self.bodies:
+            out.append("interference")
+        if self.has_chair:
+            out.append("chair")
+        if self.floor_z is not None:
+            out.append("floor")
+        return out
+
+    @property
+    def has_chair(self) -> bool:
+        return self.box_half is not None or self.chair_mesh is not None
+
+
+def pair_name(a: int, b: int) -> str:
+    """'rrs_upper_1/spr_cylinder_2' for capsule indices a, b."""
+    return f"{BODIES[a // 3]}_{a % 3 + 1}/{BODIES[b // 3]}_{b % 3 + 1}"
+
+
+def _pairs(shared: bool) -> np.ndarray:
+    """Capsule pairs not joined at a common joint: a leg's lower and upper links (elbow), its
+    cylinder and piston (prismatic), and, where A_2j = B_1j, its upper link and cylinder."""
+    joined = set()
+    for j in range(3):
+        joined |= {(j, 3 + j), (6 + j, 9 + j)}
+        if shared:
+            joined.add((3 + j, 6 + j))
+    return np.array([(a, b) for a in range(12) for b in range(a + 1, 12)
+                     if (a, b) not in joined], dtype=np.int64)
+
+
+# -- joint positions --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Joints:
+    """Joint centres of N configurations in {n10}, (N, 3 legs, 3): A1 (fixed), C1, B1, A2,
+    B2; the frames R1 ({n11}), Rb ({n20}) and R ({n21}), (N, 3, 3), and o2 (N, 3)."""
+
+    A1: np.ndarray
+    C1: np.ndarray
+    B1: np.ndarray
+    A2: np.ndarray
+    B2: np.ndarray
+    R1: np.ndarray
+    Rb: np.ndarray
+    R: np.ndarray
+    o2: np.ndarray
+
+
+def joints(m: Machine, q: np.ndarray, fk) -> Joints:
+    """The joints of configurations q (N, 6) from their forward kinematics ``fk`` (Eq. 3a,
+    3b, 14; B_1j = o1 + R1 e1 u_j, A_2j = o1 + R1 (t + Q E2 u_j), B_2j = o2 + R e2 u_j)."""
+    q = np.asarray(q, float)
+    N = len(q)
+    A1 = np.broadcast_to(m.E1 * RADIAL, (N, 3, 3))
+    C1 = elbow_points(m, q[:, :3])
+    o1, R1 = fk.outer.o, fk.outer.R
+    Q, t = m.inner_base_rotation, m.inner_base_offset
+    Rb = R1 @ Q
+    B1 = o1[:, None, :] + m.e1 * RADIAL @ np.swapaxes(R1, 1, 2)
+    A2 = (o1 + np.einsum("nij,j->ni", R1, t))[:, None, :] + m.E2 * RADIAL @ np.swapaxes(Rb, 1, 2)
+    B2 = fk.o2[:, None, :] + m.e2 * RADIAL @ np.swapaxes(fk.R, 1, 2)
+    return Joints(A1, C1, B1, A2, B2, R1, Rb, fk.R, fk.o2)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def _in_frame(R: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) leg-major vectors v expressed in frames R (N, 3, 3): R^T v."""
+    return v @ R
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle between unit vectors along the last axis (atan2 form: accurate near 0 and pi)."""
+    return np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.sum(a * b, axis=-1))
+
+
+def _upper_direction(J: Joints) -> np.ndarray:
+    return _in_frame(J.R1, _unit(J.B1 - J.C1))
+
+
+def _leg_direction(J: Joints) -> np.ndarray:
+    return _unit(J.B2 - J.A2)
+
+
+def _revolute(J: Joints) -> np.ndarray:
+    """Signed angle about R R_j from the chair's z axis to B_2j -> A_2j (N, 3) [rad]."""
+    axis = AXES @ np.swapaxes(J.R, 1, 2)  # (N, 3, 3): R R_j per leg
+    z = np.broadcast_to(J.R[:, None, :, 2], axis.shape)
+    back = -_leg_direction(J)
+    return np.arctan2(np.sum(axis * np.cross(z, back), axis=-1), np.sum(z * back, axis=-1))
+
+
+def joint_angles(hw: Hardware | None, J: Joints) -> dict[str, np.ndarray]:
+    """Every joint angle (N, 3) [rad]: rrs_spherical, spr_spherical, elbow, spr_revolute
+    (the sockets and the revolute zero from ``hw``, or from this batch's first
+    configuration when hw is None)."""
+    up = _upper_direction(J)
+    leg = _in_frame(J.Rb, _leg_direction(J))
+    rev = _revolute(J)
+    rrs_socket = up[0] if hw is None else hw.rrs_socket
+    spr_socket = leg[0] if hw is None else hw.spr_socket
+    rev0 = rev[0] if hw is None else hw.revolute_home
+    elbow = _angle(_unit(J.A1 - J.C1), _unit(J.B1 - J.C1))
+    return {"rrs_spherical": _angle(up, rrs_socket[None]),
+            "spr_spherical": _angle(leg, spr_socket[None]),
+            "elbow": elbow,
+            "spr_revolute": np.angle(np.exp(1j * (rev - rev0[None])))}
+
+
+def capsules(hw: Hardware, J: Joints) -> tuple[np.ndarray, np.ndarray]:
+    """Segment ends (N, 12, 3) each, index 3 * body + leg (:data:`BODIES`)."""
+    delta = _leg_direction(J)
+    start = np.concatenate([J.A1, J.C1, J.A2, J.B2 - hw.piston_length[None, :, None] * delta],
+                           axis=1)
+    end = np.concatenate([J.C1, J.B1, J.A2 + hw.cylinder_length[None, :, None] * delta, J.B2],
+                         axis=1)
+    return np.ascontiguousarray(start), np.ascontiguousarray(end)
+
+
+# -- distances --------------------------------------------------------------------------------
+
+
+def _clamp01(x):
+    return min(max(x, 0.0), 1.0)
+
+
+def _segment_distance(S, E, n, i, k):
+    """Distance between segments i and k of configuration n (ends S, E (N, 12, 3)), by
+    their closest points (Ericson 5.1.9)."""
+    d1x, d1y, d1z = E[n, i, 0] - S[n, i, 0], E[n, i, 1] - S[n, i, 1], E[n, i, 2] - S[n, i, 2]
+    d2x, d2y, d2z = E[n, k, 0] - S[n, k, 0], E[n, k, 1] - S[n, k, 1], E[n, k, 2] - S[n, k, 2]
+    rx, ry, rz = S[n, i, 0] - S[n, k, 0], S[n, i, 1] - S[n, k, 1], S[n, i, 2] - S[n, k, 2]
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    eps = 1e-18
+    if a <= eps and e <= eps:
+        s, t = 0.0, 0.0
+    elif a <= eps:
+        s, t = 0.0, _clamp01(f / e)
+    else:
+        c = d1x * rx + d1y * ry + d1z * rz
+        if e <= eps:
+            s, t = _clamp01(-c / a), 0.0
+        else:
+            b = d1x * d2x + d1y * d2y + d1z * d2z
+            denom = a * e - b * b
+            s = _clamp01((b * f - c * e) / denom) if denom > eps * a * e else 0.0
+            t = (b * s + f) / e
+            if t < 0.0:
+                s, t = _clamp01(-c / a), 0.0
+            elif t > 1.0:
+                s, t = _clamp01((b - c) / a), 1.0
+    dx = rx + d1x * s - d2x * t
+    dy = ry + d1y * s - d2y * t
+    dz = rz + d1z * s - d2z * t
+    return np.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+def _box_signed(px, py, pz, hx, hy, hz):
+    """Signed distance of a point from the box |x| <= h centred at the origin."""
+    ax, ay, az = abs(px) - hx, abs(py) - hy, abs(pz) - hz
+    ox, oy, oz = max(ax, 0.0), max(ay, 0.0), max(az, 0.0)
+    return np.sqrt(ox * ox + oy * oy + oz * oz) + min(max(ax, max(ay, az)), 0.0)
+
+
+def _box_along(p, q, t, half):
+    """Signed box distance of the point p + t (q - p)."""
+    return _box_signed(p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1]),
+                       p[2] + t * (q[2] - p[2]), half[0], half[1], half[2])
+
+
+def _segment_box(p, q, half, steps):
+    """Least signed distance from the box of a point on segment p-q (both in the box frame):
+    convex along the segment, so a golden-section search finds it."""
+    g = 0.6180339887498949
+    lo, hi = 0.0, 1.0
+    x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
+    f1, f2 = _box_along(p, q, x1, half), _box_along(p, q, x2, half)
+    for _ in range(steps):
+        if f1 < f2:
+            hi, x2, f2 = x2, x1, f1
+            x1 = hi - g * (hi - lo)
+            f1 = _box_along(p, q, x1, half)
+        else:
+            lo, x1, f1 = x1, x2, f2
+            x2 = lo + g * (hi - lo)
+            f2 = _box_along(p, q, x2, half)
+    return min(min(f1, f2), min(_box_along(p, q, 0.0, half), _box_along(p, q, 1.0, half)))
+
+
+def _clearances(start, end, radius, pairs, cap, out):
+    """out[n, k] = clearance of capsule pair k (P, 2) for every n: the core distance less
+    both radii; pairs whose bounding spheres are farther apart than ``cap`` get that lower
+    bound, clipped to cap."""
+    N = start.shape[0]
+    for n in prange(N):
+        for k in range(pairs.shape[0]):
+            a, b = pairs[k, 0], pairs[k, 1]
+            mx = 0.5 * (start[n, a, 0] + end[n, a, 0] - start[n, b, 0] - end[n, b, 0])
+            my = 0.5 * (start[n, a, 1] + end[n, a, 1] - start[n, b, 1] - end[n, b, 1])
+            mz = 0.5 * (start[n, a, 2] + end[n, a, 2] - start[n, b, 2] - end[n, b, 2])
+            la = 0.5 * np.sqrt((end[n, a, 0] - start[n, a, 0]) ** 2
+                               + (end[n, a, 1] - start[n, a, 1]) ** 2
+                               + (end[n, a, 2] - start[n, a, 2]) ** 2)
+            lb = 0.5 * np.sqrt((end[n, b, 0] - start[n, b, 0]) ** 2
+                               + (end[n, b, 1] - start[n, b, 1]) ** 2
+                               + (end[n, b, 2] - start[n, b, 2]) ** 2)
+            bound = np.sqrt(mx * mx + my * my + mz * mz) - la - lb - radius[a] - radius[b]
+            if bound >= cap:
+                out[n, k] = cap
+            else:
+                d = _segment_distance(start, end, n, a, b) - radius[a] - radius[b]
+                out[n, k] = min(d, cap)
+
+
+def _chair_clearances(start, end, radius, which, o2, R, centre, half, cap, steps, out):
+    """out[n, k] = clearance of capsule which[k] from the chair box (centre, half edges in
+    {n21}; the chair frame o2, R)."""
+    N = start.shape[0]
+    bound_r = np.sqrt(half[0] ** 2 + half[1] ** 2 + half[2] ** 2)
+    for n in prange(N):
+        p = np.empty(3)
+        q = np.empty(3)
+        for k in range(which.shape[0]):
+            a = which[k]
+            for i in range(3):  # into the box frame: R^T (x - o2) - centre
+                p[i] = -centre[i]
+                q[i] = -centre[i]
+                for j in range(3):
+                    p[i] += R[n, j, i] * (start[n, a, j] - o2[n, j])
+                    q[i] += R[n, j, i] * (end[n, a, j] - o2[n, j])
+            mid = np.sqrt((0.5 * (p[0] + q[0])) ** 2 + (0.5 * (p[1] + q[1])) ** 2
+                          + (0.5 * (p[2] + q[2])) ** 2)
+            half_len = 0.5 * np.sqrt((q[0] - p[0]) ** 2 + (q[1] - p[1]) ** 2
+                                     + (q[2] - p[2]) ** 2)
+            bound = mid - half_len - bound_r - radius[a]
+            if bound >= cap:
+                out[n, k] = cap
+            else:
+                out[n, k] = min(_segment_box(p, q, half, steps) - radius[a], cap)
+
+
+def _wrap(a):
+    """An angle into (-pi, pi]."""
+    return a - 2.0 * np.pi * np.floor((a + np.pi) / (2.0 * np.pi))
+
+
+def _dot3(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _angle3(a, b):
+    """Angle between two unit 3-vectors (atan2 form)."""
+    cx = a[1] * b[2] - a[2] * b[1]
+    cy = a[2] * b[0] - a[0] * b[2]
+    cz = a[0] * b[1] - a[1] * b[0]
+    return np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), _dot3(a, b))
+
+
+def _fused(theta, o1, R1, o2, R, geo, Q, t, radial, axes, rrs_socket, spr_socket, rev0,
+           limits, radius, cyl, pis, pairs, chair_pairs, box, corners, flags, cap, steps,
+           out):
+    """Every margin of the flagged kinds (KINDS order: 3 RRS spherical, 3 SPR spherical,
+    3 elbows, 3 SPR revolutes, the capsule pairs, the chair pairs, the floor's bodies) for
+    each configuration: the joints, angles and capsules of :func:`joints`,
+    :func:`joint_angles` and :func:`capsules` in one pass.
+
+    geo = (E1, e1, E2, e2, d1_1, d1_2, d1_3); limits = (rrs max, spr max, elbow lo, hi,
+    revolute lo, hi, min clearance, floor z); box = (centre, half) (6,) or empty."""
+    N = theta.shape[0]
+    E1, e1, E2, e2 = geo[0], geo[1], geo[2], geo[3]
+    for n in prange(N):
+        S = np.empty((1, 12, 3))
+        E = np.empty((1, 12, 3))
+        C1 = np.empty((3, 3))
+        B1 = np.empty((3, 3))
+        A2 = np.empty((3, 3))
+        B2 = np.empty((3, 3))
+        d = np.empty((3, 3))
+        Rb = np.empty((3, 3))
+        v = np.empty(3)
+        w = np.empty(3)
+        for i in range(3):
+            for k in range(3):
+                Rb[i, k] = R1[n, i, 0] * Q[0, k] + R1[n, i, 1] * Q[1, k] + R1[n, i, 2] * Q[2, k]
+        for j in range(3):
+            c, sn = np.cos(theta[n, j]), np.sin(theta[n, j])
+            rho = E1 - geo[4 + j] * c
+            C1[j, 0], C1[j, 1], C1[j, 2] = rho * radial[j, 0], rho * radial[j, 1], geo[4 + j] * sn
+            for i in range(3):
+                B1[j, i] = o1[n, i] + e1 * (R1[n, i, 0] * radial[j, 0] + R1[n, i, 1] * radial[j, 1])
+                A2[j, i] = o1[n, i] + R1[n, i, 0] * t[0] + R1[n, i, 1] * t[1] + R1[n, i, 2] * t[2] \
+                    + E2 * (Rb[i, 0] * radial[j, 0] + Rb[i, 1] * radial[j, 1])
+                B2[j, i] = o2[n, i] + e2 * (R[n, i, 0] * radial[j, 0] + R[n, i, 1] * radial[j, 1])
+            ln = np.sqrt((B2[j, 0] - A2[j, 0]) ** 2 + (B2[j, 1] - A2[j, 1]) ** 2
+                         + (B2[j, 2] - A2[j, 2]) ** 2)
+            for i in range(3):
+                d[j, i] = (B2[j, i] - A2[j, i]) / ln
+        col = 0
+        if flags[0]:  # RRS spherical: the upper link in {n11} against its socket
+            for j in range(3):
+                lu = np.sqrt((B1[j, 0] - C1[j, 0]) ** 2 + (B1[j, 1] - C1[j, 1]) ** 2
+                             + (B1[j, 2] - C1[j, 2]) ** 2)
+                for k in range(3):
+                    v[k] = ((B1[j, 0] - C1[j, 0]) * R1[n, 0, k] + (B1[j, 1] - C1[j, 1]) * R1[n, 1, k]
+                            + (B1[j, 2] - C1[j, 2]) * R1[n, 2, k]) / lu
+                out[n, col] = limits[0] - _angle3(v, rrs_socket[j])
+                col += 1
+        if flags[1]:  # SPR spherical: the leg in {n20} against its socket
+            for j in range(3):
+                for k in range(3):
+                    v[k] = d[j, 0] * Rb[0, k] + d[j, 1] * Rb[1, k] + d[j, 2] * Rb[2, k]
+                out[n, col] = limits[1] - _angle3(v, spr_socket[j])
+                col += 1
+        if flags[2]:  # elbow: the interior angle at C_1j
+            for j in range(3):
+                la = np.sqrt((E1 * radial[j, 0] - C1[j, 0]) ** 2 + (E1 * radial[j, 1] - C1[j, 1]) ** 2
+                             + C1[j, 2] ** 2)
+                lb = np.sqrt((B1[j, 0] - C1[j, 0]) ** 2 + (B1[j, 1] - C1[j, 1]) ** 2
+                             + (B1[j, 2] - C1[j, 2]) ** 2)
+                v[0], v[1], v[2] = ((E1 * radial[j, 0] - C1[j, 0]) / la,
+                                    (E1 * radial[j, 1] - C1[j, 1]) / la, -C1[j, 2] / la)
+                w[0], w[1], w[2] = ((B1[j, 0] - C1[j, 0]) / lb, (B1[j, 1] - C1[j, 1]) / lb,
+                                    (B1[j, 2] - C1[j, 2]) / lb)
+                a = _angle3(v, w)
+                out[n, col] = min(a - limits[2], limits[3] - a)
+                col += 1
+        if flags[3]:  # SPR revolute: about R R_j, from the chair's z axis to B_2j -> A_2j
+            for j in range(3):
+                for i in range(3):
+                    v[i] = R[n, i, 0] * axes[j, 0] + R[n, i, 1] * axes[j, 1]
+                zx, zy, zz = R[n, 0, 2], R[n, 1, 2], R[n, 2, 2]
+                bx, by, bz = -d[j, 0], -d[j, 1], -d[j, 2]
+                cx, cy, cz = zy * bz - zz * by, zz * bx - zx * bz, zx * by - zy * bx
+                a = _wrap(np.arctan2(v[0] * cx + v[1] * cy + v[2] * cz, zx * bx + zy * by + zz * bz)
+                          - rev0[j])
+                out[n, col] = min(a - limits[4], limits[5] - a)
+                col += 1
+        if flags[4] or flags[5] or flags[6]:
+            for j in range(3):
+                for i in range(3):
+                    S[0, j, i], E[0, j, i] = E1 * radial[j, i], C1[j, i]
+                    S[0, 3 + j, i], E[0, 3 + j, i] = C1[j, i], B1[j, i]
+                    S[0, 6 + j, i], E[0, 6 + j, i] = A2[j, i], A2[j, i] + cyl[j] * d[j, i]
+                    S[0, 9 + j, i], E[0, 9 + j, i] = B2[j, i] - pis[j] * d[j, i], B2[j, i]
+        if flags[4]:
+            for k in range(pairs.shape[0]):
+                a, b = pairs[k, 0], pairs[k, 1]
+                mx = 0.5 * (S[0, a, 0] + E[0, a, 0] - S[0, b, 0] - E[0, b, 0])
+                my = 0.5 * (S[0, a, 1] + E[0, a, 1] - S[0, b, 1] - E[0, b, 1])
+                mz = 0.5 * (S[0, a, 2] + E[0, a, 2] - S[0, b, 2] - E[0, b, 2])
+                la = 0.5 * np.sqrt((E[0, a, 0] - S[0, a, 0]) ** 2 + (E[0, a, 1] - S[0, a, 1]) ** 2
+                                   + (E[0, a, 2] - S[0, a, 2]) ** 2)
+                lb = 0.5 * np.sqrt((E[0, b, 0] - S[0, b, 0]) ** 2 + (E[0, b, 1] - S[0, b, 1]) ** 2
+                                   + (E[0, b, 2] - S[0, b, 2]) ** 2)
+                bound = np.sqrt(mx * mx + my * my + mz * mz) - la - lb - radius[a] - radius[b]
+                if bound >= cap:
+                    clear = cap
+                else:
+                    clear = min(_segment_distance(S, E, 0, a, b) - radius[a] - radius[b], cap)
+                out[n, col] = clear - limits[6]
+                col += 1
+        if flags[5] and box.shape[0] == 6:
+            half = box[3:]
+            bound_r = np.sqrt(half[0] ** 2 + half[1] ** 2 + half[2] ** 2)
+            for k in range(chair_pairs.shape[0]):
+                a = chair_pairs[k]
+                for i in range(3):
+                    v[i] = -box[i]
+                    w[i] = -box[i]
+                    for jj in range(3):
+                        v[i] += R[n, jj, i] * (S[0, a, jj] - o2[n, jj])
+                        w[i] += R[n, jj, i] * (E[0, a, jj] - o2[n, jj])
+                mid = np.sqrt((0.5 * (v[0] + w[0])) ** 2 + (0.5 * (v[1] + w[1])) ** 2
+                              + (0.5 * (v[2] + w[2])) ** 2)
+                hl = 0.5 * np.sqrt((w[0] - v[0]) ** 2 + (w[1] - v[1]) ** 2 + (w[2] - v[2]) ** 2)
+                if mid - hl - bound_r - radius[a] >= cap:
+                    clear = cap
+                else:
+                    clear = min(_segment_box(v, w, half, steps) - radius[a], cap)
+                out[n, col] = clear - limits[6]
+                col += 1
+        elif flags[5]:
+            col += chair_pairs.shape[0]  # a mesh chair: filled by fcl afterwards
+        if flags[6]:
+            for a in range(3, 12):
+                out[n, col] = min(S[0, a, 2], E[0, a, 2]) - radius[a] - limits[7]
+                col += 1
+            if corners.shape[0]:
+                low = np.inf
+                for k in range(corners.shape[0]):
+                    z = o2[n, 2] + R[n, 2, 0] * corners[k, 0] + R[n, 2, 1] * corners[k, 1] \
+                        + R[n, 2, 2] * corners[k, 2]
+                    low = min(low, z)
+                out[n, col] = low - limits[7]
+                col += 1
+
+
+if numba is not None:
+    _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+    _clamp01 = _jit(_clamp01)
+    _segment_distance = _jit(_segment_distance)
+    _box_signed = _jit(_box_signed)
+    _box_along = _jit(_box_along)
+    _segment_box = _jit(_segment_box)
+    _wrap = _jit(_wrap)
+    _dot3 = _jit(_dot3)
+    _angle3 = _jit(_angle3)
+    _pjit = numba.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
+    _fused = _pjit(_fused)
+    _clearances = _pjit(_clearances)
+    _chair_clearances = _pjit(_chair_clearances)
+    prange = numba.prange
+else:  # pragma: no cover
+    prange = range
+
+
+def clearances(hw: Hardware, J: Joints, cap: float = CLEARANCE_CAP
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """(capsule-pair clearances (N, P), chair clearances (N, Pc)) [m], each at most cap
+    (pairs farther apart than cap read cap). Empty where the design checks none."""
+    start, end = capsules(hw, J)
+    N = len(start)
+    links = np.full((N, len(hw.pairs)), cap)
+    if hw.bodies and len(hw.pairs):
+        _clearances(start, end, hw.radius, hw.pairs, cap, links)
+    chair = np.zeros((N, 0))
+    if hw.box_half is not None:
+        chair = np.empty((N, len(hw.chair_pairs)))
+        _chair_clearances(start, end, hw.radius, hw.chair_pairs,
+                          np.ascontiguousarray(J.o2), np.ascontiguousarray(J.R),
+                          hw.box_centre, hw.box_half, cap, _GOLDEN_STEPS, chair)
+    elif hw.chair_mesh is not None:
+        from wscli.kinematics.chair_mesh import mesh_clearances
+
+        chair = np.minimum(mesh_clearances(hw, start, end, J.o2, J.R), cap)
+    return links, chair
+
+
+def lowest_points(hw: Hardware, J: Joints) -> np.ndarray:
+    """(N, 10) lowest z [m] of each moving body but the RRS lower links: the upper links,
+    cylinders, pistons (legs 1-3 each) and the chair (+inf without one)."""
+    start, end = capsules(hw, J)
+    z = np.minimum(start[..., 2], end[..., 2])[:, 3:] - hw.radius[None, 3:]
+    chair = np.full((len(z), 1), np.inf)
+    if hw.has_chair:
+        corners = _chair_points(hw)
+        chair[:, 0] = (np.einsum("nj,kj->nk", J.R[:, 2, :], corners) + J.o2[:, 2:3]).min(axis=1)
+    return np.concatenate([z, chair], axis=1)
+
+
+def _chair_points(hw: Hardware) -> np.ndarray:
+    """The points whose lowest is the chair's lowest: the box corners, or the mesh's convex
+    hull vertices, in {n21}."""
+    if hw.box_half is not None:
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        return hw.box_centre + signs * hw.box_half
+    return np.asarray(hw.chair_mesh.convex_hull.vertices)
+
+
+# -- margins ----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Every constraint's margin at N configurations (>= 0 holds), with the kind of each
+    column: values (N, M) [rad for joint angles, m for clearances and the floor]; kind (M,)
+    indices into :data:`KINDS`; labels (M,) what each column is."""
+
+    values: np.ndarray
+    kind: np.ndarray
+    labels: list[str]
+
+    def of_kind(self) -> dict[str, np.ndarray]:
+        """(N,) least margin per kind the design checks."""
+        return {KINDS[k]: self.values[:, self.kind == k].min(axis=1)
+                for k in np.unique(self.kind)}
+
+    @property
+    def least(self) -> np.ndarray:
+        """(N,) the least margin of all."""
+        if not self.values.shape[1]:
+            return np.full(len(self.values), np.inf)
+        return self.values.min(axis=1)
+
+    def first_violated(self) -> np.ndarray:
+        """(N,) index into :data:`KINDS` of the kind with the most negative margin, -1 where
+        nothing is violated."""
+        if not self.values.shape[1]:
+            return np.full(len(self.values), -1)
+        col = np.argmin(self.values, axis=1)
+        return np.where(self.values[np.arange(len(col)), col] < 0, self.kind[col], -1)
+
+
+def margins(hw: Hardware, J: Joints, kinds: list[str] | None = None,
+            cap: float = CLEARANCE_CAP) -> Margins:
+    """The margins of the kinds asked for (default: every kind the design checks)."""
+    kinds = hw.kinds if kinds is None else kinds
+    cols, kind, labels = [], [], []
+
+    def add(name, values, what):
+        cols.append(values)
+        kind.extend([KINDS.index(name)] * values.shape[1])
+        labels.extend(what)
+
+    legs = [f"leg {j}" for j in (1, 2, 3)]
+    if {"rrs_spherical", "spr_spherical", "elbow", "spr_revolute"} & set(kinds):
+        ang = joint_angles(hw, J)
+        if "rrs_spherical" in kinds:
+            add("rrs_spherical", hw.rrs_spherical_max - ang["rrs_spherical"],
+                [f"RRS spherical B_1{j}" for j in (1, 2, 3)])
+        if "spr_spherical" in kinds:
+            add("spr_spherical", hw.spr_spherical_max - ang["spr_spherical"],
+                [f"SPR spherical A_2{j}" for j in (1, 2, 3)])
+        if "elbow" in kinds:
+            lo, hi = hw.elbow
+            add("elbow", np.minimum(ang["elbow"] - lo, hi - ang["elbow"]),
+                [f"elbow C_1{j}" for j in (1, 2, 3)])
+        if "spr_revolute" in kinds:
+            lo, hi = hw.spr_revolute
+            a = ang["spr_revolute"]
+            add("spr_revolute", np.minimum(a - lo, hi - a),
+                [f"SPR revolute B_2{j}" for j in (1, 2, 3)])
+    if {"interference", "chair"} & set(kinds):
+        links, chair = clearances(hw, J, cap)
+        if "interference" in kinds:
+            add("interference", links - hw.min_clearance,
+                [pair_name(a, b) for a, b in hw.pairs])
+        if "chair" in kinds:
+            add("chair", chair - hw.min_clearance,
+                [f"chair/{BODIES[a // 3]}_{a % 3 + 1}" for a in hw.chair_pairs])
+    if "floor" in kinds:
+        low = lowest_points(hw, J)
+        names = [f"{b} {leg}" for b in BODIES[1:] for leg in legs] + ["chair"]
+        keep = np.r_[np.ones(9, bool), hw.has_chair]
+        add("floor", low[:, keep] - hw.floor_z, [n for n, k in zip(names, keep) if k])
+    N = len(J.o2)
+    values = np.concatenate(cols, axis=1) if cols else np.zeros((N, 0))
+    return Margins(values, np.array(kind, dtype=int), labels)
+
+
+def _layout(hw: Hardware, kinds: list[str]) -> tuple[np.ndarray, list[str], np.ndarray]:
+    """Columns of the margins of ``kinds`` in KINDS order: (kind index per column, labels,
+    flags (7,) of the kinds present)."""
+    kind, labels = [], []
+    flags = np.zeros(len(KINDS), dtype=np.bool_)
+    legs = (1, 2, 3)
+    names = {"rrs_spherical": [f"RRS spherical B_1{j}" for j in legs],
+             "spr_spherical": [f"SPR spherical A_2{j}" for j in legs],
+             "elbow": [f"elbow C_1{j}" for j in legs],
+             "spr_revolute": [f"SPR revolute B_2{j}" for j in legs],
+             "interference": [pair_name(a, b) for a, b in hw.pairs],
+             "chair": [f"chair/{BODIES[a // 3]}_{a % 3 + 1}" for a in hw.chair_pairs],
+             "floor": [f"{b} leg {j}" for b in BODIES[1:] for j in legs]
+             + (["chair"] if hw.has_chair else [])}
+    for i, k in enumerate(KINDS):
+        if k in kinds:
+            flags[i] = True
+            kind += [i] * len(names[k])
+            labels += names[k]
+    return np.array(kind, dtype=int), labels, flags
+
+
+def fast_margins(hw: Hardware, m: Machine, q: np.ndarray, fk, kinds: list[str] | None = None,
+                 cap: float = CLEARANCE_CAP) -> Margins:
+    """:func:`margins` of actuator sets q (N, 6) with forward kinematics ``fk``, in one
+    compiled pass (the same columns; a chair mesh through fcl)."""
+    kinds = hw.kinds if kinds is None else kinds
+    kind, labels, flags = _layout(hw, kinds)
+    q = np.asarray(q, float)
+    N = len(q)
+    out = np.empty((N, len(kind)))
+    if not len(kind) or not N:
+        return Margins(out, kind, labels)
+    f = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
+    nan = np.nan
+    lim = np.array([hw.rrs_spherical_max or nan, hw.spr_spherical_max or nan,
+                    *(hw.elbow or (nan, nan)), *(hw.spr_revolute or (nan, nan)),
+                    hw.min_clearance, nan if hw.floor_z is None else hw.floor_z])
+    box = np.zeros(0) if hw.box_half is None else np.r_[hw.box_centre, hw.box_half]
+    corners = _chair_points(hw) if hw.has_chair else np.zeros((0, 3))
+    _fused(f(q[:, :3]), f(fk.outer.o), f(fk.outer.R), f(fk.o2), f(fk.R),
+           np.r_[m.E1, m.e1, m.E2, m.e2, m.d1], f(m.inner_base_rotation),
+           f(m.inner_base_offset), f(RADIAL), f(AXES), f(hw.rrs_socket), f(hw.spr_socket),
+           f(hw.revolute_home), lim, f(hw.radius), f(hw.cylinder_length),
+           f(hw.piston_length), hw.pairs, hw.chair_pairs, box, f(corners), flags, cap,
+           _GOLDEN_STEPS, out)
+    if flags[KINDS.index("chair")] and hw.chair_mesh is not None:
+        from wscli.kinematics.chair_mesh import mesh_clearances
+
+        start, end = capsules(hw, joints(m, q, fk))
+        cols = kind == KINDS.index("chair")
+        out[:, cols] = np.minimum(mesh_clearances(hw, start, end, fk.o2, fk.R), cap) \
+            - hw.min_clearance
+    return Margins(out, kind, labels)
+
+
+# -- from a design ------------------------------------------------------------------------------
+
+
+def solid_lengths(c, m: Machine) -> tuple[np.ndarray, np.ndarray]:
+    """(cylinder, piston) lengths per leg [m]: as given, else a cylinder half the leg's
+    shortest length and the shortest piston that stays in it at full stroke (r_max less the
+    cylinder)."""
+    cyl = 0.5 * m.r_limits[0] if c.cylinder_length is None else np.full(3, c.cylinder_length)
+    pis = m.r_limits[1] - cyl if c.piston_length is None else np.full(3, c.piston_length)
+    return np.asarray(cyl, float), np.asarray(pis, float)
+
+
+def from_design(design, sim) -> Hardware | None:
+    """The design's constraints (None for the ideal machine), the sockets from its home."""
+    c = design.constraints
+    if c is None:
+        return None
+    m = sim.machine
+    rad = lambda v: None if v is None else float(np.deg2rad(v))  # noqa: E731
+    rng = lambda v: None if v is None else tuple(np.deg2rad(v).tolist())  # noqa: E731
+    lr = c.link_radius
+    radius = np.repeat([0.0, 0.0, 0.0, 0.0] if lr is None else
+                       [lr.rrs_lower, lr.rrs_upper, lr.spr_cylinder, lr.spr_piston], 3)
+    cyl, pis = solid_lengths(c, m)
+    box_half = box_centre = mesh = None
+    if c.chair is not None:
+        if c.chair.size is not None:
+            box_half = 0.5 * np.array(c.chair.size, float)
+            box_centre = np.array(c.chair.offset, float)
+        else:
+            import trimesh
+
+            mesh = trimesh.load(Path(c.chair.mesh), force="mesh")
+            mesh.apply_translation(np.array(c.chair.offset, float))
+    home = sim.home
+    J = joints(m, m.home[None], home)
+    up = _upper_direction(J)[0]
+    leg = _in_frame(J.Rb, _leg_direction(J))[0]
+    hw = Hardware(rad(c.rrs_spherical_max_deg), rad(c.spr_spherical_max_deg), rng(c.elbow_deg),
+                  rng(c.spr_revolute_deg), np.ascontiguousarray(radius), np.asarray(cyl, float),
+                  np.asarray(pis, float), c.checks_bodies, box_half, box_centre, mesh,
+                  float(c.min_clearance), c.floor_z, up, leg, _revolute(J)[0],
+                  _pairs(m.shared_joints), np.array([a for a in range(12) if a < 9],
+                                                    dtype=np.int64))
+    return hw
+
+
+def evaluate(hw: Hardware, sim, q: np.ndarray, fk=None, kinds: list[str] | None = None
+             ) -> Margins:
+    """Margins at actuator sets q (N, 6) (compiled; meaningless where FK does not
+    assemble)."""
+    fk = sim.fk(q, bulk=True) if fk is None else fk
+    return fast_margins(hw, sim.machine, q, fk, kinds)
