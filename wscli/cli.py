@@ -161,9 +161,27 @@ def _simulator(config: Path | None, design=None) -> Simulator:
 
     design = design if design is not None else load_design(config)
     try:
-        return Simulator(Machine.from_design(design))
+        sim = Simulator(Machine.from_design(design))
     except HomeNotAssembled as exc:
         raise ConfigError(_source(config), "home", f"does not assemble: {exc}") from None
+    # The constraints, a home that violates one refused here too.
+    sim.hardware = _hardware(config, design, sim)
+    return sim
+
+
+def _hardware(config: Path | None, design, sim: Simulator):
+    """The design's constraints (None for the ideal machine), home checked against them."""
+    if design.constraints is None:
+        return None
+    from wscli.analysis.constrained import HomeViolates, check_home
+    from wscli.kinematics import constraints
+
+    hw = constraints.from_design(design, sim)
+    try:
+        check_home(hw, sim)
+    except HomeViolates as exc:
+        raise ConfigError(_source(config), exc.field, str(exc)) from None
+    return hw
 
 
 def _numbers(text: str, option: str, count: int = 3) -> np.ndarray:
@@ -259,8 +277,10 @@ def fk(
     m = sim.machine
     _within(theta, *m.theta_limits, "--theta-deg", scale=180.0 / np.pi)
     _within(lengths, *m.r_limits, "--r")
-    res = sim.fk(np.concatenate([theta, lengths])[None])
+    q = np.concatenate([theta, lengths])
+    res = sim.fk(q[None])
     ok = bool(res.assembled[0])
+    hw = sim.hardware
     reason = None
     if not ok:
         which = [name for name, p in (("outer 3-RRS", res.outer), ("inner 3-SPR", res.inner))
@@ -274,6 +294,9 @@ def fk(
                "o2": lst(res.o2[0]), "R": lst(res.R[0]),
                "euler_xyx_deg": lst(np.rad2deg(euler_xyx_from_matrix(res.R[0]))),
                "euler_rpy_deg": lst(np.rad2deg(rpy_from_matrix(res.R[0])))}
+        if hw is not None and ok:
+            out["constraints"] = _pose_constraints(hw, m, q, res.outer.o[0], res.outer.R[0],
+                                                   res.o2[0], res.R[0])
         if reason:
             out["reason"] = reason
         _emit_json(out)
@@ -286,6 +309,9 @@ def fk(
         typer.echo(f"outer platform o1 = {vector(res.outer.o[0])} m")
         typer.echo(f"largest joint-constraint residual: "
                    f"{max(res.outer.residual[0], res.inner.residual[0]):.1e} m")
+        if hw is not None:
+            typer.echo(_constraints_line(_pose_constraints(
+                hw, m, q, res.outer.o[0], res.outer.R[0], res.o2[0], res.R[0])))
     else:
         typer.echo(f"error: {reason}", err=True)
     if not ok:
@@ -343,11 +369,16 @@ def ik(
         worst = _nearest_violation(m, sols[0])
         if worst:
             reason += f" (nearest: {worst})"
+    hw = sim.hardware
+    checks = [None if hw is None else _pose_constraints(hw, m, s.q, s.o1, s.R1, o2, R)
+              for s in sols]
     if as_json:
         out = {"solutions": [
             {"theta_deg": np.rad2deg(s.theta).tolist(), "r": s.r.tolist(),
              "within_limits": s.within_limits, "home_branch": s.home_branch,
-             "o1": s.o1.tolist(), "R1": s.R1.tolist()} for s in sols]}
+             "o1": s.o1.tolist(), "R1": s.R1.tolist(),
+             **({} if c is None else {"constraints": c})}
+            for s, c in zip(sols, checks, strict=True)]}
         if note:
             out["continuum"] = True
             out["note"] = note
@@ -364,8 +395,24 @@ def ik(
                                               ("within limits", s.within_limits)) if on)
             typer.echo(f"solution {k + 1}: theta = {vector(np.rad2deg(s.theta))} deg, "
                        f"r = {vector(s.r)} m" + (f"  [{flags}]" if flags else ""))
+            if checks[k] is not None:
+                typer.echo("  " + _constraints_line(checks[k]))
     if reason:
         raise typer.Exit(EXIT_NO_RESULT)
+
+
+def _pose_constraints(hw, m, q, o1, R1, o2, R) -> dict:
+    from wscli.kinematics.constraints import pose_report
+
+    return pose_report(hw, m, q, o1, R1, o2, R)
+
+
+def _constraints_line(c: dict) -> str:
+    clear = ("" if c["min_clearance_m"] is None
+             else f"; least clearance {c['min_clearance_m'] * 1000:.1f} mm")
+    if c["ok"]:
+        return f"constraints: all hold{clear}"
+    return f"constraints: violated: {', '.join(c['violated'])}{clear}"
 
 
 def _nearest_violation(m: Machine, s) -> str | None:
@@ -403,6 +450,7 @@ def sweep(
     Example: wscli sweep configs/long-links.yaml --voxel 0.015 --out outputs/ll
     """
     from wscli import memory, results
+    from wscli.analysis.constrained import HomeViolates
     from wscli.kinematics.branch import HomeNotAssembled
     from wscli.pipeline import METHODS, Settings, stage_names
     from wscli.pipeline import sweep as run_sweep
@@ -426,6 +474,8 @@ def sweep(
             res = run_sweep(design, method, voxel, tell)
         except HomeNotAssembled as exc:
             raise ConfigError(source, "home", f"does not assemble: {exc}") from None
+        except HomeViolates as exc:
+            raise ConfigError(source, exc.field, str(exc)) from None
         except VoxelTooSmall as exc:
             if voxel is not None:
                 raise UsageError(f"--voxel: {exc}") from None

@@ -429,7 +429,35 @@ def load_design(path: str | Path | None = None) -> Design:
     else:
         source = str(path)
         text = read_file(path, "a design file")
-    return parse_design(read_yaml(text, source), source)
+    design = parse_design(read_yaml(text, source), source)
+    return _with_chair_mesh(design, source, None if path is None else Path(path).parent)
+
+
+def _with_chair_mesh(design: Design, source: str, folder: Path | None) -> Design:
+    """A chair mesh path resolved against the design file's folder, and the file checked:
+    it must exist, load as a triangle mesh and be watertight (a closed solid)."""
+    c = design.constraints
+    if c is None or c.chair is None or c.chair.mesh is None:
+        return design
+    field = "constraints.chair.mesh"
+    path = Path(c.chair.mesh).expanduser()
+    if not path.is_absolute() and folder is not None:
+        path = folder / path
+    if not path.is_file():
+        raise ConfigError(source, field, f"no such file: {cut(str(path))}")
+    try:
+        import trimesh
+
+        mesh = trimesh.load(str(path), force="mesh")
+    except Exception as exc:  # noqa: BLE001 - any reader failure is the file's fault
+        raise ConfigError(source, field, f"cannot be read as a mesh ({cut(str(exc))})") from None
+    if not isinstance(mesh, trimesh.Trimesh) or not len(mesh.faces):
+        raise ConfigError(source, field, f"{cut(str(path))} holds no triangle mesh")
+    if not mesh.is_watertight:
+        raise ConfigError(source, field, f"{cut(str(path))} is not watertight (a chair must be "
+                                         f"a closed solid)")
+    chair = c.chair.model_copy(update={"mesh": str(path.resolve())})
+    return design.model_copy(update={"constraints": c.model_copy(update={"chair": chair})})
 
 
 def read_file(path: str | Path, what: str) -> str:

@@ -236,6 +236,7 @@ class Kinematics:
     sim: Simulator
     memory: dict
     assembled: dict
+    hardware: object = None  # wscli.kinematics.constraints.Hardware, None for the ideal machine
 
 
 #: Peak bytes per point of the paper's 2-face grid (its FK, poses, triangles) and per point of
@@ -286,8 +287,15 @@ def kinematics(settings: Settings, tell: Tell) -> Kinematics:
     machine = Machine.from_design(settings.design)
     check_sizes(settings, machine)  # before the simulator: a refusal comes at once
     sim = Simulator(machine)
+    hardware = None
+    if settings.design.constraints is not None:
+        from wscli.analysis.constrained import check_home
+        from wscli.kinematics import constraints
+
+        hardware = constraints.from_design(settings.design, sim)
+        check_home(hardware, sim)  # a machine that cannot stand at home: refused at once
     voxel_memory = reachable_method.check_voxel_memory(sim, settings.voxel)
-    return Kinematics(sim, voxel_memory, assembled_fraction(sim))
+    return Kinematics(sim, voxel_memory, assembled_fraction(sim), hardware)
 
 
 @stage("motion envelope", background=True)
@@ -486,6 +494,23 @@ def capability(settings: Settings, tell: Tell, kinematics: Kinematics,
                                        lambda p: ws.grid.contains(deep, p), tell)
 
 
+@stage("constrained workspace", when=lambda s: s.dense and s.design.constraints is not None,
+       background=True)
+def constrained(settings: Settings, tell: Tell, kinematics: Kinematics,
+                reachable: Reachable, dense_mesh: Mesh, paper: Paper | None = None):
+    """The real machine's workspace: joint limits, interference and the floor."""
+    from scipy import ndimage
+
+    from wscli.analysis import constrained as constrained_method
+
+    ws = reachable.workspace
+    deep = ndimage.binary_erosion(ws.solid, np.ones((3, 3, 3), bool))
+    return constrained_method.of_design(
+        kinematics.sim, kinematics.hardware, settings.design, dense_mesh.mesh, ws.volume,
+        settings.voxel, lambda p: ws.grid.contains(deep, p),
+        None if paper is None else paper.mesh.mesh, tell)
+
+
 @dataclass
 class Contents:
     """The report (without timings) and every file but the pictures and report.md."""
@@ -501,7 +526,7 @@ def report(settings: Settings, tell: Tell, kinematics: Kinematics, home_motions:
            dense_mesh: Mesh | None = None, paper: Paper | None = None,
            comparison: Comparison | None = None, extremes: dict | None = None,
            loads: ActuatorLoads | None = None, motion_envelope: dict | None = None,
-           capability=None) -> Contents:
+           capability=None, constrained=None) -> Contents:
     """The report in the order of :data:`results.TOP_KEYS`, then the details."""
     rep: dict = dict.fromkeys(results.TOP_KEYS)
     rep["name"] = settings.design.name
@@ -559,6 +584,9 @@ def report(settings: Settings, tell: Tell, kinematics: Kinematics, home_motions:
         rep["capability"] = {"tilt_field": capability.section["tilt_field"],
                              "note": capability.section["note"]}
         files.update(capability.files)
+    if constrained is not None:
+        rep["constrained"] = constrained.section
+        files.update(constrained.files)
     rep["home"] = home_motions
     rep["sub_workspaces"] = sub_workspaces
     rep["symmetry"] = symmetry
@@ -572,7 +600,9 @@ def report(settings: Settings, tell: Tell, kinematics: Kinematics, home_motions:
     files[results.MAPS] = results.encode_npz(
         {**maps.arrays, **(loads.arrays if loads is not None else {}),
          **({f"capability_{k}": v for k, v in capability.arrays.items()}
-            if capability is not None else {})})
+            if capability is not None else {}),
+         **({f"constrained_{k}": v for k, v in constrained.arrays.items()}
+            if constrained is not None else {})})
     grid = reachable.workspace.grid if reachable is not None else paper.grid
     solids = {}
     if reachable is not None:
@@ -581,6 +611,15 @@ def report(settings: Settings, tell: Tell, kinematics: Kinematics, home_motions:
         solids["paper"] = paper.envelope.solid
     files[results.GRIDS] = results.encode_grids(grid.origin, grid.h, solids)
     return Contents(results.finite(rep), files)
+
+
+def _stl(data: bytes):
+    """A mesh from STL bytes, faces in file order (as :func:`wscli.mesh.load` reads it)."""
+    import io
+
+    import trimesh
+
+    return trimesh.load(io.BytesIO(data), file_type="stl", force="mesh", process=True)
 
 
 def _samples_entry(mapped: reachable_method.Mapping) -> dict:
@@ -604,6 +643,8 @@ def pictures(settings: Settings, tell: Tell, report: Contents, dense_mesh: Mesh 
         meshes["workspace"] = dense_mesh.mesh
     if paper is not None:
         meshes["paper_envelope"] = paper.mesh.mesh
+    if results.CONSTRAINED_STL in report.files:
+        meshes["constrained"] = _stl(report.files[results.CONSTRAINED_STL])
     # The grids and maps are drawn from exactly the bytes the folder keeps (as wscli render
     # does), so a picture cannot show what the folder does not hold.
     grids = results.decode_npz(report.files[results.GRIDS])

@@ -79,9 +79,9 @@ def _shade(V, F, light=_LIGHT, base=_BASE) -> tuple[np.ndarray, np.ndarray]:
     return n, np.clip(lum[:, None] * base, 0.0, 1.0)
 
 
-def _ortho(ax, V, F, view: str, bounds) -> None:
+def _ortho(ax, V, F, view: str, bounds, base=_BASE) -> None:
     right, up, towards, a, b = _ORTHO[view]
-    n, colours = _shade(V, F, light=0.6 * towards + 0.4 * _LIGHT)
+    n, colours = _shade(V, F, light=0.6 * towards + 0.4 * _LIGHT, base=base)
     front = n @ towards > 0.0  # a closed surface: back faces are hidden anyway
     depth = (V[F] @ towards).mean(axis=1)
     order = np.flatnonzero(front)[np.argsort(depth[front])]
@@ -102,8 +102,8 @@ def _ortho(ax, V, F, view: str, bounds) -> None:
     ax.grid(True, lw=0.3, alpha=0.5)
 
 
-def _iso(ax, V, F, bounds) -> None:
-    _, colours = _shade(V, F)
+def _iso(ax, V, F, bounds, base=_BASE) -> None:
+    _, colours = _shade(V, F, base=base)
     ax.add_collection3d(Poly3DCollection(V[F], facecolors=colours, edgecolors=colours,
                                          linewidths=0.25))
     lo, hi = bounds
@@ -373,6 +373,97 @@ def actuator_map(maps: dict, report: dict, dpi: int = DPI) -> bytes:
     return _png(fig, dpi)
 
 
+# -- the built machine -----------------------------------------------------------------------
+
+#: Colours of the constraint kinds (wscli.kinematics.constraints.KINDS order), the actuator
+#: limits (the ideal boundary), and of "clears every constraint" / "does not assemble".
+_KIND_COLOURS = ("#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#e6ab02", "#a6761d", "#666666")
+_KIND_NAMES = ("rrs_spherical", "spr_spherical", "elbow", "spr_revolute", "interference",
+               "chair", "floor")
+_LIMITS_COLOUR = "#4c78a8"
+_CLEAR_COLOUR = "#f7f7f7"
+_NOT_ASSEMBLED = "#bdbdbd"
+
+
+def _kind_label(k: str) -> str:
+    from wscli.report import CONSTRAINT_LABELS
+
+    return CONSTRAINT_LABELS[k]
+
+
+def constrained_binding(mesh, face_kind: np.ndarray | None, report: dict, dpi: int = DPI
+                        ) -> bytes:
+    """The constrained workspace in four views, each face coloured by what bounds it there:
+    a constraint kind, or the actuator limits (the ideal workspace's own boundary)."""
+    from matplotlib.colors import to_rgb
+    from scipy.spatial import cKDTree
+
+    c = report["constrained"]
+    V, F = decimate(np.asarray(mesh.vertices), np.asarray(mesh.faces),
+                    normals=np.asarray(mesh.vertex_normals))
+    palette = np.array([to_rgb(x) for x in (*_KIND_COLOURS, _LIMITS_COLOUR)])
+    if face_kind is not None and len(face_kind) == len(mesh.faces):
+        # Each drawn face takes the label of the nearest face of the full mesh.
+        near = cKDTree(mesh.triangles_center).query(V[F].mean(axis=1))[1]
+        label = np.asarray(face_kind)[near]
+        base = palette[np.where(label < 0, len(_KIND_COLOURS), label)]
+    else:
+        base = np.tile(_BASE, (len(F), 1))
+    bounds = (np.asarray(mesh.bounds[0]), np.asarray(mesh.bounds[1]))
+    fig = plt.figure(figsize=(12.0, 10.4), layout="constrained")
+    for k, view in enumerate(VIEWS):
+        if view == "iso":
+            _iso(fig.add_subplot(2, 2, k + 1, projection="3d"), V, F, bounds, base)
+        else:
+            _ortho(fig.add_subplot(2, 2, k + 1), V, F, view, bounds, base)
+    shares = c["binding"]
+    handles = [Patch(color=_LIMITS_COLOUR, label=f"actuator limits (the ideal boundary): "
+                                                 f"{100 * shares.get('actuator_limits', 0):.0f}%")]
+    handles += [Patch(color=_KIND_COLOURS[_KIND_NAMES.index(k)],
+                      label=f"{_kind_label(k)}: {100 * shares.get(k, 0):.0f}%")
+                for k in c["kinds"]]
+    fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=8,
+               title="what bounds the workspace there (share of its boundary area)",
+               title_fontsize=8)
+    fig.suptitle(f"{report['name']}: the built machine's workspace, {c['volume_m3']:.4f} +- "
+                 f"{c['volume_error_m3']:.4f} m^3 = {100 * c['share_of_ideal']:.1f}% of the "
+                 f"ideal {c['ideal_volume_m3']:.4f} m^3")
+    return _png(fig, dpi)
+
+
+def constrained_actuator_map(maps: dict, report: dict, dpi: int = DPI) -> bytes:
+    """Two slices of the actuator box (theta_1 x theta_2 and r_1 x r_2, the rest at home)
+    coloured by the first violated constraint."""
+    c = report["constrained"]
+    kinds = [k for k in _KIND_NAMES if k in c["kinds"]]
+    colours = [_NOT_ASSEMBLED, _CLEAR_COLOUR] + [_KIND_COLOURS[_KIND_NAMES.index(k)]
+                                                 for k in kinds]
+    code = {-2: 0, -1: 1, **{_KIND_NAMES.index(k): 2 + i for i, k in enumerate(kinds)}}
+    cmap = ListedColormap(colours)
+    home = report["config"]["home"]
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 5.4), layout="constrained")
+    for ax, name, unit, (ha, hb), labels in (
+            (axes[0], "theta", "deg", home["theta_deg"][:2], ("theta_1", "theta_2")),
+            (axes[1], "r", "m", home["r"][:2], ("r_1", "r_2"))):
+        a, b = maps[f"constrained_{name}_a"], maps[f"constrained_{name}_b"]
+        first = np.vectorize(lambda v: code.get(int(v), 1))(maps[f"constrained_{name}_first"])
+        ax.imshow(first.T, origin="lower", extent=_extent(a, b), aspect="auto", cmap=cmap,
+                  vmin=-0.5, vmax=len(colours) - 0.5, interpolation="nearest")
+        ax.plot(ha, hb, "k+", ms=9, mew=1.5)
+        ax.set_xlabel(f"{labels[0]} [{unit}]")
+        ax.set_ylabel(f"{labels[1]} [{unit}]")
+        rest = "theta_3 and r at home" if name == "theta" else "theta and r_3 at home"
+        ax.set_title(f"{labels[0]} x {labels[1]}, {rest}", fontsize=9)
+    handles = [Patch(color=_CLEAR_COLOUR, ec="0.6", label="clears every constraint"),
+               Patch(color=_NOT_ASSEMBLED, label="does not assemble on the home branch")]
+    handles += [Patch(color=colours[2 + i], label=f"first violated: {_kind_label(k)}")
+                for i, k in enumerate(kinds)]
+    fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=8)
+    fig.suptitle(f"{report['name']}: the actuator box by the first violated constraint "
+                 f"(+ = home)", fontsize=10)
+    return _png(fig, dpi)
+
+
 # -- the mechanism ------------------------------------------------------------------------
 
 
@@ -595,6 +686,13 @@ def _jobs(report: dict, meshes: dict, grids: dict, maps: dict, views, dpi: int) 
                          (maps, meshes["workspace"], report, dpi)))
         if (report.get("orientation_workspace") or {}).get("largest_tilt_by_azimuth"):
             jobs.append((results.ORIENTATIONS, orientation_chart, (report, dpi)))
+        if report.get("constrained") and "constrained" in meshes:
+            jobs.append((results.CONSTRAINED_BINDING, constrained_binding,
+                         (meshes["constrained"], maps.get("constrained_face_kind"), report,
+                          dpi)))
+        if report.get("constrained") and "constrained_theta_first" in maps:
+            jobs.append((results.CONSTRAINED_ACTUATORS, constrained_actuator_map,
+                         (maps, report, dpi)))
         if "loads_x" in maps and report.get("loads"):
             jobs.append((results.LOADS_MAP, loads_map, (maps, report, dpi)))
     return jobs

@@ -32,6 +32,11 @@ PICTURES = (
                          "workspace, with the dexterous and constant-orientation volumes."),
     (results.ORIENTATIONS, "The orientations the chair takes with o2 at home: the largest "
                            "tilt towards each azimuth, and the torsion range at each tilt."),
+    (results.CONSTRAINED_BINDING, "The built machine's workspace (joint stops, solid links, "
+                                  "chair, floor), its boundary coloured by what bounds it, "
+                                  "inside the ideal workspace's outline."),
+    (results.CONSTRAINED_ACTUATORS, "Slices of the actuator box coloured by the first "
+                                    "constraint violated there."),
     (results.LOADS_MAP, "Actuator efforts: holding the chair (static) and the worst case of the "
                         "acceleration spec (peak)."),
 )
@@ -351,6 +356,54 @@ def capability_lines(rep: dict) -> list[str]:
     return L
 
 
+#: Plain names of the constraint kinds (wscli.kinematics.constraints.LABELS, kept here so
+#: that the report needs no kinematics).
+CONSTRAINT_LABELS = {"rrs_spherical": "RRS spherical joints", "spr_spherical":
+                     "SPR spherical joints", "elbow": "RRS elbows", "spr_revolute":
+                     "SPR revolutes", "interference": "link interference",
+                     "chair": "chair interference", "floor": "floor",
+                     "actuator_limits": "actuator limits (the ideal workspace's own boundary)"}
+
+
+def constrained_lines(c: dict) -> list[str]:
+    """The real machine's workspace beside the ideal one, in plain words."""
+    sh = c["shrinkage"]
+    L = [f"Of the ideal workspace ({c['ideal_volume_m3']:.4f} +- "
+         f"{c['ideal_volume_error_m3']:.4f} m^3) the built machine keeps "
+         f"**{c['volume_m3']:.4f} +- {c['volume_error_m3']:.4f} m^3, "
+         f"{100 * c['share_of_ideal']:.1f}%** (`constrained`, `{c['mesh']}`)."
+         if c["mesh"] else "The built machine keeps no workspace of volume.", ""]
+    if c.get("binds_first"):
+        first = c["binds_first"]
+        L += [f"What binds first: **{CONSTRAINT_LABELS[first]}**, which alone costs "
+              f"{100 * sh[first]['fraction']:.1f}% of the ideal volume.", ""]
+    L += ["| constraint | workspace with it alone [m^3] | volume lost | share of the "
+          "boundary it bounds |", "|---|---|---|---|"]
+    for k in c["kinds"]:
+        x = sh[k]
+        lost = max(x["fraction"], 0.0)
+        L.append(f"| {CONSTRAINT_LABELS[k]} | {x['volume_m3']:.4f} +- "
+                 f"{x['volume_error_m3']:.4f} | {100 * lost:.1f}% | "
+                 f"{100 * c['binding'].get(k, 0.0):.1f}% |")
+    a = sh["all"]
+    L.append(f"| all together | {a['volume_m3']:.4f} +- {a['volume_error_m3']:.4f} | "
+             f"{100 * max(a['fraction'], 0.0):.1f}% | "
+             f"{100 * c['binding'].get('actuator_limits', 0.0):.1f}% by the actuator "
+             f"limits |")
+    ic = c["interior_check"]
+    L += ["", f"Each constraint alone is solved on nodes {sh[c['kinds'][0]]['node_spacing_m']:g} "
+              f"m apart, all together on {a['node_spacing_m']:g} m (`constrained_binding.png` "
+              f"colours the boundary by what bounds it; `constrained_actuator_map.png` shows "
+              f"the actuator box by the first violated constraint). Check: "
+              f"{ic['outside_solid']} of {ic['samples']} random actuator sets that clear every "
+              f"constraint put o2 more than {ic['slack_m']:g} m outside the solid."]
+    if c.get("paper_missed_fraction") is not None:
+        L.append(f"The paper method's envelope misses {100 * c['paper_missed_fraction']:.2f}% "
+                 f"of the constrained workspace (it knows no constraint, so it holds the rest "
+                 f"and more).")
+    return L
+
+
 def markdown(rep: dict, pictures: list[str]) -> str:
     """The whole page. ``pictures``: the PNG files present in the folder."""
     cfg = rep["config"]
@@ -366,6 +419,9 @@ def markdown(rep: dict, pictures: list[str]) -> str:
             L += [*orientation_lines(rep["orientation_workspace"]), ""]
         if rep.get("tilt_limited"):
             L += [*capability_lines(rep), ""]
+        if rep.get("constrained"):
+            L += ["### The built machine: joint stops, solid links, the chair and the floor",
+                  "", *constrained_lines(rep["constrained"]), ""]
         L += ["### The workspace", ""]
     L += [f"- {line}" for line in reading(rep)]
     L += ["", "## Design", "", "| quantity | value |", "|---|---|"]
@@ -693,6 +749,14 @@ def summary(rep: dict, target: Path, paths: list[Path]) -> list[str]:
         out.append("  tilt-limited workspaces: " + ", ".join(
             f"tilt <= {x['tilt_deg']:g} deg {x['volume_m3']:.3f} +- {x['volume_error_m3']:.3f}"
             for x in rep["tilt_limited"]) + " m^3")
+    c = rep.get("constrained")
+    if c:
+        first = c.get("binds_first")
+        out.append(f"  constrained workspace (joint stops, solid links, chair, floor): "
+                   f"{c['volume_m3']:.4f} +- {c['volume_error_m3']:.4f} m^3, "
+                   f"{c['share_of_ideal']:.1%} of the ideal"
+                   + (f"; binds first: {CONSTRAINT_LABELS[first]} (alone -"
+                      f"{max(c['shrinkage'][first]['fraction'], 0):.1%})" if first else ""))
     ld = rep.get("loads")
     if ld and not ld.get("degenerate"):
         acts = ld["actuators"]

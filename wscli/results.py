@@ -43,8 +43,11 @@ PAPER_POINTS = "paper_points.ply"
 #: actuator-load grid (``loads_*``, :class:`wscli.analysis.loads.Loads`) with a dynamics section.
 GRIDS = "grids.npz"
 MAPS = "maps.npz"
+#: The constrained workspace (a design with a constraints section).
+CONSTRAINED_STL = "constrained_workspace.stl"
 #: The closed meshes by name, as render draws them.
-MESHES = {"workspace": WORKSPACE_STL, "paper_envelope": PAPER_ENVELOPE_STL}
+MESHES = {"workspace": WORKSPACE_STL, "paper_envelope": PAPER_ENVELOPE_STL,
+          "constrained": CONSTRAINED_STL}
 #: The pictures, in the order the report shows them.
 WORKSPACE_VIEWS = "workspace_views.png"
 PAPER_ENVELOPE_VIEWS = "paper_envelope_views.png"
@@ -56,6 +59,8 @@ LOADS_MAP = "actuator_loads.png"
 ENVELOPE = "envelope.png"
 CAPABILITY = "capability.png"
 ORIENTATIONS = "orientation_workspace.png"
+CONSTRAINED_BINDING = "constrained_binding.png"
+CONSTRAINED_ACTUATORS = "constrained_actuator_map.png"
 #: The report keys of the capability stage (wscli.analysis.capability).
 CAPABILITY_KEYS = ("orientation_workspace", "tilt_limited", "dexterous",
                    "constant_orientation")

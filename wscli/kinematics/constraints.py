@@ -62,7 +62,7 @@ class Hardware:
     spr_spherical_max: float | None
     elbow: tuple[float, float] | None
     spr_revolute: tuple[float, float] | None
-    radius: np.ndarray  # (12,) capsule radii, index 3 * body + leg
+    radius: np.ndarray  # (15,) capsule radii, index 3 * body + leg, 12 + leg outside pistons
     cylinder_length: np.ndarray  # (3,)
     piston_length: np.ndarray  # (3,)
     bodies: bool  # interference is checked
@@ -102,21 +102,40 @@ class Hardware:
         return self.box_half is not None or self.chair_mesh is not None
 
 
+def _body_name(a: int) -> str:
+    if a >= 12:
+        return f"spr_piston_{a - 11} (outside its cylinder)"
+    return f"{BODIES[a // 3]}_{a % 3 + 1}"
+
+
 def pair_name(a: int, b: int) -> str:
     """'rrs_upper_1/spr_cylinder_2' for capsule indices a, b."""
-    return f"{BODIES[a // 3]}_{a % 3 + 1}/{BODIES[b // 3]}_{b % 3 + 1}"
+    return f"{_body_name(a)}/{_body_name(b)}"
 
 
-def _pairs(shared: bool) -> np.ndarray:
+def _pairs(shared: bool, shielded: bool) -> np.ndarray:
     """Capsule pairs not joined at a common joint: a leg's lower and upper links (elbow), its
-    cylinder and piston (prismatic), and, where A_2j = B_1j, its upper link and cylinder."""
+    cylinder and piston (prismatic), and, where A_2j = B_1j, its upper link and cylinder.
+
+    A body exempt from a leg's cylinder (its upper link at a shared joint) meets that leg's
+    piston only where the piston leaves the cylinder: inside, the cylinder (no thinner,
+    ``shielded``) encloses it, and the two overlap at their common joint by construction.
+    Such a pair is tested against the piston's outside part, capsule 12 + j."""
     joined = set()
     for j in range(3):
         joined |= {(j, 3 + j), (6 + j, 9 + j)}
         if shared:
             joined.add((3 + j, 6 + j))
-    return np.array([(a, b) for a in range(12) for b in range(a + 1, 12)
-                     if (a, b) not in joined], dtype=np.int64)
+    out = []
+    for a in range(12):
+        for b in range(a + 1, 12):
+            if (a, b) in joined:
+                continue
+            j = b - 9
+            if shielded and b >= 9 and (a, 6 + j) in joined:
+                b = 12 + j
+            out.append((a, b))
+    return np.array(out, dtype=np.int64)
 
 
 # -- joint positions --------------------------------------------------------------------------
@@ -202,12 +221,15 @@ def joint_angles(hw: Hardware | None, J: Joints) -> dict[str, np.ndarray]:
 
 
 def capsules(hw: Hardware, J: Joints) -> tuple[np.ndarray, np.ndarray]:
-    """Segment ends (N, 12, 3) each, index 3 * body + leg (:data:`BODIES`)."""
+    """Segment ends (N, 15, 3) each: index 3 * body + leg (:data:`BODIES`), then 12 + leg the
+    part of each piston outside its cylinder (a point at B_2j if none is)."""
     delta = _leg_direction(J)
-    start = np.concatenate([J.A1, J.C1, J.A2, J.B2 - hw.piston_length[None, :, None] * delta],
-                           axis=1)
-    end = np.concatenate([J.C1, J.B1, J.A2 + hw.cylinder_length[None, :, None] * delta, J.B2],
-                         axis=1)
+    length = np.linalg.norm(J.B2 - J.A2, axis=-1)
+    outside = np.clip(length - hw.cylinder_length[None], 0.0, hw.piston_length[None])
+    start = np.concatenate([J.A1, J.C1, J.A2, J.B2 - hw.piston_length[None, :, None] * delta,
+                            J.B2 - outside[..., None] * delta], axis=1)
+    end = np.concatenate([J.C1, J.B1, J.A2 + hw.cylinder_length[None, :, None] * delta, J.B2,
+                          J.B2], axis=1)
     return np.ascontiguousarray(start), np.ascontiguousarray(end)
 
 
@@ -365,8 +387,8 @@ def _fused(theta, o1, R1, o2, R, geo, Q, t, radial, axes, rrs_socket, spr_socket
     N = theta.shape[0]
     E1, e1, E2, e2 = geo[0], geo[1], geo[2], geo[3]
     for n in prange(N):
-        S = np.empty((1, 12, 3))
-        E = np.empty((1, 12, 3))
+        S = np.empty((1, 15, 3))
+        E = np.empty((1, 15, 3))
         C1 = np.empty((3, 3))
         B1 = np.empty((3, 3))
         A2 = np.empty((3, 3))
@@ -397,7 +419,8 @@ def _fused(theta, o1, R1, o2, R, geo, Q, t, radial, axes, rrs_socket, spr_socket
                 lu = np.sqrt((B1[j, 0] - C1[j, 0]) ** 2 + (B1[j, 1] - C1[j, 1]) ** 2
                              + (B1[j, 2] - C1[j, 2]) ** 2)
                 for k in range(3):
-                    v[k] = ((B1[j, 0] - C1[j, 0]) * R1[n, 0, k] + (B1[j, 1] - C1[j, 1]) * R1[n, 1, k]
+                    v[k] = ((B1[j, 0] - C1[j, 0]) * R1[n, 0, k]
+                            + (B1[j, 1] - C1[j, 1]) * R1[n, 1, k]
                             + (B1[j, 2] - C1[j, 2]) * R1[n, 2, k]) / lu
                 out[n, col] = limits[0] - _angle3(v, rrs_socket[j])
                 col += 1
@@ -409,8 +432,8 @@ def _fused(theta, o1, R1, o2, R, geo, Q, t, radial, axes, rrs_socket, spr_socket
                 col += 1
         if flags[2]:  # elbow: the interior angle at C_1j
             for j in range(3):
-                la = np.sqrt((E1 * radial[j, 0] - C1[j, 0]) ** 2 + (E1 * radial[j, 1] - C1[j, 1]) ** 2
-                             + C1[j, 2] ** 2)
+                la = np.sqrt((E1 * radial[j, 0] - C1[j, 0]) ** 2
+                             + (E1 * radial[j, 1] - C1[j, 1]) ** 2 + C1[j, 2] ** 2)
                 lb = np.sqrt((B1[j, 0] - C1[j, 0]) ** 2 + (B1[j, 1] - C1[j, 1]) ** 2
                              + (B1[j, 2] - C1[j, 2]) ** 2)
                 v[0], v[1], v[2] = ((E1 * radial[j, 0] - C1[j, 0]) / la,
@@ -433,11 +456,15 @@ def _fused(theta, o1, R1, o2, R, geo, Q, t, radial, axes, rrs_socket, spr_socket
                 col += 1
         if flags[4] or flags[5] or flags[6]:
             for j in range(3):
+                ln = np.sqrt((B2[j, 0] - A2[j, 0]) ** 2 + (B2[j, 1] - A2[j, 1]) ** 2
+                             + (B2[j, 2] - A2[j, 2]) ** 2)
+                outside = min(max(ln - cyl[j], 0.0), pis[j])
                 for i in range(3):
                     S[0, j, i], E[0, j, i] = E1 * radial[j, i], C1[j, i]
                     S[0, 3 + j, i], E[0, 3 + j, i] = C1[j, i], B1[j, i]
                     S[0, 6 + j, i], E[0, 6 + j, i] = A2[j, i], A2[j, i] + cyl[j] * d[j, i]
                     S[0, 9 + j, i], E[0, 9 + j, i] = B2[j, i] - pis[j] * d[j, i], B2[j, i]
+                    S[0, 12 + j, i], E[0, 12 + j, i] = B2[j, i] - outside * d[j, i], B2[j, i]
         if flags[4]:
             for k in range(pairs.shape[0]):
                 a, b = pairs[k, 0], pairs[k, 1]
@@ -536,7 +563,7 @@ def lowest_points(hw: Hardware, J: Joints) -> np.ndarray:
     """(N, 10) lowest z [m] of each moving body but the RRS lower links: the upper links,
     cylinders, pistons (legs 1-3 each) and the chair (+inf without one)."""
     start, end = capsules(hw, J)
-    z = np.minimum(start[..., 2], end[..., 2])[:, 3:] - hw.radius[None, 3:]
+    z = np.minimum(start[..., 2], end[..., 2])[:, 3:12] - hw.radius[None, 3:12]
     chair = np.full((len(z), 1), np.inf)
     if hw.has_chair:
         corners = _chair_points(hw)
@@ -628,7 +655,7 @@ def margins(hw: Hardware, J: Joints, kinds: list[str] | None = None,
         low = lowest_points(hw, J)
         names = [f"{b} {leg}" for b in BODIES[1:] for leg in legs] + ["chair"]
         keep = np.r_[np.ones(9, bool), hw.has_chair]
-        add("floor", low[:, keep] - hw.floor_z, [n for n, k in zip(names, keep) if k])
+        add("floor", low[:, keep] - hw.floor_z, [n for n, k in zip(names, keep, strict=True) if k])
     N = len(J.o2)
     values = np.concatenate(cols, axis=1) if cols else np.zeros((N, 0))
     return Margins(values, np.array(kind, dtype=int), labels)
@@ -711,8 +738,9 @@ def from_design(design, sim) -> Hardware | None:
     rad = lambda v: None if v is None else float(np.deg2rad(v))  # noqa: E731
     rng = lambda v: None if v is None else tuple(np.deg2rad(v).tolist())  # noqa: E731
     lr = c.link_radius
-    radius = np.repeat([0.0, 0.0, 0.0, 0.0] if lr is None else
-                       [lr.rrs_lower, lr.rrs_upper, lr.spr_cylinder, lr.spr_piston], 3)
+    radius = np.repeat([0.0, 0.0, 0.0, 0.0, 0.0] if lr is None else
+                       [lr.rrs_lower, lr.rrs_upper, lr.spr_cylinder, lr.spr_piston,
+                        lr.spr_piston], 3)
     cyl, pis = solid_lengths(c, m)
     box_half = box_centre = mesh = None
     if c.chair is not None:
@@ -732,7 +760,7 @@ def from_design(design, sim) -> Hardware | None:
                   rng(c.spr_revolute_deg), np.ascontiguousarray(radius), np.asarray(cyl, float),
                   np.asarray(pis, float), c.checks_bodies, box_half, box_centre, mesh,
                   float(c.min_clearance), c.floor_z, up, leg, _revolute(J)[0],
-                  _pairs(m.shared_joints), np.array([a for a in range(12) if a < 9],
+                  _pairs(m.shared_joints, bool(radius[9] <= radius[6])), np.array([a for a in range(12) if a < 9],
                                                     dtype=np.int64))
     return hw
 
@@ -743,3 +771,25 @@ def evaluate(hw: Hardware, sim, q: np.ndarray, fk=None, kinds: list[str] | None 
     assemble)."""
     fk = sim.fk(q, bulk=True) if fk is None else fk
     return fast_margins(hw, sim.machine, q, fk, kinds)
+
+
+def pose_report(hw: Hardware, m: Machine, q: np.ndarray, o1: np.ndarray, R1: np.ndarray,
+                o2: np.ndarray, R: np.ndarray) -> dict:
+    """One configuration against the constraints, for ``wscli fk`` and ``wscli ik``: ok, the
+    constraints violated (by name), the least clearance between bodies [m] (None without
+    bodies) and every joint angle [deg] (RRS and SPR spherical from their sockets, RRS elbow,
+    SPR revolute from home)."""
+    from wscli.kinematics.simulator import Poses, TerminalPoses
+
+    one = lambda a: np.asarray(a, float)[None]  # noqa: E731
+    pose = Poses(one(o1), one(R1), np.ones(1, bool), np.zeros(1))
+    fk = TerminalPoses(one(o2), one(R), pose, pose, np.ones(1, bool), one(q))
+    J = joints(m, one(q), fk)
+    mg = margins(hw, J)
+    values = mg.values[0]
+    violated = [label for label, v in zip(mg.labels, values, strict=True) if v < 0]
+    bodies = np.isin(mg.kind, [KINDS.index("interference"), KINDS.index("chair")])
+    least = float(values[bodies].min() + hw.min_clearance) if bodies.any() else None
+    angles = joint_angles(hw, J)
+    return {"ok": not violated, "violated": violated, "min_clearance_m": least,
+            "joint_angles_deg": {k: np.rad2deg(v[0]).tolist() for k, v in angles.items()}}

@@ -97,6 +97,10 @@ class Simulator:
     Raises HomeNotAssembled when the home actuator values do not assemble.
     """
 
+    #: The design's constraints (wscli.kinematics.constraints.Hardware), where a command
+    #: attached them; None: the ideal machine.
+    hardware = None
+
     def __init__(self, machine: Machine):
         self.machine = m = machine
         self.outer_family = OuterFamily.of(m)
