@@ -760,8 +760,8 @@ def from_design(design, sim) -> Hardware | None:
                   rng(c.spr_revolute_deg), np.ascontiguousarray(radius), np.asarray(cyl, float),
                   np.asarray(pis, float), c.checks_bodies, box_half, box_centre, mesh,
                   float(c.min_clearance), c.floor_z, up, leg, _revolute(J)[0],
-                  _pairs(m.shared_joints, bool(radius[9] <= radius[6])), np.array([a for a in range(12) if a < 9],
-                                                    dtype=np.int64))
+                  _pairs(m.shared_joints, bool(radius[9] <= radius[6])),
+                  np.arange(9, dtype=np.int64))  # the chair: every body but the pistons
     return hw
 
 
