@@ -482,3 +482,36 @@ def test_points_of_the_constrained_solid_have_feasible_witnesses(ideal, built):
     least = K._least(hw, sim, q, hw.kinds)
     ok = on & (least >= -1e-6)
     assert ok.mean() > 0.97, ok.mean()
+
+
+@pytest.mark.slow
+def test_sweep_of_the_built_design_reports_both_workspaces(tmp_path):
+    """wscli sweep on configs/paper-built.yaml: report.json's constrained section (volume,
+    error, mesh, shrinkage per constraint, binding shares), its mesh file, both pictures and
+    the page's words; render redraws both pictures from the folder alone."""
+    from wscli.mesh import load
+
+    out = tmp_path / "run"
+    r = runner.invoke(app, ["sweep", str(CONFIGS / "paper-built.yaml"), "--voxel", "0.08",
+                            "--quiet", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    rep = json.loads((out / "report.json").read_text())
+    c = rep["constrained"]
+    assert c["mesh"] == "constrained_workspace.stl"
+    assert 0 < c["volume_m3"] < rep["volume_m3"] and c["volume_error_m3"] > 0
+    assert abs(load(out / c["mesh"]).volume - c["volume_m3"]) < 1e-6 * c["volume_m3"]
+    assert set(c["shrinkage"]) == {*c["kinds"], "all"}
+    for x in c["shrinkage"].values():
+        assert set(x) >= {"volume_lost_m3", "fraction"}
+        assert abs(x["volume_lost_m3"] - (rep["volume_m3"] - x["volume_m3"])) < 1e-12
+    assert abs(sum(c["binding"].values()) - 1.0) < 1e-9
+    assert c["binds_first"] in c["kinds"]
+    for png in ("constrained_binding.png", "constrained_actuator_map.png"):
+        assert (out / png).stat().st_size > 10_000
+    page = (out / "report.md").read_text()
+    assert "The built machine" in page and "What binds first" in page
+    before = (out / "constrained_binding.png").read_bytes()
+    (out / "constrained_binding.png").unlink()
+    r = runner.invoke(app, ["render", str(out)])
+    assert r.exit_code == 0, r.output
+    assert (out / "constrained_binding.png").read_bytes() == before

@@ -377,6 +377,12 @@ def constrained_lines(c: dict) -> list[str]:
         first = c["binds_first"]
         L += [f"What binds first: **{CONSTRAINT_LABELS[first]}**, which alone costs "
               f"{100 * sh[first]['fraction']:.1f}% of the ideal volume.", ""]
+    t = c.get("home_tightest")
+    if t:
+        amount = (f"{t['margin']:.3g} deg" if t["unit"] == "deg"
+                  else f"{1000 * t['margin']:.3g} mm")
+        L += [f"Tightest at home: {CONSTRAINT_LABELS[t['kind']]} at {t['at']}, with "
+              f"{amount} to spare.", ""]
     L += ["| constraint | workspace with it alone [m^3] | volume lost | share of the "
           "boundary it bounds |", "|---|---|---|---|"]
     for k in c["kinds"]:

@@ -89,6 +89,19 @@ def _missed(constrained: trimesh.Trimesh | None, paper: trimesh.Trimesh | None) 
     return float(rest.volume() / a.volume()) if not rest.is_empty() else 0.0
 
 
+def _tightest(home: C.Margins) -> dict | None:
+    """The constraint nearest to binding at home: its name and margin [deg or m]."""
+    if not home.values.shape[1]:
+        return None
+    col = int(np.argmin(home.values[0]))
+    kind = C.KINDS[home.kind[col]]
+    angle = kind in ("rrs_spherical", "spr_spherical", "elbow", "spr_revolute")
+    value = float(home.values[0, col])
+    return {"kind": kind, "at": home.labels[col],
+            "margin": float(np.rad2deg(value)) if angle else value,
+            "unit": "deg" if angle else "m"}
+
+
 def actuator_maps(hw: C.Hardware, sim: Simulator, points: int = MAP_POINTS
                   ) -> dict[str, np.ndarray]:
     """The first violated constraint (index into KINDS, -1 none, -2 does not assemble) over
@@ -165,6 +178,7 @@ def of_design(sim: Simulator, hw: C.Hardware, design, workspace: trimesh.Trimesh
         "interior_check": K.interior_check(field, whole),
         "home_least_margin": {C.KINDS[k]: float(home.values[0, home.kind == k].min())
                               for k in np.unique(home.kind)},
+        "home_tightest": _tightest(home),
         "field": field.stats,
         "note": K.NOTE,
     }
