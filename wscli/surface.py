@@ -210,13 +210,16 @@ def refine_normals(pts: np.ndarray, normals: np.ndarray, h: float) -> np.ndarray
         like = found & (np.einsum("nd,nkd->nk", normals, normals[jj]) > LIKE_FACING)
         w = np.where(like, w0, 0.0)
         total = w.sum(axis=1, keepdims=True)
-        centre = (w[:, :, None] * pts[jj]).sum(axis=1) / total
+        usable = (like.sum(axis=1) >= 5) & (total[:, 0] > 0)
+        # A point with no like-facing neighbour keeps its normal (and has no covariance:
+        # 0/0, on which eigh would fail).
+        centre = (w[:, :, None] * pts[jj]).sum(axis=1) / np.where(total > 0, total, 1.0)
         off = pts[jj] - centre[:, None, :]
         cov = np.einsum("nk,nki,nkj->nij", w, off, off)
+        cov[~usable] = np.eye(3)
         _, vec = np.linalg.eigh(cov)
         fitted = vec[:, :, 0]
         fitted *= np.sign(np.einsum("nd,nd->n", fitted, normals))[:, None]
-        usable = like.sum(axis=1) >= 5
         normals = np.where(usable[:, None], fitted, normals)
     return normals
 
