@@ -208,7 +208,10 @@ def test_short_leg_workspace_is_measurably_asymmetric(swept):
     design's, by more than the method's own error at h and 2h; the mirror still holds."""
     from wscli.pipeline import sweep
 
-    short = sweep(load_design(CONFIGS / "short-leg.yaml"), "both", SWEEP_VOXEL).report
+    # Only its symmetry is examined: the stages nothing here reads are left out (they change
+    # no other number, tests/test_sweep.py).
+    short = sweep(load_design(CONFIGS / "short-leg.yaml"), "both", SWEEP_VOXEL,
+                  skip=frozenset({"pictures", "capability", "motion_envelope", "loads"})).report
     paper = swept["paper"].report["symmetry"]["dense"]
     sym = short["symmetry"]["dense"]
     assert short["symmetry"]["design_symmetric"]["mirror_x"]

@@ -60,6 +60,9 @@ class Settings:
     design: Design
     method: str = "both"
     voxel: float | None = None
+    #: Stages (by key) left out: only those no running stage needs (a design study leaves out
+    #: the pictures and the parts its metrics do not read; nothing else changes).
+    skip: frozenset = frozenset()
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -134,7 +137,12 @@ def stage(name: str, when: Callable[[Settings], bool] = _always, shown: bool = T
 
 def plan(settings: Settings) -> list[Stage]:
     """The stages that run for these settings, in order."""
-    return [s for s in STAGES if s.when(settings)]
+    out = [s for s in STAGES if s.when(settings) and s.key not in settings.skip]
+    needed = {k for s in out for k in s.needs}
+    left = needed & set(settings.skip)
+    if left:
+        raise ValueError(f"cannot leave out {sorted(left)}: a stage that runs needs them")
+    return out
 
 
 def stage_names(settings: Settings) -> list[str]:
@@ -162,9 +170,9 @@ class Result:
 
 
 def sweep(design: Design, method: str = "both", voxel: float | None = None,
-          progress: Tell = lambda _: None) -> Result:
+          progress: Tell = lambda _: None, skip: frozenset = frozenset()) -> Result:
     """Run every stage of one sweep and return the report and the files to write."""
-    settings = Settings(design, method, voxel)
+    settings = Settings(design, method, voxel, frozenset(skip))
     stages = plan(settings)
     keys = {s.key for s in stages}
     done: dict[str, object] = {}
@@ -215,7 +223,8 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
             raise
     timings = {s.name: timings[s.name] for s in stages if s.name in timings}
     report = dict(done["report"].report, timings_s=timings)
-    files = {**done["report"].files, **done["pictures"].files}
+    files = {**done["report"].files,
+             **(done["pictures"].files if "pictures" in done else {})}
     pictures = [f for f in files if f.endswith(".png")]
     files[results.REPORT_MD] = markdown(report, pictures).encode()
     return Result(report, files, done)
