@@ -4,7 +4,8 @@
 The workers inherit the calls' arguments by fork instead of receiving pickled copies of
 meshes and grids. They must not enter numba's parallel kernels: with numba's GNU OpenMP
 threading layer a forked child that does is killed. Where the platform cannot fork, or with
-one worker, the calls run here; the results are the same either way.
+one worker, or in a daemonic process, the calls run here; the results are the same either
+way.
 """
 
 from __future__ import annotations
@@ -35,7 +36,9 @@ def run(calls: list[tuple[Callable, tuple]], workers: int | None = None) -> list
     core, at most two), in order; the first calls start first."""
     global _PENDING
     n = min(2, os.cpu_count() or 1) if workers is None else workers
-    if n < 2 or len(calls) < 2 or "fork" not in mp.get_all_start_methods():
+    # A daemonic process (a Dask worker, say) may not have children: the calls run here.
+    if n < 2 or len(calls) < 2 or "fork" not in mp.get_all_start_methods() or \
+            mp.current_process().daemon:
         return [fn(*args) for fn, args in calls]
     _PENDING = calls
     try:
