@@ -767,5 +767,107 @@ def report(
     typer.echo(f"{run_dir / results.REPORT_MD}: {len(pictures)} pictures linked")
 
 
+@app.command()
+@_guarded
+def study(
+    study_file: Annotated[Path | None, typer.Argument(
+        help="A study file (YAML): base design, parameters, sampler, fidelity, metrics.",
+        show_default=False)] = None,
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="A running Dask scheduler, e.g. tcp://HOST:8786 (default: a "
+                            "local cluster started here).", show_default=False)] = None,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", help="Worker processes of the local cluster (default: one per core).",
+        show_default=False)] = None,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Output folder (default outputs/<study name>).", show_default=False)]
+    = None,
+    report_dir: Annotated[Path | None, typer.Option(
+        "--report", help="Rewrite report.md and the pictures of a study folder from its "
+                         "study.parquet alone.", show_default=False)] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress display.")] = False,
+) -> None:
+    """A design study: every variant of a base design swept as a Dask task, streamed into
+    study.parquet (resumable), with the best variant per metric and the Pareto front.
+
+    Example: wscli study configs/studies/links.yaml --workers 2
+    """
+    from wscli.study import runner, summary
+
+    if report_dir is not None:
+        if study_file is not None:
+            raise UsageError("--report: give a study folder, not also a study file")
+        if not (report_dir / runner.PARQUET).is_file() or not (report_dir / runner.SPEC).is_file():
+            raise UsageError(f"--report: {report_dir} holds no {runner.PARQUET} and "
+                             f"{runner.SPEC}")
+        for line in summary.write_report(report_dir):
+            typer.echo(line)
+        return
+    if study_file is None:
+        raise UsageError("give a study file (or --report FOLDER)")
+    if workers is not None and not 1 <= workers <= 256:
+        raise UsageError(f"--workers: expected 1 to 256, got {workers}")
+    from wscli.results import atomic_write
+    from wscli.study.spec import load_study
+
+    spec = load_study(study_file)
+    target = out if out is not None else Path("outputs") / spec.name
+    target.mkdir(parents=True, exist_ok=True)
+    saved = target / runner.SPEC
+    if saved.is_file():
+        before = json.loads(saved.read_text())
+        if before.get("name") != spec.name:
+            raise UsageError(f"--out: {target} holds the study {before.get('name')!r}, not "
+                             f"{spec.name!r}")
+    atomic_write(saved, (json.dumps(spec.as_dict(), indent=2) + "\n").encode())
+    try:
+        with _study_progress(quiet) as advance:
+            stats = runner.run(spec, target, scheduler, workers, advance)
+    except KeyboardInterrupt:
+        done = len(runner.read_rows(target))
+        typer.echo(f"error: interrupted; {target / runner.PARQUET} keeps the {done} finished "
+                   f"variants (run the same command again to go on)", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    if not quiet and stats["already_done"]:
+        typer.echo(f"{stats['already_done']} of {stats['variants']} variants were already in "
+                   f"{target / runner.PARQUET}: skipped")
+    for line in summary.write_report(target):
+        typer.echo(line)
+
+
+@contextlib.contextmanager
+def _study_progress(quiet: bool):
+    """A rich progress bar over completed variants, with the rate and an ETA."""
+    if quiet:
+        yield lambda done, total: None
+        return
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    class Rate(TextColumn):
+        def render(self, task):
+            from rich.text import Text
+
+            rate = task.finished_speed or task.speed
+            return Text("" if not rate else f"{60 * rate:.1f} variants/min")
+
+    with Progress(TextColumn("variants"), BarColumn(), MofNCompleteColumn(), Rate(""),
+                  TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(),
+                  console=Console(stderr=True)) as bar:
+        task = bar.add_task("study", total=None)
+
+        def advance(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        yield advance
+
+
 def main() -> None:
     app()

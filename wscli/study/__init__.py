@@ -1,0 +1,1 @@
+"""Design studies: many variants of a design on Dask distributed (issue 17)."""

@@ -1,0 +1,187 @@
+"""Running a study on Dask distributed: every variant a task, results streamed into
+``OUT/study.parquet`` (pyarrow) as they complete, resumable by design hash.
+
+* The engine is an existing one: a ``LocalCluster`` of worker processes started by the
+  command (one thread each: the kernels use the cores through numba), or any running
+  scheduler (``--scheduler tcp://HOST:PORT``: ``dask scheduler`` / ``dask worker``,
+  dask-jobqueue, dask-kubernetes). A worker imports wscli once and keeps its compiled numba
+  kernels (cached on disk, loaded once per process) for every task it runs.
+* One variant per task: a variant takes seconds (9 s at voxel 0.08 on this machine) against
+  Dask's per-task cost of milliseconds, and a worker that dies loses only the variant it was
+  running; the scheduler gives that task to another worker (Dask's own retry of tasks whose
+  worker died).
+* A variant that fails is a row with its status and reason (``invalid``,
+  ``does_not_assemble``, ``failed``), never the study's end.
+* The Parquet file is rewritten whole, atomically (a temporary file renamed over it), as
+  variants complete (at most once a second, so that a large cluster's completions do not
+  wait on it) and at the end: at any moment it is a valid file, and Ctrl-C or an error
+  writes every finished row before the command stops (a killed client loses at most the
+  last second's). A re-run skips the variants whose design hash is already in it.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from wscli.study.metrics import metric, skipped
+from wscli.study.spec import Study, Variant
+
+PARQUET = "study.parquet"
+SPEC = "study.json"
+STATUSES = ("ok", "does_not_assemble", "invalid", "failed")
+#: The Parquet file is rewritten at most this often [s] (and at the end).
+WRITE_EVERY_S = 1.0
+
+
+def evaluate(payload: dict) -> dict:
+    """One variant on a worker: the sweep at the study's fidelity (the stages its metrics do
+    not read left out), and its row."""
+    from wscli.config import parse_design
+    from wscli.errors import ConfigError, WscliError
+    from wscli.kinematics.branch import HomeNotAssembled
+    from wscli.pipeline import sweep
+
+    start = time.perf_counter()
+    row = {"variant": payload["index"], "hash": payload["hash"], **payload["values"],
+           "status": "ok", "reason": None}
+    names = payload["metrics"]
+    for n in names:
+        row[n] = row[f"{n}_error"] = None
+    try:
+        design = parse_design(payload["design"], f"variant {payload['index']}")
+        rep = sweep(design, "both", None, skip=skipped(names)).report
+        for n in names:
+            v, e = metric(n).value(rep)
+            row[n], row[f"{n}_error"] = v, e
+    except ConfigError as exc:
+        row["status"], row["reason"] = "invalid", f"{exc.field}: {exc.message}"
+    except HomeNotAssembled as exc:
+        row["status"], row["reason"] = "does_not_assemble", f"home: {exc}"
+    except WscliError as exc:
+        row["status"], row["reason"] = "failed", str(exc)
+    except Exception as exc:  # noqa: BLE001 - any failure is this variant's, recorded
+        row["status"], row["reason"] = "failed", f"{type(exc).__name__}: {exc}"
+    row["wall_s"] = time.perf_counter() - start
+    row["worker_pid"] = os.getpid()
+    return row
+
+
+def _schema(study: Study):
+    import pyarrow as pa
+
+    fields = [pa.field("variant", pa.int64()), pa.field("hash", pa.string())]
+    fields += [pa.field(p, pa.float64()) for p in study.parameters]
+    fields += [pa.field("status", pa.string()), pa.field("reason", pa.string())]
+    for n in study.metrics:
+        fields += [pa.field(n, pa.float64()), pa.field(f"{n}_error", pa.float64())]
+    fields += [pa.field("wall_s", pa.float64()), pa.field("worker_pid", pa.int64())]
+    return pa.schema(fields)
+
+
+def read_rows(out: Path) -> list[dict]:
+    """The rows already in OUT/study.parquet (none if there is no file)."""
+    path = Path(out) / PARQUET
+    if not path.is_file():
+        return []
+    import pyarrow.parquet as pq
+
+    return pq.read_table(path).to_pylist()
+
+
+def write_rows(out: Path, rows: list[dict], study: Study) -> None:
+    """OUT/study.parquet holding ``rows``, atomically."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    schema = _schema(study)
+    table = pa.Table.from_pylist([{k: r.get(k) for k in schema.names} for r in rows],
+                                 schema=schema)
+    path = Path(out) / PARQUET
+    tmp = path.with_name(f".{PARQUET}.tmp")
+    pq.write_table(table, tmp)
+    with open(tmp, "rb") as f:
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def start_client(scheduler: str | None, workers: int | None):
+    """(client, cluster or None): an existing scheduler, or a LocalCluster of ``workers``
+    processes (default: one per core)."""
+    import logging
+
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        return Client(scheduler, timeout="20s"), None
+    cores = os.cpu_count() or 1
+    n = workers or cores
+    # Each worker's compiled kernels take its share of the cores (numba's threads), so that
+    # the workers together do not oversubscribe the machine.
+    threads = os.environ.get("WSCLI_WORKER_THREADS") or str(max(1, cores // n))
+    env = {"NUMBA_NUM_THREADS": threads, "OMP_NUM_THREADS": threads,
+           "OPENBLAS_NUM_THREADS": threads, "MKL_NUM_THREADS": threads}
+    # The workers leave Ctrl-C to this process, which stops the study and closes them: they
+    # start with SIGINT ignored (a disposition a new Python process keeps), so that none
+    # prints a KeyboardInterrupt of its own.
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread
+        previous = None
+    try:
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR, env=env)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+    return Client(cluster), cluster
+
+
+def run(study: Study, out: Path, scheduler: str | None = None, workers: int | None = None,
+        advance: Callable[[int, int], None] = lambda done, total: None) -> dict:
+    """Every variant not yet in OUT/study.parquet, as Dask tasks; returns counts."""
+    from dask.distributed import as_completed
+
+    out.mkdir(parents=True, exist_ok=True)
+    rows = read_rows(out)
+    have = {r["hash"] for r in rows}
+    variants: list[Variant] = study.variants()
+    todo = [v for v in variants if v.hash not in have]
+    total, done = len(variants), len(variants) - len(todo)
+    advance(done, total)
+    stats = {"variants": total, "already_done": done, "run": 0}
+    if not todo:
+        return stats
+    client, cluster = start_client(scheduler, workers)
+    futures, unsaved = [], 0
+    try:
+        payloads = [{"index": v.index, "values": v.values, "design": v.design,
+                     "hash": v.hash, "metrics": study.metrics} for v in todo]
+        futures = client.map(evaluate, payloads, pure=False, key=[f"variant-{v.index}-{v.hash}"
+                                                                  for v in todo])
+        last, cost, unsaved = 0.0, 0.0, 0
+        for fut in as_completed(futures):
+            rows.append(fut.result())
+            unsaved += 1
+            done += 1
+            stats["run"] += 1
+            # Written as each row completes, but not more often than the writing's own cost
+            # allows (a few times its duration, at least a second apart): on a large cluster
+            # rows complete faster than a 10,000-row file is rewritten (0.15 s).
+            if time.perf_counter() - last >= max(WRITE_EVERY_S, 5 * cost):
+                t = time.perf_counter()
+                write_rows(out, sorted(rows, key=lambda r: r["variant"]), study)
+                last, cost, unsaved = time.perf_counter(), time.perf_counter() - t, 0
+            advance(done, total)
+    finally:
+        if unsaved:  # the end, Ctrl-C or an error: every finished row is kept
+            write_rows(out, sorted(rows, key=lambda r: r["variant"]), study)
+        for f in futures:
+            f.cancel()
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return stats
