@@ -484,6 +484,20 @@ MAX_FILE_BYTES = 1 << 20
 MAX_NODES = 100_000
 
 
+def read_model(model, path: str | Path, what: str):
+    """A YAML file validated by a pydantic ``model``: its errors as one ConfigError naming
+    the file and the dotted field (``what``: "a trajectory file", say)."""
+    source = str(path)
+    data = read_yaml(read_file(path, what), source)
+    if not isinstance(data, dict):
+        raise ConfigError(source, "(top level)", f"{what} is a YAML mapping")
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        field, message = _first_error(exc)
+        raise ConfigError(source, field, message) from None
+
+
 def read_yaml(text: str, source: str):
     """Parse YAML safely (no tags that construct objects) and within bounds: the node graph
     is composed first, its size with every alias expanded counted (shared nodes once each,

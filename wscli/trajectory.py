@@ -27,16 +27,14 @@ from pathlib import Path
 from typing import Annotated
 
 import numpy as np
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, model_validator
 
 from wscli.config import (
     MAX_FILE_BYTES,
     Finite,
     Workload,
-    _first_error,
     _Section,
-    read_file,
-    read_yaml,
+    read_model,
 )
 from wscli.errors import ConfigError, clip
 from wscli.rotations import euler_motion
@@ -148,15 +146,7 @@ def load_trajectory(path: str | Path, home_o2: np.ndarray, home_R: np.ndarray) -
     home pose (sinusoids and CSV rotations are relative to it)."""
     source = str(path)
     path = Path(path)
-    text = read_file(path, "a trajectory file")
-    data = read_yaml(text, source)
-    if not isinstance(data, dict):
-        raise ConfigError(source, "(top level)", "a trajectory file is a YAML mapping")
-    try:
-        spec = TrajectoryFile.model_validate(data)
-    except ValidationError as exc:
-        field, message = _first_error(exc)
-        raise ConfigError(source, field, message) from None
+    spec = read_model(TrajectoryFile, path, "a trajectory file")
     K = math.floor(spec.duration / spec.step + 1e-9) + 1
     t = np.arange(K) * spec.step
     w = np.concatenate([spec.workload.force, spec.workload.torque]).astype(float)

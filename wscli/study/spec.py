@@ -19,9 +19,9 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from wscli.config import _first_error, parse_design, read_file, read_yaml
+from wscli.config import parse_design, read_model
 from wscli.errors import ConfigError, WscliError, cut
 from wscli.study.metrics import METRICS, metric_names
 
@@ -192,14 +192,7 @@ def variant_design(base: dict, values: dict[str, float], fidelity: dict) -> dict
 def load_study(path: str | Path) -> Study:
     """Read and check a study file; every error names the field (exit 2)."""
     source = str(path)
-    raw = read_yaml(read_file(path, "a study file"), source)
-    if not isinstance(raw, dict):
-        raise ConfigError(source, "(top level)", "the file must be a YAML mapping")
-    try:
-        spec = StudyFile.model_validate(raw)
-    except ValidationError as exc:
-        field, message = _first_error(exc)
-        raise ConfigError(source, field, message) from None
+    spec = read_model(StudyFile, path, "a study file")
     base_path = Path(spec.base)
     if not base_path.is_absolute():
         base_path = Path(path).parent / base_path
