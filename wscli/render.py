@@ -450,6 +450,10 @@ def constrained_actuator_map(maps: dict, report: dict, dpi: int = DPI) -> bytes:
         ax.imshow(first.T, origin="lower", extent=_extent(a, b), aspect="auto", cmap=cmap,
                   vmin=-0.5, vmax=len(colours) - 0.5, interpolation="nearest")
         ax.plot(ha, hb, "k+", ms=9, mew=1.5)
+        if (first == 1).all():
+            ax.text(0.5, 0.35, "every actuator set of this slice\nclears every constraint",
+                    ha="center", va="center", fontsize=9, color="0.35",
+                    transform=ax.transAxes)
         ax.set_xlabel(f"{labels[0]} [{unit}]")
         ax.set_ylabel(f"{labels[1]} [{unit}]")
         rest = "theta_3 and r at home" if name == "theta" else "theta and r_3 at home"
