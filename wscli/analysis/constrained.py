@@ -81,11 +81,15 @@ def _missed(constrained: trimesh.Trimesh | None, paper: trimesh.Trimesh | None) 
     """Share of the constrained workspace outside the paper method's envelope."""
     if constrained is None or paper is None:
         return None
-    from wscli.analysis.symmetry import checked, manifold
+    from wscli.analysis.symmetry import BooleanError, checked, manifold
 
-    a = manifold(constrained.vertices, constrained.faces, "constrained workspace")
-    b = manifold(paper.vertices, paper.faces, "paper envelope")
-    rest = checked(a - b, "constrained workspace less the paper envelope", may_be_empty=True)
+    try:
+        a = manifold(constrained.vertices, constrained.faces, "constrained workspace")
+        b = manifold(paper.vertices, paper.faces, "paper envelope")
+        rest = checked(a - b, "constrained workspace less the paper envelope",
+                       may_be_empty=True)
+    except BooleanError:  # the comparison is a summary: without it the report says none
+        return None
     return float(rest.volume() / a.volume()) if not rest.is_empty() else 0.0
 
 

@@ -40,6 +40,7 @@ WRITE_EVERY_S = 1.0
 def evaluate(payload: dict) -> dict:
     """One variant on a worker: the sweep at the study's fidelity (the stages its metrics do
     not read left out), and its row."""
+    from wscli.analysis.constrained import HomeViolates
     from wscli.config import parse_design
     from wscli.errors import ConfigError, WscliError
     from wscli.kinematics.branch import HomeNotAssembled
@@ -59,6 +60,8 @@ def evaluate(payload: dict) -> dict:
             row[n], row[f"{n}_error"] = v, e
     except ConfigError as exc:
         row["status"], row["reason"] = "invalid", f"{exc.field}: {exc.message}"
+    except HomeViolates as exc:  # a machine that cannot stand at home
+        row["status"], row["reason"] = "invalid", f"{exc.field}: {exc}"
     except HomeNotAssembled as exc:
         row["status"], row["reason"] = "does_not_assemble", f"home: {exc}"
     except WscliError as exc:
@@ -116,7 +119,12 @@ def start_client(scheduler: str | None, workers: int | None):
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
-        return Client(scheduler, timeout="20s"), None
+        try:
+            return Client(scheduler, timeout="20s"), None
+        except (OSError, TimeoutError, ValueError) as exc:
+            from wscli.errors import UsageError
+
+            raise UsageError(f"--scheduler: cannot reach {scheduler} ({exc})") from None
     cores = os.cpu_count() or 1
     n = workers or cores
     # Each worker's compiled kernels take its share of the cores (numba's threads), so that
