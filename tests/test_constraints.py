@@ -497,7 +497,7 @@ def test_sweep_of_the_built_design_reports_both_workspaces(tmp_path):
     assert r.exit_code == 0, r.output
     rep = json.loads((out / "report.json").read_text())
     c = rep["constrained"]
-    assert c["mesh"] == "constrained_workspace.stl"
+    assert c["mesh"] == "constrained_workspace.stl" and c["mesh_watertight"]
     assert 0 < c["volume_m3"] < rep["volume_m3"] and c["volume_error_m3"] > 0
     assert abs(load(out / c["mesh"]).volume - c["volume_m3"]) < 1e-6 * c["volume_m3"]
     assert set(c["shrinkage"]) == {*c["kinds"], "all"}

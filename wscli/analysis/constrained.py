@@ -168,6 +168,8 @@ def of_design(sim: Simulator, hw: C.Hardware, design, workspace: trimesh.Trimesh
         "volume_m3": whole.volume.value_m3,
         "volume_error_m3": whole.volume.error_m3,
         "mesh": MESH if whole.mesh is not None else None,
+        "mesh_watertight": None if whole.mesh is None else bool(whole.mesh.is_watertight),
+        "mesh_area_m2": None if whole.mesh is None else float(whole.mesh.area),
         "ideal_volume_m3": ideal,
         "ideal_volume_error_m3": workspace_volume.error_m3,
         "share_of_ideal": whole.volume.value_m3 / ideal,
