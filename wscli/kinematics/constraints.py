@@ -305,56 +305,56 @@ def _segment_box(p, q, half, steps):
     return min(min(f1, f2), min(_box_along(p, q, 0.0, half), _box_along(p, q, 1.0, half)))
 
 
+def _pair_clearance(S, E, n, a, b, radius, cap):
+    """Clearance of capsules a and b of configuration n (ends S, E (N, 15, 3)): the core
+    distance less both radii, at most cap; pairs whose bounding spheres are farther apart
+    than cap are not measured (their lower bound, clipped, is cap)."""
+    mx = 0.5 * (S[n, a, 0] + E[n, a, 0] - S[n, b, 0] - E[n, b, 0])
+    my = 0.5 * (S[n, a, 1] + E[n, a, 1] - S[n, b, 1] - E[n, b, 1])
+    mz = 0.5 * (S[n, a, 2] + E[n, a, 2] - S[n, b, 2] - E[n, b, 2])
+    la = 0.5 * np.sqrt((E[n, a, 0] - S[n, a, 0]) ** 2 + (E[n, a, 1] - S[n, a, 1]) ** 2
+                       + (E[n, a, 2] - S[n, a, 2]) ** 2)
+    lb = 0.5 * np.sqrt((E[n, b, 0] - S[n, b, 0]) ** 2 + (E[n, b, 1] - S[n, b, 1]) ** 2
+                       + (E[n, b, 2] - S[n, b, 2]) ** 2)
+    if np.sqrt(mx * mx + my * my + mz * mz) - la - lb - radius[a] - radius[b] >= cap:
+        return cap
+    return min(_segment_distance(S, E, n, a, b) - radius[a] - radius[b], cap)
+
+
+def _box_clearance(S, E, n, a, o2, R, centre, half, radius, cap, steps, p, q):
+    """Clearance of capsule a of configuration n from the chair box (centre, half edges in
+    {n21}; the chair frame o2, R), at most cap; p, q (3,) scratch for the segment in the
+    box frame."""
+    for i in range(3):  # into the box frame: R^T (x - o2) - centre
+        p[i] = -centre[i]
+        q[i] = -centre[i]
+        for j in range(3):
+            p[i] += R[n, j, i] * (S[n, a, j] - o2[n, j])
+            q[i] += R[n, j, i] * (E[n, a, j] - o2[n, j])
+    mid = np.sqrt((0.5 * (p[0] + q[0])) ** 2 + (0.5 * (p[1] + q[1])) ** 2
+                  + (0.5 * (p[2] + q[2])) ** 2)
+    half_len = 0.5 * np.sqrt((q[0] - p[0]) ** 2 + (q[1] - p[1]) ** 2 + (q[2] - p[2]) ** 2)
+    reach = np.sqrt(half[0] ** 2 + half[1] ** 2 + half[2] ** 2)
+    if mid - half_len - reach - radius[a] >= cap:
+        return cap
+    return min(_segment_box(p, q, half, steps) - radius[a], cap)
+
+
 def _clearances(start, end, radius, pairs, cap, out):
-    """out[n, k] = clearance of capsule pair k (P, 2) for every n: the core distance less
-    both radii; pairs whose bounding spheres are farther apart than ``cap`` get that lower
-    bound, clipped to cap."""
-    N = start.shape[0]
-    for n in prange(N):
+    """out[n, k] = :func:`_pair_clearance` of capsule pair k (P, 2), for every n."""
+    for n in prange(start.shape[0]):
         for k in range(pairs.shape[0]):
-            a, b = pairs[k, 0], pairs[k, 1]
-            mx = 0.5 * (start[n, a, 0] + end[n, a, 0] - start[n, b, 0] - end[n, b, 0])
-            my = 0.5 * (start[n, a, 1] + end[n, a, 1] - start[n, b, 1] - end[n, b, 1])
-            mz = 0.5 * (start[n, a, 2] + end[n, a, 2] - start[n, b, 2] - end[n, b, 2])
-            la = 0.5 * np.sqrt((end[n, a, 0] - start[n, a, 0]) ** 2
-                               + (end[n, a, 1] - start[n, a, 1]) ** 2
-                               + (end[n, a, 2] - start[n, a, 2]) ** 2)
-            lb = 0.5 * np.sqrt((end[n, b, 0] - start[n, b, 0]) ** 2
-                               + (end[n, b, 1] - start[n, b, 1]) ** 2
-                               + (end[n, b, 2] - start[n, b, 2]) ** 2)
-            bound = np.sqrt(mx * mx + my * my + mz * mz) - la - lb - radius[a] - radius[b]
-            if bound >= cap:
-                out[n, k] = cap
-            else:
-                d = _segment_distance(start, end, n, a, b) - radius[a] - radius[b]
-                out[n, k] = min(d, cap)
+            out[n, k] = _pair_clearance(start, end, n, pairs[k, 0], pairs[k, 1], radius, cap)
 
 
 def _chair_clearances(start, end, radius, which, o2, R, centre, half, cap, steps, out):
-    """out[n, k] = clearance of capsule which[k] from the chair box (centre, half edges in
-    {n21}; the chair frame o2, R)."""
-    N = start.shape[0]
-    bound_r = np.sqrt(half[0] ** 2 + half[1] ** 2 + half[2] ** 2)
-    for n in prange(N):
+    """out[n, k] = :func:`_box_clearance` of capsule which[k], for every n."""
+    for n in prange(start.shape[0]):
         p = np.empty(3)
         q = np.empty(3)
         for k in range(which.shape[0]):
-            a = which[k]
-            for i in range(3):  # into the box frame: R^T (x - o2) - centre
-                p[i] = -centre[i]
-                q[i] = -centre[i]
-                for j in range(3):
-                    p[i] += R[n, j, i] * (start[n, a, j] - o2[n, j])
-                    q[i] += R[n, j, i] * (end[n, a, j] - o2[n, j])
-            mid = np.sqrt((0.5 * (p[0] + q[0])) ** 2 + (0.5 * (p[1] + q[1])) ** 2
-                          + (0.5 * (p[2] + q[2])) ** 2)
-            half_len = 0.5 * np.sqrt((q[0] - p[0]) ** 2 + (q[1] - p[1]) ** 2
-                                     + (q[2] - p[2]) ** 2)
-            bound = mid - half_len - bound_r - radius[a]
-            if bound >= cap:
-                out[n, k] = cap
-            else:
-                out[n, k] = min(_segment_box(p, q, half, steps) - radius[a], cap)
+            out[n, k] = _box_clearance(start, end, n, which[k], o2, R, centre, half, radius,
+                                       cap, steps, p, q)
 
 
 def _wrap(a):
@@ -467,40 +467,14 @@ def _fused(theta, o1, R1, o2, R, geo, Q, t, radial, axes, rrs_socket, spr_socket
                     S[0, 12 + j, i], E[0, 12 + j, i] = B2[j, i] - outside * d[j, i], B2[j, i]
         if flags[4]:
             for k in range(pairs.shape[0]):
-                a, b = pairs[k, 0], pairs[k, 1]
-                mx = 0.5 * (S[0, a, 0] + E[0, a, 0] - S[0, b, 0] - E[0, b, 0])
-                my = 0.5 * (S[0, a, 1] + E[0, a, 1] - S[0, b, 1] - E[0, b, 1])
-                mz = 0.5 * (S[0, a, 2] + E[0, a, 2] - S[0, b, 2] - E[0, b, 2])
-                la = 0.5 * np.sqrt((E[0, a, 0] - S[0, a, 0]) ** 2 + (E[0, a, 1] - S[0, a, 1]) ** 2
-                                   + (E[0, a, 2] - S[0, a, 2]) ** 2)
-                lb = 0.5 * np.sqrt((E[0, b, 0] - S[0, b, 0]) ** 2 + (E[0, b, 1] - S[0, b, 1]) ** 2
-                                   + (E[0, b, 2] - S[0, b, 2]) ** 2)
-                bound = np.sqrt(mx * mx + my * my + mz * mz) - la - lb - radius[a] - radius[b]
-                if bound >= cap:
-                    clear = cap
-                else:
-                    clear = min(_segment_distance(S, E, 0, a, b) - radius[a] - radius[b], cap)
-                out[n, col] = clear - limits[6]
+                out[n, col] = _pair_clearance(S, E, 0, pairs[k, 0], pairs[k, 1], radius,
+                                              cap) - limits[6]
                 col += 1
         if flags[5] and box.shape[0] == 6:
-            half = box[3:]
-            bound_r = np.sqrt(half[0] ** 2 + half[1] ** 2 + half[2] ** 2)
             for k in range(chair_pairs.shape[0]):
-                a = chair_pairs[k]
-                for i in range(3):
-                    v[i] = -box[i]
-                    w[i] = -box[i]
-                    for jj in range(3):
-                        v[i] += R[n, jj, i] * (S[0, a, jj] - o2[n, jj])
-                        w[i] += R[n, jj, i] * (E[0, a, jj] - o2[n, jj])
-                mid = np.sqrt((0.5 * (v[0] + w[0])) ** 2 + (0.5 * (v[1] + w[1])) ** 2
-                              + (0.5 * (v[2] + w[2])) ** 2)
-                hl = 0.5 * np.sqrt((w[0] - v[0]) ** 2 + (w[1] - v[1]) ** 2 + (w[2] - v[2]) ** 2)
-                if mid - hl - bound_r - radius[a] >= cap:
-                    clear = cap
-                else:
-                    clear = min(_segment_box(v, w, half, steps) - radius[a], cap)
-                out[n, col] = clear - limits[6]
+                out[n, col] = _box_clearance(S, E, 0, chair_pairs[k], o2[n:n + 1],
+                                             R[n:n + 1], box[:3], box[3:], radius, cap, steps,
+                                             v, w) - limits[6]
                 col += 1
         elif flags[5]:
             col += chair_pairs.shape[0]  # a mesh chair: filled by fcl afterwards
@@ -525,6 +499,8 @@ if numba is not None:
     _box_signed = _jit(_box_signed)
     _box_along = _jit(_box_along)
     _segment_box = _jit(_segment_box)
+    _pair_clearance = _jit(_pair_clearance)
+    _box_clearance = _jit(_box_clearance)
     _wrap = _jit(_wrap)
     _dot3 = _jit(_dot3)
     _angle3 = _jit(_angle3)
@@ -763,14 +739,6 @@ def from_design(design, sim) -> Hardware | None:
                   _pairs(m.shared_joints, bool(radius[9] <= radius[6])),
                   np.arange(9, dtype=np.int64))  # the chair: every body but the pistons
     return hw
-
-
-def evaluate(hw: Hardware, sim, q: np.ndarray, fk=None, kinds: list[str] | None = None
-             ) -> Margins:
-    """Margins at actuator sets q (N, 6) (compiled; meaningless where FK does not
-    assemble)."""
-    fk = sim.fk(q, bulk=True) if fk is None else fk
-    return fast_margins(hw, sim.machine, q, fk, kinds)
 
 
 def pose_report(hw: Hardware, m: Machine, q: np.ndarray, o1: np.ndarray, R1: np.ndarray,
