@@ -508,8 +508,16 @@ def test_sweep_of_the_built_design_reports_both_workspaces(tmp_path):
     assert c["binds_first"] in c["kinds"]
     for png in ("constrained_binding.png", "constrained_actuator_map.png"):
         assert (out / png).stat().st_size > 10_000
+    # The tightest at home: the chair box against a leg-1 or leg-3 cylinder, 2 mm to spare,
+    # as the margins computed here say.
+    sim, hw = _setup(_design())
+    home = C.fast_margins(hw, sim.machine, sim.machine.home[None], sim.home)
+    t = c["home_tightest"]
+    assert t["kind"] == "chair" and t["at"] in ("chair/spr_cylinder_1", "chair/spr_cylinder_3")
+    assert abs(t["margin"] - home.least[0]) < 1e-12 and 0 < t["margin"] < 0.005
     page = (out / "report.md").read_text()
     assert "The built machine" in page and "What binds first" in page
+    assert "Tightest at home: chair interference" in page
     before = (out / "constrained_binding.png").read_bytes()
     (out / "constrained_binding.png").unlink()
     r = runner.invoke(app, ["render", str(out)])
