@@ -1,8 +1,8 @@
 """The metrics a design study keeps: each a quantity of ``report.json`` (the landed issues'
 report keys), with its error where the report states one, whether more is better, and the
-sweep stages it needs (the study leaves the others out: the rest of the report, and so the
-metric, is unchanged, as tests/test_sweep.py's background-stage test shows for every
-stage)."""
+sweep stages it needs. The study leaves the other optional stages out; they feed only their
+own report keys, so every metric kept equals what ``wscli sweep`` reports
+(tests/test_study.py compares two variants)."""
 
 from __future__ import annotations
 
