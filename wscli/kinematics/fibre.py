@@ -22,6 +22,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from wscli.kinematics import batch
 from wscli.kinematics.simulator import Simulator
 
 #: Central-difference step, as a share of each actuator's span.
@@ -43,7 +44,7 @@ _CHORD_STEPS = 3
 
 def tilt(R: np.ndarray, R_home: np.ndarray) -> np.ndarray:
     """(N,) tilt [rad] of (N, 3, 3) orientations: arccos of R_rel[2, 2], R_rel = R R_home^T."""
-    z = (R @ R_home.T)[:, 2, 2]
+    z = R[:, 2, :] @ R_home[2]  # (R R_home^T)[2, 2], without the whole product
     return np.arccos(np.clip(z, -1.0, 1.0))
 
 
@@ -51,7 +52,7 @@ def tilt_residual(R_home: np.ndarray) -> Callable:
     """The residual (N, 2) whose norm is sin(tilt): the horizontal part of R_rel e3."""
 
     def residual(fk, params=None) -> np.ndarray:
-        return (fk.R @ R_home.T)[:, :2, 2]
+        return fk.R[:, :2, :] @ R_home[2]  # (R R_home^T)[:2, 2]
 
     return residual
 
@@ -95,7 +96,7 @@ def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Calla
         A = np.swapaxes((rt[:, :6] - rt[:, 6:]) / width[..., None], 1, 2)  # (k, nr, 6)
         C = np.swapaxes((ct[:, :6] - ct[:, 6:]) / width[..., None], 1, 2)  # (k, 3, 6)
         good = np.isfinite(A).all(axis=(1, 2)) & np.isfinite(C).all(axis=(1, 2))
-        d = _step(A, C, r[live], c[live], lam[live], ul, good)
+        d = step(A, C, r[live], c[live], lam[live], ul, good)
         cand = np.clip(ul + d, 0.0, 1.0)
         # Back onto the fibre before judging the step (a step along the fibre leaves it at
         # second order, which the merit would weigh above the gain: the Maratos effect):
@@ -155,7 +156,7 @@ def restore(sim: Simulator, q: np.ndarray, x: np.ndarray, steps: int = 6,
         ct = (trial.o2 - np.repeat(x[todo], 12, axis=0)).reshape(len(todo), 12, 3)
         C = np.swapaxes((ct[:, :6] - ct[:, 6:]) / width[..., None], 1, 2)
         good = np.isfinite(C).all(axis=(1, 2))
-        d = _step(np.zeros((len(todo), 0, 6)), C, np.zeros((len(todo), 0)), c[todo],
+        d = step(np.zeros((len(todo), 0, 6)), C, np.zeros((len(todo), 0)), c[todo],
                   np.zeros(len(todo)), ul, good, fixed)
         u[todo[good]] = np.clip(ul[good] + d[good], 0.0, 1.0)
     return lo + span * u
@@ -174,6 +175,16 @@ def _residuals(fk, x, residual, params) -> tuple[np.ndarray, np.ndarray]:
 def _merit(r: np.ndarray, c: np.ndarray) -> np.ndarray:
     value = (r**2).sum(axis=1) + _MERIT_POSITION * (c**2).sum(axis=1)
     return np.where(np.isfinite(value), value, np.inf)
+
+
+def step(A, C, r, c, lam, u, good, fixed=None) -> np.ndarray:
+    """:func:`_step`, compiled where numba is (:func:`_fast_step`; equal to rounding)."""
+    if not batch.available():
+        return _step(A, C, r, c, lam, u, good, fixed)
+    f = np.ascontiguousarray
+    return _fast_step(f(A, float), f(C, float), f(r, float), f(c, float), f(lam, float),
+                      f(u, float), f(good, bool),
+                      np.zeros(6, bool) if fixed is None else f(fixed, bool))
 
 
 def _step(A, C, r, c, lam, u, good, fixed=None) -> np.ndarray:
@@ -219,3 +230,176 @@ def _step(A, C, r, c, lam, u, good, fixed=None) -> np.ndarray:
             break
         held |= push
     return d
+
+
+# -- the step, compiled ---------------------------------------------------------------------
+# The same step as :func:`_step`, one point per loop iteration without LAPACK. The SVD of the
+# stacked rows M = [C; e_i of the held actuators] comes from one-sided (Hestenes) Jacobi on
+# M^T, which keeps small singular values to high relative accuracy as LAPACK's does: M =
+# V diag(sv) (W / sv)^T. The null-space system is solved in projector form,
+# (P H P + lam s P + I - P) w = -P A^T (r + A d0) with P = Z Z^T, which equals the basis
+# form's (Z^T H Z + lam s I) y = -Z^T A^T (r + A d0), w = Z y. NumPy's batched SVD of the
+# (k, 9, 6) stacks was 6 of the tilt field's 13 s.
+
+if batch.available():
+    import numba
+
+    njit, pnjit = batch.njit, batch.pnjit
+
+    @njit
+    def _jacobi_svd(C, held, W, V, sv):
+        """The SVD of M = [C (3, 6); e_i for held i] (rows), m = 3 + held rows: W[:, :m]
+        (6, m) holds M^T with orthogonal columns of norms sv[:m], V[:m, :m] the rotations,
+        so M = V diag(sv) (W / sv)^T. Returns m."""
+        m = 3
+        for i in range(6):
+            for j in range(3):
+                W[i, j] = C[j, i]
+        for h in range(6):
+            if held[h]:
+                for i in range(6):
+                    W[i, m] = 1.0 if i == h else 0.0
+                m += 1
+        for i in range(m):
+            for j in range(m):
+                V[i, j] = 1.0 if i == j else 0.0
+        for _ in range(40):
+            rotated = False
+            for p in range(m - 1):
+                for q in range(p + 1, m):
+                    a = b = g = 0.0
+                    for i in range(6):
+                        a += W[i, p] * W[i, p]
+                        b += W[i, q] * W[i, q]
+                        g += W[i, p] * W[i, q]
+                    if g == 0.0 or abs(g) <= 1e-15 * np.sqrt(a * b):
+                        continue
+                    rotated = True
+                    zeta = (b - a) / (2.0 * g)
+                    t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+                    cs = 1.0 / np.sqrt(1.0 + t * t)
+                    sn = cs * t
+                    for i in range(6):
+                        wp, wq = W[i, p], W[i, q]
+                        W[i, p], W[i, q] = cs * wp - sn * wq, sn * wp + cs * wq
+                    for i in range(m):
+                        vp, vq = V[i, p], V[i, q]
+                        V[i, p], V[i, q] = cs * vp - sn * vq, sn * vp + cs * vq
+            if not rotated:
+                break
+        for j in range(m):
+            s = 0.0
+            for i in range(6):
+                s += W[i, j] * W[i, j]
+            sv[j] = np.sqrt(s)
+        return m
+
+    @njit
+    def _solve6(M, b, x):
+        """x = M^-1 b for one (6, 6) system by Gaussian elimination with partial pivoting
+        (M and b overwritten)."""
+        for col in range(6):
+            piv = col
+            for i in range(col + 1, 6):
+                if abs(M[i, col]) > abs(M[piv, col]):
+                    piv = i
+            if piv != col:
+                for j in range(6):
+                    M[col, j], M[piv, j] = M[piv, j], M[col, j]
+                b[col], b[piv] = b[piv], b[col]
+            if M[col, col] == 0.0:
+                M[col, col] = 1e-300
+            for i in range(col + 1, 6):
+                f = M[i, col] / M[col, col]
+                if f != 0.0:
+                    for j in range(col, 6):
+                        M[i, j] -= f * M[col, j]
+                    b[i] -= f * b[col]
+        for i in range(5, -1, -1):
+            s = b[i]
+            for j in range(i + 1, 6):
+                s -= M[i, j] * x[j]
+            x[i] = s / M[i, i]
+
+    @pnjit
+    def _fast_step(A, C, r, c, lam, u, good, fixed):
+        """:func:`_step`, compiled (the same arguments; ``fixed`` a (6,) bool array)."""
+        k, nr = A.shape[0], A.shape[1]
+        out = np.zeros((k, 6))
+        for n in numba.prange(k):
+            if not good[n]:
+                continue  # every input is zeroed there: the step is nil
+            held = fixed.copy()
+            W = np.empty((6, 9))
+            V = np.empty((9, 9))
+            sv = np.empty(9)
+            P = np.empty((6, 6))
+            M = np.empty((6, 6))
+            AP = np.empty((nr, 6))
+            res = np.empty(nr)
+            g = np.empty(6)
+            w = np.empty(6)
+            d = np.zeros(6)
+            for _ in range(3):
+                m = _jacobi_svd(C[n], held, W, V, sv)
+                top = 0.0
+                for j in range(m):
+                    top = max(top, sv[j])
+                cut = 1e-9 * max(top, 1e-300)
+                # d0 = (W / sv) diag(1 / sv) V[:3]^T (-c), the least-norm restoring step, and
+                # P = I - sum (W / sv)(W / sv)^T over the rank, the null space's projector.
+                rank = 0
+                for i in range(6):
+                    d[i] = 0.0
+                    for j in range(6):
+                        P[i, j] = 1.0 if i == j else 0.0
+                for j in range(m):
+                    if sv[j] <= cut:
+                        continue
+                    rank += 1
+                    y = 0.0
+                    for i in range(3):
+                        y -= V[i, j] * c[n, i]
+                    y /= sv[j] * sv[j]
+                    for i in range(6):
+                        d[i] += W[i, j] * y
+                        for q in range(6):
+                            P[i, q] -= W[i, j] * W[q, j] / (sv[j] * sv[j])
+                if nr > 0:
+                    fro = 0.0
+                    for a in range(nr):
+                        e = r[n, a]
+                        for i in range(6):
+                            e += A[n, a, i] * d[i]
+                            h = 0.0
+                            for q in range(6):
+                                h += A[n, a, q] * P[q, i]
+                            AP[a, i] = h
+                            fro += h * h
+                        res[a] = e
+                    s = max(fro / max(6 - rank, 1), 1e-300)
+                    for i in range(6):
+                        gi = 0.0
+                        for a in range(nr):
+                            gi += AP[a, i] * res[a]
+                        g[i] = -gi
+                        for j in range(6):
+                            h = 0.0
+                            for a in range(nr):
+                                h += AP[a, i] * AP[a, j]
+                            M[i, j] = h + (lam[n] * s - 1.0) * P[i, j] + (1.0 if i == j else 0.0)
+                    _solve6(M, g, w)
+                    for i in range(6):
+                        d[i] += w[i]
+                push = False
+                for i in range(6):
+                    if held[i]:
+                        d[i] = 0.0
+                    elif (u[n, i] <= 0.0 and d[i] < 0.0) or (u[n, i] >= 1.0 and d[i] > 0.0):
+                        push = True
+                        held[i] = True
+                if not push:
+                    break
+            for i in range(6):
+                out[n, i] = d[i]
+        return out

@@ -37,7 +37,7 @@ from wscli.grid import Grid, Volume, fill
 from wscli.kinematics import fibre, ik
 from wscli.kinematics.simulator import Simulator
 from wscli.mesh import MeshError, from_field
-from wscli.sweep.marking import mark_points
+from wscli.sweep.marking import cell_least, mark_points
 
 #: Random actuator sets per batch of the forward seeds.
 SEED_CHUNK = 500_000
@@ -90,15 +90,7 @@ def _cell_bests(sim: Simulator, grid: Grid, samples: int, seed: int
         idx = grid.index(fk.o2[a])
         inside = np.all((idx >= 0) & (idx < shape), axis=1)
         flat = np.ravel_multi_index(tuple(idx[inside].T), grid.shape)
-        t = fibre.tilt(fk.R[a][inside], R_home)
-        qa = q[a][inside]
-        order = np.lexsort((t, flat))
-        flat, t, qa = flat[order], t[order], qa[order]
-        first = np.r_[True, flat[1:] != flat[:-1]]
-        flat, t, qa = flat[first], t[first], qa[first]
-        better = t < best[flat]
-        best[flat[better]] = t[better]
-        best_q[flat[better]] = qa[better]
+        cell_least(flat, fibre.tilt(fk.R[a][inside], R_home), q[a][inside], best, best_q)
     return best, best_q
 
 

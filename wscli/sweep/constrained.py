@@ -43,6 +43,7 @@ from wscli.kinematics import fibre
 from wscli.kinematics.simulator import Simulator
 from wscli.mesh import MeshError, from_field
 from wscli.sweep.capability import SEED_CHUNK, node_grid
+from wscli.sweep.marking import cell_least
 
 #: The group of every constraint together.
 ALL = "all"
@@ -112,7 +113,7 @@ def _seeds(sim: Simulator, hw: C.Hardware, grid: Grid, groups: list[str], sample
     o2 falls in it (-inf where none) and that set; the points of the sets that clear every
     constraint; how many assembled."""
     m = sim.machine
-    best = {g: np.full(grid.voxels, -np.inf) for g in groups}
+    best = {g: np.full(grid.voxels, np.inf) for g in groups}  # less the best margin
     best_q = {g: np.full((grid.voxels, 6), np.nan) for g in groups}
     rng = np.random.default_rng(seed)
     shape = np.array(grid.shape)
@@ -134,14 +135,8 @@ def _seeds(sim: Simulator, hw: C.Hardware, grid: Grid, groups: list[str], sample
         flat = np.ravel_multi_index(tuple(idx[ok].T), grid.shape)
         for g in groups:
             score = (least if g == ALL else kinds[g])[ok]
-            order = np.lexsort((-score, flat))
-            f, s, qq = flat[order], score[order], qa[ok][order]
-            first = np.r_[True, f[1:] != f[:-1]]
-            f, s, qq = f[first], s[first], qq[first]
-            better = s > best[g][f]
-            best[g][f[better]] = s[better]
-            best_q[g][f[better]] = qq[better]
-    return best, best_q, np.concatenate(feasible), assembled
+            cell_least(flat, -score, qa[ok], best[g], best_q[g])  # the greatest score
+    return {g: -b for g, b in best.items()}, best_q, np.concatenate(feasible), assembled
 
 
 def _subset(fk, keep: np.ndarray):

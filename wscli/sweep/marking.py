@@ -77,6 +77,24 @@ def mark_points(grid: Grid, hit: np.ndarray, points: np.ndarray) -> int:
 
 
 @_njit
+def _cell_least(flat, score, q, best, best_q):
+    for n in range(flat.shape[0]):
+        f = flat[n]
+        if score[n] < best[f]:
+            best[f] = score[n]
+            for j in range(q.shape[1]):
+                best_q[f, j] = q[n, j]
+
+
+def cell_least(flat: np.ndarray, score: np.ndarray, q: np.ndarray, best: np.ndarray,
+               best_q: np.ndarray) -> None:
+    """Per cell (flat index): keep in ``best``/``best_q`` (updated in place) the least score
+    and its row of q, the first such row on a tie (serial, so no thread timing enters)."""
+    _cell_least(np.ascontiguousarray(flat, np.int64), np.ascontiguousarray(score, np.float64),
+                np.ascontiguousarray(q, np.float64), best, best_q)
+
+
+@_njit
 def _interior(T, dT, status, L, Lmax, dL, slack):
     """Whether moving the outer pose inside its feasible cone carries the inner surface point
     into the moved copy of the inner workspace (the image is then interior), for every pair of

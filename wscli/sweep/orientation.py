@@ -132,7 +132,7 @@ def largest_tilt(sim: Simulator, q: np.ndarray, tat: np.ndarray, x: np.ndarray,
     dirs = np.asarray(dirs)
 
     def residual(fk, a):
-        z = (fk.R @ R_home.T)[:, :, 2]
+        z = fk.R @ R_home[2]  # (R R_home^T)[:, 2]
         a = a[:, 0]
         along = z[:, 0] * np.cos(a) + z[:, 1] * np.sin(a)
         across = -z[:, 0] * np.sin(a) + z[:, 1] * np.cos(a)

@@ -1,0 +1,72 @@
+"""The fibre least squares' compiled step and the per-cell seed kernel, each against an
+independent computation: the step against the NumPy/LAPACK version it replaces (SVD of the
+stacked rows) and against its defining properties; the per-cell minimum against a sort."""
+
+import numpy as np
+import pytest
+
+from wscli.kinematics import batch, fibre
+from wscli.sweep.marking import cell_least
+
+pytestmark = pytest.mark.skipif(not batch.available(), reason="numba is a dependency")
+
+
+def _inputs(nr: int, k: int = 4000, seed: int = 3):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(k, nr, 6))
+    C = rng.normal(size=(k, 3, 6))
+    C[::7, 2] = 2.0 * C[::7, 0]  # a rank-deficient position Jacobian
+    C[::11, :, 1] = 0.0  # an actuator that does not move o2
+    r = rng.normal(size=(k, nr))
+    c = 1e-3 * rng.normal(size=(k, 3))
+    lam = 10.0 ** rng.uniform(-6, 3, k)
+    u = rng.uniform(-0.2, 1.2, (k, 6)).clip(0.0, 1.0)  # a third at a limit
+    good = rng.random(k) > 0.05
+    return A, C, r, c, lam, u, good
+
+
+@pytest.mark.parametrize("nr", [0, 2, 9])
+@pytest.mark.parametrize("fixed", [None, [False, True, False, False, False, True]])
+def test_compiled_step_equals_the_lapack_one(nr, fixed):
+    A, C, r, c, lam, u, good = _inputs(nr)
+    f = None if fixed is None else np.asarray(fixed)
+    ref = fibre._step(A, C, r, c, lam, u, good, f)
+    got = fibre.step(A, C, r, c, lam, u, good, f)
+    scale = np.abs(ref).max(axis=1, keepdims=True) + 1e-12
+    assert np.all(np.abs(got - ref) <= 1e-6 * scale)
+    assert np.all(got[~good] == 0.0)
+    if f is not None:
+        assert np.all(got[:, f] == 0.0)
+
+
+def test_compiled_step_restores_the_position_and_stays_in_its_null_space():
+    """Away from the limits and with a full-rank C: C d = -c exactly (the least-norm
+    restoring step plus a null-space step), and the objective falls along the null space."""
+    A, C, r, c, lam, u, good = _inputs(2, seed=5)
+    u = np.full_like(u, 0.5)
+    full = np.linalg.matrix_rank(C) == 3
+    d = fibre.step(A, C, r, c, np.full(len(u), 1e-9), u, good)
+    keep = good & full
+    assert np.abs(np.einsum("kij,kj->ki", C[keep], d[keep]) + c[keep]).max() < 1e-12
+    # The null-space part minimises the linearised objective there: no null direction
+    # lowers |r + A d| further (its gradient is orthogonal to the null space).
+    _, _, Vt = np.linalg.svd(C[keep])
+    Z = np.swapaxes(Vt[:, 3:], 1, 2)  # (k, 6, 3)
+    grad = np.einsum("kai,ka->ki", A[keep], r[keep] + np.einsum("kai,ki->ka", A[keep], d[keep]))
+    assert np.abs(np.einsum("kij,ki->kj", Z, grad)).max() < 1e-6
+
+
+def test_cell_least_keeps_the_first_least_score_per_cell():
+    rng = np.random.default_rng(0)
+    n, cells = 50_000, 700
+    flat = rng.integers(0, cells, n)
+    score = np.round(rng.random(n), 3)  # ties happen
+    q = rng.random((n, 6))
+    best, best_q = np.full(cells, np.inf), np.full((cells, 6), np.nan)
+    cell_least(flat, score, q, best, best_q)
+    order = np.lexsort((np.arange(n), score, flat))  # by cell, score, then first
+    f = flat[order]
+    first = order[np.r_[True, f[1:] != f[:-1]]]
+    assert np.array_equal(best[flat[first]], score[first])
+    assert np.array_equal(best_q[flat[first]], q[first])
+    assert np.isinf(best[np.setdiff1d(np.arange(cells), flat)]).all()
