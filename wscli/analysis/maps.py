@@ -99,7 +99,22 @@ def orientation_points(sim: Simulator, R0: np.ndarray, seed: int = 0,
                        samples: int = SEED_SAMPLES, keep: int = SEED_KEEP) -> np.ndarray:
     """Points o2 (M, 3) of the constant-orientation workspace at R0: the ``keep`` random
     actuator sets nearest to R0 in orientation, pulled onto R0 by least-norm Newton steps
-    dq = pinv(J^-1 [omega rows]) log(R0 R^T), kept if they converge inside the box."""
+    dq = pinv(J^-1 [omega rows]) log(R0 R^T), kept if they converge inside the box.
+
+    The result is kept on ``sim`` (read-only) for the same orientation to 1e-12 and the same
+    arguments: the maps and the capability stage ask for the same one by default, and a
+    point pulled onto R0 to :data:`ON_ORIENTATION` does not tell two R0 1e-12 apart."""
+    key = (tuple((np.round(np.asarray(R0, float), 12) + 0.0).ravel()), seed, samples, keep)
+    memo = sim.__dict__.setdefault("_orientation_points", {})
+    if key not in memo:
+        pts = _orientation_points(sim, np.asarray(R0, float), seed, samples, keep)
+        pts.setflags(write=False)
+        memo[key] = pts
+    return memo[key]
+
+
+def _orientation_points(sim: Simulator, R0: np.ndarray, seed: int, samples: int, keep: int
+                        ) -> np.ndarray:
     m = sim.machine
     rng = np.random.default_rng(seed)
     q = m.lower + rng.random((samples, 6)) * (m.upper - m.lower)

@@ -76,7 +76,11 @@ def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Calla
     fk = sim.fk(lo + span * u, bulk=True)
     r, c = _residuals(fk, x, residual, P)
     merit = _merit(r, c)
-    eye = np.eye(6)
+    nr = r.shape[1]
+    # The difference quotients at u, kept while u stays (a rejected step only raises the
+    # damping: the next step is solved from the same A and C).
+    A_at, C_at = np.zeros((N, nr, 6)), np.zeros((N, 3, 6))
+    good_at, stale = np.zeros(N, dtype=bool), np.ones(N, dtype=bool)
     for _ in range(steps):
         # Settled where the damping has grown past any useful step, or where the merit is
         # already nil (a residual that can vanish: every hinge cleared, on the fibre).
@@ -84,18 +88,12 @@ def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Calla
         if not len(live):
             break
         ul = u[live]
-        up = np.minimum(ul[:, None, :] + _FD * eye, 1.0)  # one-sided at a limit
-        down = np.maximum(ul[:, None, :] - _FD * eye, 0.0)
-        width = (up - down)[:, np.arange(6), np.arange(6)]  # (k, 6)
-        trial = sim.fk(lo + span * np.concatenate([up, down], axis=1).reshape(-1, 6),
-                       bulk=True)
-        rt, ct = _residuals(trial, np.repeat(x[live], 12, axis=0), residual,
-                            np.repeat(P[live], 12, axis=0))
-        k, nr = len(live), r.shape[1]
-        rt, ct = rt.reshape(k, 12, nr), ct.reshape(k, 12, 3)
-        A = np.swapaxes((rt[:, :6] - rt[:, 6:]) / width[..., None], 1, 2)  # (k, nr, 6)
-        C = np.swapaxes((ct[:, :6] - ct[:, 6:]) / width[..., None], 1, 2)  # (k, 3, 6)
-        good = np.isfinite(A).all(axis=(1, 2)) & np.isfinite(C).all(axis=(1, 2))
+        fresh = live[stale[live]]
+        if len(fresh):
+            A_at[fresh], C_at[fresh], good_at[fresh] = _quotients(sim, u[fresh], x[fresh],
+                                                                  residual, P[fresh])
+            stale[fresh] = False
+        A, C, good = A_at[live], C_at[live], good_at[live]
         d = step(A, C, r[live], c[live], lam[live], ul, good)
         cand = np.clip(ul + d, 0.0, 1.0)
         # Back onto the fibre before judging the step (a step along the fibre leaves it at
@@ -119,6 +117,7 @@ def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Calla
         take = live[better]
         u[take], r[take], c[take], merit[take] = cand[better], rn[better], cn[better], \
             mn[better]
+        stale[take] = True
         lam[take] = np.maximum(lam[take] / 3.0, 1e-9)  # (inf stays inf)
         lam[live[~better]] *= 4.0
     q = restore(sim, lo + span * u, x)
@@ -127,6 +126,26 @@ def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Calla
     on = fk.assembled & (np.linalg.norm(c, axis=1) < ON_FIBRE)
     value = np.where(on, np.linalg.norm(r, axis=1), np.inf)
     return q, value, on
+
+
+def _quotients(sim: Simulator, u: np.ndarray, x: np.ndarray, residual: Callable,
+               P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Central differences at the normalised actuators u (k, 6), one-sided at a limit: A
+    (k, nr, 6) of the residual, C (k, 3, 6) of o2, and where both are finite (k,)."""
+    m = sim.machine
+    lo, span = m.lower, m.upper - m.lower
+    eye = np.eye(6)
+    up = np.minimum(u[:, None, :] + _FD * eye, 1.0)
+    down = np.maximum(u[:, None, :] - _FD * eye, 0.0)
+    width = (up - down)[:, np.arange(6), np.arange(6)]  # (k, 6)
+    trial = sim.fk(lo + span * np.concatenate([up, down], axis=1).reshape(-1, 6), bulk=True)
+    rt, ct = _residuals(trial, np.repeat(x, 12, axis=0), residual, np.repeat(P, 12, axis=0))
+    k = len(u)
+    rt, ct = rt.reshape(k, 12, -1), ct.reshape(k, 12, 3)
+    A = np.swapaxes((rt[:, :6] - rt[:, 6:]) / width[..., None], 1, 2)
+    C = np.swapaxes((ct[:, :6] - ct[:, 6:]) / width[..., None], 1, 2)
+    good = np.isfinite(A).all(axis=(1, 2)) & np.isfinite(C).all(axis=(1, 2))
+    return A, C, good
 
 
 def restore(sim: Simulator, q: np.ndarray, x: np.ndarray, steps: int = 6,
