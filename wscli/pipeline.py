@@ -180,8 +180,24 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
     pending: dict[str, Future] = {}
     background = [s for s in stages if s.background]
 
+    def submit_ready() -> None:
+        # Start every background stage whose inputs are all done (the ones that will run):
+        # one thread, in registration order, beside the foreground stages.
+        for b in list(background):
+            if all(k in done for k in b.needs) and all(
+                    k in done or k not in keys for k in b.wants):
+                background.remove(b)
+                pending[b.key] = pool.submit(timed, b, lambda _: None, inputs_of(b))
+
     def inputs_of(s: Stage) -> dict:
-        for k in (*s.needs, *s.wants):
+        wanted = {*s.needs, *s.wants}
+        # A background stage this one uses that has not started waits for its own inputs
+        # (say the sizing, for the maps): finish what runs, then start it.
+        while any(b.key in wanted for b in background) and pending:
+            for k in list(pending):
+                done[k] = pending.pop(k).result()
+            submit_ready()
+        for k in wanted:
             if k in pending:
                 done[k] = pending.pop(k).result()
         missing = [k for k in s.needs if k not in done]
@@ -199,18 +215,13 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
     with ThreadPoolExecutor(1, thread_name_prefix="wscli-stage") as pool:
         try:
             for s in stages:
-                # Start every background stage whose inputs are all done (the ones that will
-                # run): one thread, in registration order, beside the foreground stages.
-                for b in list(background):
-                    if all(k in done for k in b.needs) and all(
-                            k in done or k not in keys for k in b.wants):
-                        background.remove(b)
-                        pending[b.key] = pool.submit(timed, b, lambda _: None, inputs_of(b))
+                submit_ready()
                 if s.background:
                     continue
-                if s.forks:
+                while s.forks and pending:  # nothing may run beside a fork
                     for k in list(pending):
                         done[k] = pending.pop(k).result()
+                    submit_ready()
                 inputs = inputs_of(s)
                 if s.shown:
                     progress(s.name)
@@ -428,12 +439,12 @@ def extremes(settings: Settings, tell: Tell, kinematics: Kinematics,
     return extreme_points(reachable.workspace, kinematics.sim.machine)
 
 
-@stage("sub-workspaces", background=True)
+@stage("sub-workspaces")
 def sub_workspaces(settings: Settings, tell: Tell, kinematics: Kinematics) -> dict:
     return measure_sub_workspaces(kinematics.sim, settings.design.sweep.seed)
 
 
-@stage("symmetry", forks=True)
+@stage("symmetry")
 def symmetry(settings: Settings, tell: Tell, kinematics: Kinematics,
              reachable: Reachable | None = None,
               dense_mesh: Mesh | None = None, paper: Paper | None = None) -> dict:

@@ -93,13 +93,16 @@ def _intersection(mesh: trimesh.Trimesh, name: str, what: str) -> tuple[float, f
 #: the 120-deg one exactly, so that boolean is not run (tests check it with the boolean).
 MEASURED = ("rotate_120", "mirror_x")
 
-def mesh_ious(meshes: list[tuple[trimesh.Trimesh, str]], workers: int | None = None
+def mesh_ious(meshes: list[tuple[trimesh.Trimesh, str]], workers: int = 1
               ) -> list[dict[str, float]]:
     """IoU of each closed mesh (with its name) with each transformed copy, by manifold3d
-    booleans, two at a time in forked processes (:mod:`wscli.forked`: manifold3d holds the
-    interpreter lock and runs a boolean on one core). |A u TA| = |A| + |TA| - |A n TA|,
-    |TA| = |A|: the union's boolean would double the time for the same number (a test
-    checks the identity)."""
+    booleans. |A u TA| = |A| + |TA| - |A n TA|, |TA| = |A|: the union's boolean would double
+    the time for the same number (a test checks the identity).
+
+    workers : forked processes (:mod:`wscli.forked`). One by default: manifold3d runs a
+    boolean on every core itself (3.7 s in place, 3.6 s on two forked processes, for the
+    paper design's four), and in place the pipeline need not wait for its background stages
+    before the booleans."""
     done = forked.run([(_intersection, (mesh, name, what)) for mesh, what in meshes
                        for name in MEASURED], workers)
     out = []
