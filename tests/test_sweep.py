@@ -317,20 +317,13 @@ def test_mesh_vertices_lie_on_the_true_boundary(res, sims):
     assert d["median_m"] < 0.15 * H
 
 
-def test_background_stages_change_no_number(swept):
-    """The stages that need only the kinematics run in a second thread beside the others;
-    run one after another, the sweep writes the same report and files."""
-    import dataclasses
-
+def test_stages_side_by_side_change_no_number(swept):
+    """Stages run two at a time as their inputs appear; run one after another, in
+    registration order, the sweep writes the same report and files."""
     from wscli import pipeline
 
-    saved = list(pipeline.STAGES)
-    try:
-        pipeline.STAGES[:] = [dataclasses.replace(s, background=False) for s in saved]
-        serial = sweep(load_design(CONFIGS / "paper.yaml"), "both", H)
-    finally:
-        pipeline.STAGES[:] = saved
-    assert any(s.background for s in saved)
+    assert pipeline.THREADS > 1
+    serial = sweep(load_design(CONFIGS / "paper.yaml"), "both", H, threads=1)
     both = swept["paper"]
     strip = lambda rep: json.dumps({k: v for k, v in rep.items() if k != "timings_s"},  # noqa: E731
                                    sort_keys=True, default=str)

@@ -669,12 +669,13 @@ def _progress(quiet: bool, stages: list[str]):
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console, transient=True) as bar:
         task = bar.add_task("starting", total=len(stages))
+        reached = [0]  # stages run side by side: the bar never goes back
 
         def tell(msg: str) -> None:
             stage = msg.split(":", 1)[0]
-            done = stages.index(stage) if stage in stages else None
-            bar.update(task, description=msg, **({"completed": done} if done is not None
-                                                 else {}))
+            if stage in stages:
+                reached[0] = max(reached[0], stages.index(stage))
+            bar.update(task, description=msg, completed=reached[0])
 
         yield tell
         bar.update(task, completed=len(stages))

@@ -5,13 +5,15 @@ A stage is one function registered with :func:`stage`. Its first two parameters 
 an earlier stage whose result it needs (``kinematics: Kinematics``), or, with a default of
 None, one it uses when that stage ran (``paper: Paper | None = None``). A stage runs when its
 ``when`` holds for the settings; it returns one result object. The progress display and
-``timings_s`` come from the list of stages that run, in order.
+``timings_s`` come from the list of stages that run, in order. A stage starts as soon as its
+inputs exist, two at a time (:data:`THREADS`; :func:`sweep` with ``threads=1`` runs them one
+after another, with the same numbers).
 
 The stages, in order: kinematics (home branches, memory check, assembled fractions); the
-motion envelope;
-reachable workspace and its mesh (method dense); the paper procedure (method paper); their
-comparison (both); extremes; sub-workspaces; symmetry; singularity maps; actuator loads (with
-a dynamics section); the report; pictures.
+motion envelope; the motions at home; reachable workspace and its mesh (method dense); the
+paper procedure (method paper); their comparison (both); extremes; sub-workspaces; symmetry;
+singularity maps; actuator loads (with a dynamics section); capability; the constrained
+workspace (with a constraints section); the report; pictures.
 The CLI then writes the result folder (:mod:`wscli.results`).
 
 To add a stage: write its function and result dataclass here, calling into the module that
@@ -25,7 +27,7 @@ from __future__ import annotations
 import inspect
 import time
 from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -91,7 +93,9 @@ class Settings:
 class Stage:
     """One registered stage. key : the name later stages give its result (the function's
     name); needs / wants : the results it requires / uses when present; shown : in the
-    progress display and in timings_s."""
+    progress display and in timings_s; background : its details are not shown (it runs
+    beside the stage the display follows); forks : it forks processes and runs alone;
+    first : started before the other ready stages (it heads a long chain)."""
 
     name: str
     key: str
@@ -102,6 +106,7 @@ class Stage:
     shown: bool
     background: bool = False
     forks: bool = False
+    first: bool = False
 
 
 STAGES: list[Stage] = []
@@ -112,13 +117,14 @@ def _always(_: Settings) -> bool:
 
 
 def stage(name: str, when: Callable[[Settings], bool] = _always, shown: bool = True,
-          background: bool = False, forks: bool = False):
+          background: bool = False, forks: bool = False, first: bool = False):
     """Register the decorated function as the next stage (see the module docstring).
 
-    background : run it in a second thread as soon as its inputs exist, beside the stages
-    that follow (its own numbers do not depend on it; it must not share mutable state).
-    forks : it forks worker processes (:mod:`wscli.forked`); the background stages finish
-    first, so that no thread is inside a compiled parallel kernel when the process forks."""
+    Every stage starts as soon as its inputs exist, two at a time (:data:`THREADS`), the
+    ``first`` ones, then the others in registration order; its numbers do not depend on what
+    runs beside it (it must not share mutable state). background : its progress details are
+    not shown. forks : it forks worker processes (:mod:`wscli.forked`) and runs alone, so
+    that no thread is inside a compiled parallel kernel when the process forks."""
 
     def register(fn: Callable) -> Callable:
         params = list(inspect.signature(fn).parameters.values())[2:]
@@ -129,7 +135,7 @@ def stage(name: str, when: Callable[[Settings], bool] = _always, shown: bool = T
         if unknown:
             raise TypeError(f"stage {name!r} depends on {unknown}, which no earlier stage makes")
         STAGES.append(Stage(name, fn.__name__, fn, needs, wants, when, shown, background,
-                            forks))
+                            forks, first))
         return fn
 
     return register
@@ -169,40 +175,32 @@ class Result:
         return self.stages.get("paper")
 
 
+#: Stages that run at once. The compiled kernels release the interpreter lock and most
+#: stages spend their time in them or in manifold3d, so two threads keep both cores busy
+#: through a stage's NumPy parts.
+THREADS = 2
+
+
 def sweep(design: Design, method: str = "both", voxel: float | None = None,
-          progress: Tell = lambda _: None, skip: frozenset = frozenset()) -> Result:
-    """Run every stage of one sweep and return the report and the files to write."""
+          progress: Tell = lambda _: None, skip: frozenset = frozenset(),
+          threads: int = THREADS) -> Result:
+    """Run every stage of one sweep and return the report and the files to write
+    (``threads=1``: one after another, in registration order; the same numbers)."""
     settings = Settings(design, method, voxel, frozenset(skip))
     stages = plan(settings)
     keys = {s.key for s in stages}
     done: dict[str, object] = {}
     timings: dict[str, float] = {}
-    pending: dict[str, Future] = {}
-    background = [s for s in stages if s.background]
+    running: dict[Future, Stage] = {}
+    order = {s.key: i for i, s in enumerate(stages)}
+    waiting = sorted(stages, key=lambda s: (not s.first, order[s.key])) if threads > 1 \
+        else list(stages)
 
-    def submit_ready() -> None:
-        # Start every background stage whose inputs are all done (the ones that will run):
-        # one thread, in registration order, beside the foreground stages.
-        for b in list(background):
-            if all(k in done for k in b.needs) and all(
-                    k in done or k not in keys for k in b.wants):
-                background.remove(b)
-                pending[b.key] = pool.submit(timed, b, lambda _: None, inputs_of(b))
+    def ready(s: Stage) -> bool:
+        return all(k in done for k in s.needs) and all(
+            k in done or k not in keys for k in s.wants)
 
     def inputs_of(s: Stage) -> dict:
-        wanted = {*s.needs, *s.wants}
-        # A background stage this one uses that has not started waits for its own inputs
-        # (say the sizing, for the maps): finish what runs, then start it.
-        while any(b.key in wanted for b in background) and pending:
-            for k in list(pending):
-                done[k] = pending.pop(k).result()
-            submit_ready()
-        for k in wanted:
-            if k in pending:
-                done[k] = pending.pop(k).result()
-        missing = [k for k in s.needs if k not in done]
-        if missing:  # a registration error: a stage's when is wider than its inputs'
-            raise RuntimeError(f"stage {s.name!r} needs {missing}, which did not run")
         return {k: done[k] for k in s.needs} | {k: done.get(k) for k in s.wants}
 
     def timed(s: Stage, tell: Tell, inputs: dict):
@@ -212,24 +210,36 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
             timings[s.name] = round(time.perf_counter() - start, 3)
         return out
 
-    with ThreadPoolExecutor(1, thread_name_prefix="wscli-stage") as pool:
+    def start(s: Stage) -> tuple[Tell, dict]:
+        waiting.remove(s)
+        if s.shown and not s.background:
+            progress(s.name)
+        return (lambda _: None) if s.background else _detail(progress, s.name), inputs_of(s)
+
+    with ThreadPoolExecutor(threads, thread_name_prefix="wscli-stage") as pool:
         try:
-            for s in stages:
-                submit_ready()
-                if s.background:
-                    continue
-                while s.forks and pending:  # nothing may run beside a fork
-                    for k in list(pending):
-                        done[k] = pending.pop(k).result()
-                    submit_ready()
-                inputs = inputs_of(s)
-                if s.shown:
-                    progress(s.name)
-                done[s.key] = timed(s, _detail(progress, s.name), inputs)
-            for k in list(pending):
-                done[k] = pending.pop(k).result()
+            while waiting or running:
+                started = False
+                for s in [s for s in waiting if ready(s)]:
+                    if s.forks:  # alone, here, once the others are done; nothing jumps it
+                        if not running:
+                            done[s.key] = timed(s, *start(s))
+                            started = True
+                        break
+                    if len(running) >= threads:
+                        break
+                    running[pool.submit(timed, s, *start(s))] = s
+                    started = True
+                if not running:
+                    if started:
+                        continue
+                    # a registration error: a stage's when is wider than its inputs'
+                    raise RuntimeError(f"stages {[s.name for s in waiting]} cannot run")
+                finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
+                for f in finished:
+                    done[running.pop(f).key] = f.result()
         except BaseException:
-            for f in pending.values():
+            for f in running:
                 f.cancel()
             raise
     timings = {s.name: timings[s.name] for s in stages if s.name in timings}
@@ -348,7 +358,7 @@ class Reachable:
     density: reachable_method.Density
 
 
-@stage("dense workspace", when=lambda s: s.dense)
+@stage("dense workspace", when=lambda s: s.dense, first=True)
 def reachable(settings: Settings, tell: Tell, kinematics: Kinematics) -> Reachable:
     cfg = settings.design.sweep
     density = reachable_method.Density(cfg.point_spacing_voxels, cfg.pose_spacing_voxels)
@@ -366,7 +376,7 @@ class Mesh:
     files: dict[str, bytes] = field(default_factory=dict)
 
 
-@stage("dense mesh", when=lambda s: s.dense)
+@stage("dense mesh", when=lambda s: s.dense, first=True)
 def dense_mesh(settings: Settings, tell: Tell, reachable: Reachable) -> Mesh:
     ws = reachable.workspace
     mesh = ws.surface.mesh
@@ -499,7 +509,7 @@ def loads(settings: Settings, tell: Tell, kinematics: Kinematics, maps: Maps) ->
     return ActuatorLoads(out.summary, out.arrays())
 
 
-@stage("capability", when=lambda s: s.dense, background=True)
+@stage("capability", when=lambda s: s.dense, background=True, first=True)
 def capability(settings: Settings, tell: Tell, kinematics: Kinematics,
                reachable: Reachable, dense_mesh: Mesh):
     """The tilt-limited, dexterous and constant-orientation workspaces."""
@@ -515,7 +525,7 @@ def capability(settings: Settings, tell: Tell, kinematics: Kinematics,
 
 
 @stage("constrained workspace", when=lambda s: s.dense and s.design.constraints is not None,
-       background=True)
+       background=True, first=True)
 def constrained(settings: Settings, tell: Tell, kinematics: Kinematics,
                 reachable: Reachable, dense_mesh: Mesh, paper: Paper | None = None):
     """The real machine's workspace: joint limits, interference and the floor."""

@@ -180,12 +180,15 @@ class TiltSolid:
     cut_by_workspace: bool
 
 
-def intersect(a: trimesh.Trimesh, b: trimesh.Trimesh, what: str) -> trimesh.Trimesh | None:
-    """a n b by manifold3d (None when empty)."""
+def intersect(a: trimesh.Trimesh, b, what: str) -> trimesh.Trimesh | None:
+    """a n b by manifold3d (None when empty); b a mesh, or a manifold3d solid already built
+    (the workspace that every level is cut by)."""
     from wscli.analysis.symmetry import checked, manifold
 
-    inter = checked(manifold(a.vertices, a.faces, what) ^ manifold(b.vertices, b.faces, what),
-                    f"{what}: intersection", may_be_empty=True)
+    if isinstance(b, trimesh.Trimesh):
+        b = manifold(b.vertices, b.faces, what)
+    inter = checked(manifold(a.vertices, a.faces, what) ^ b, f"{what}: intersection",
+                    may_be_empty=True)
     if inter.is_empty():
         return None
     mesh = inter.to_mesh()
@@ -196,12 +199,15 @@ def intersect(a: trimesh.Trimesh, b: trimesh.Trimesh, what: str) -> trimesh.Trim
 def tilt_limited(field: TiltField, workspace: trimesh.Trimesh, workspace_volume: Volume,
                  tilts: list[float]) -> list[TiltSolid]:
     """The tilt-limited workspace of every phi in ``tilts`` [rad]."""
+    from wscli.analysis.symmetry import manifold
+
+    solid = manifold(workspace.vertices, workspace.faces, "reachable workspace")
     out = []
     for phi in tilts:
         levels, meshes, cut = [], [], False
         for k in (1, 2, 4):
             raw = level_mesh(field, phi, k)
-            mesh = None if raw is None else intersect(raw, workspace,
+            mesh = None if raw is None else intersect(raw, solid,
                                                       f"tilt <= {np.rad2deg(phi):g} deg")
             levels.append(0.0 if mesh is None else float(mesh.volume))
             meshes.append(mesh)

@@ -282,13 +282,13 @@ class ConstrainedSolid:
     on_workspace: np.ndarray | None
 
 
-def _intersect_tracked(a: trimesh.Trimesh, b: trimesh.Trimesh, what: str
+def _intersect_tracked(a: trimesh.Trimesh, mb, what: str
                        ) -> tuple[trimesh.Trimesh | None, np.ndarray | None]:
-    """a n b by manifold3d, and per output face whether it came from b."""
+    """a n b by manifold3d, and per output face whether it came from b (mb: b as a
+    manifold3d solid marked as an original, built once for every level it cuts)."""
     from wscli.analysis.symmetry import checked, manifold
 
     ma = manifold(a.vertices, a.faces, what).as_original()
-    mb = manifold(b.vertices, b.faces, what).as_original()
     inter = checked(ma ^ mb, f"{what}: intersection", may_be_empty=True)
     if inter.is_empty():
         return None, None
@@ -305,6 +305,9 @@ def _intersect_tracked(a: trimesh.Trimesh, b: trimesh.Trimesh, what: str
 def solids(field: MarginField, workspace: trimesh.Trimesh, workspace_volume: Volume
            ) -> dict[str, ConstrainedSolid]:
     """Every group's solid, W n {mu >= 0}, with its volume and error."""
+    from wscli.analysis.symmetry import manifold
+
+    solid = manifold(workspace.vertices, workspace.faces, "reachable workspace").as_original()
     out = {}
     for g, mu in field.mu.items():
         what = "constrained workspace" if g == ALL else f"workspace with {C.LABELS[g]} alone"
@@ -321,7 +324,7 @@ def solids(field: MarginField, workspace: trimesh.Trimesh, workspace_volume: Vol
             except MeshError:
                 levels.append(0.0)
                 continue
-            mesh, on_ws = _intersect_tracked(raw, workspace, what)
+            mesh, on_ws = _intersect_tracked(raw, solid, what)
             levels.append(0.0 if mesh is None else float(mesh.volume))
             if k == 1:
                 cut = mesh is not None and float(raw.volume) > levels[0] * (1 + 1e-6)
