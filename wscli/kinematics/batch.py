@@ -336,9 +336,11 @@ def fast_fk(atlas, kind: int, params: tuple, radius: float, platform: float, lin
     res = np.empty(N)
     ok, retry = np.empty(N, dtype=np.bool_), np.empty(N, dtype=np.bool_)
     p0 = float(params[0])
-    p1, p2 = (np.ascontiguousarray(np.broadcast_to(np.asarray(p, dtype=float), (3,)))
+    # Fresh writable copies: a read-only array (the machine's d1, d2) is another type to
+    # numba, and the kernel would be compiled twice (10 s each), once per mechanism.
+    p1, p2 = (np.array(np.broadcast_to(np.asarray(p, dtype=float), (3,)))
               for p in (tuple(params) + (0.0, 0.0))[1:3])
-    link = np.ascontiguousarray(np.broadcast_to(np.asarray(link, dtype=float), (3,)))
+    link = np.array(np.broadcast_to(np.asarray(link, dtype=float), (3,)))
     side = atlas.family.side
     _fk(kind, p0, p1, p2, radius, platform, link, atlas._rows, atlas.ok,
         atlas._cell_ok.ravel(), np.ascontiguousarray(atlas.lower.ravel()),
