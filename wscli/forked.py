@@ -1,5 +1,5 @@
 """Calls spread over forked worker processes, for work that holds the interpreter lock
-(matplotlib, manifold3d), so threads would not run it side by side.
+(matplotlib), so threads would not run it side by side.
 
 The workers inherit the calls' arguments by fork instead of receiving pickled copies of
 meshes and grids. They must not enter numba's parallel kernels: with numba's GNU OpenMP
