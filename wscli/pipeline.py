@@ -216,32 +216,37 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
             progress(s.name)
         return (lambda _: None) if s.background else _detail(progress, s.name), inputs_of(s)
 
-    with ThreadPoolExecutor(threads, thread_name_prefix="wscli-stage") as pool:
-        try:
-            while waiting or running:
-                started = False
-                for s in [s for s in waiting if ready(s)]:
-                    if s.forks:  # alone, here, once the others are done; nothing jumps it
-                        if not running:
-                            done[s.key] = timed(s, *start(s))
-                            started = True
-                        break
-                    if len(running) >= threads:
-                        break
-                    running[pool.submit(timed, s, *start(s))] = s
-                    started = True
-                if not running:
-                    if started:
-                        continue
-                    # a registration error: a stage's when is wider than its inputs'
-                    raise RuntimeError(f"stages {[s.name for s in waiting]} cannot run")
-                finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
-                for f in finished:
-                    done[running.pop(f).key] = f.result()
-        except BaseException:
-            for f in running:
-                f.cancel()
-            raise
+    pool = ThreadPoolExecutor(threads, thread_name_prefix="wscli-stage")
+    try:
+        while waiting or running:
+            started = False
+            for s in [s for s in waiting if ready(s)]:
+                if s.forks:  # alone, here, once the others are done; nothing jumps it
+                    if not running:
+                        done[s.key] = timed(s, *start(s))
+                        started = True
+                    break
+                if len(running) >= threads:
+                    break
+                running[pool.submit(timed, s, *start(s))] = s
+                started = True
+            if not running:
+                if started:
+                    continue
+                # a registration error: a stage's when is wider than its inputs'
+                raise RuntimeError(f"stages {[s.name for s in waiting]} cannot run")
+            finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
+            for f in finished:
+                done[running.pop(f).key] = f.result()
+    except KeyboardInterrupt:
+        # Leave at once: a Ctrl-C should not wait for the stage beside it (the command line
+        # then ends the process, and what still runs with it).
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    except BaseException:
+        pool.shutdown(cancel_futures=True)  # a design study's next variant must not share
+        raise
+    pool.shutdown()
     timings = {s.name: timings[s.name] for s in stages if s.name in timings}
     report = dict(done["report"].report, timings_s=timings)
     files = {**done["report"].files,
