@@ -12,8 +12,8 @@ after another, with the same numbers).
 The stages, in order: kinematics (home branches, memory check, assembled fractions); the
 motion envelope; the motions at home; reachable workspace and its mesh (method dense); the
 paper procedure (method paper); their comparison (both); extremes; sub-workspaces; symmetry;
-singularity maps; actuator loads (with a dynamics section); capability; the constrained
-workspace (with a constraints section); the report; pictures.
+singularity maps; actuator loads (with a dynamics section); the orientation workspaces and
+capability; the constrained workspace (with a constraints section); the report; pictures.
 The CLI then writes the result folder (:mod:`wscli.results`).
 
 To add a stage: write its function and result dataclass here, calling into the module that
@@ -514,19 +514,31 @@ def loads(settings: Settings, tell: Tell, kinematics: Kinematics, maps: Maps) ->
     return ActuatorLoads(out.summary, out.arrays())
 
 
+@stage("orientations", when=lambda s: s.dense, background=True, first=True)
+def orientations(settings: Settings, tell: Tell, kinematics: Kinematics):
+    """The constant-orientation and dexterous workspaces and the orientation workspace at
+    home: the capability section's part that needs no reachable workspace."""
+    from wscli.analysis import capability as capability_method
+
+    return capability_method.orientations(kinematics.sim, settings.design, settings.voxel,
+                                          tell)
+
+
 @stage("capability", when=lambda s: s.dense, background=True, first=True)
 def capability(settings: Settings, tell: Tell, kinematics: Kinematics,
-               reachable: Reachable, dense_mesh: Mesh):
-    """The tilt-limited, dexterous and constant-orientation workspaces."""
+               reachable: Reachable, dense_mesh: Mesh, orientations):
+    """The tilt-limited workspaces, joined with the orientation part into the capability
+    section."""
     from scipy import ndimage
 
     from wscli.analysis import capability as capability_method
 
     ws = reachable.workspace
     deep = ndimage.binary_erosion(ws.solid, np.ones((3, 3, 3), bool))
-    return capability_method.of_design(kinematics.sim, settings.design, dense_mesh.mesh,
-                                       ws.volume, settings.voxel,
-                                       lambda p: ws.grid.contains(deep, p), tell)
+    tilt = capability_method.tilt_limited(kinematics.sim, settings.design, dense_mesh.mesh,
+                                          ws.volume, settings.voxel,
+                                          lambda p: ws.grid.contains(deep, p), tell)
+    return capability_method.combined(tilt, orientations)
 
 
 @stage("constrained workspace", when=lambda s: s.dense and s.design.constraints is not None,

@@ -124,6 +124,32 @@ def of_design(sim: Simulator, design: Design, workspace: trimesh.Trimesh,
               tell=lambda _: None) -> Capability:
     """The capability section: tilt-limited (a list, one per tilt), dexterous (one per tilt),
     constant-orientation (one per orientation), with the mesh files and picture arrays."""
+    return combined(tilt_limited(sim, design, workspace, workspace_volume, voxel, inside, tell),
+                    orientations(sim, design, voxel, tell))
+
+
+def combined(tilt: Capability, orient: Capability) -> Capability:
+    """The section of :func:`of_design` from its two independent parts (the sweep runs them
+    side by side): files and arrays in the same order as one pass makes them."""
+    limited, field = tilt.section["tilt_limited"], tilt.section["tilt_field"]
+    out = Capability({
+        "orientation_workspace": orient.section["orientation_workspace"],
+        "tilt_limited": limited,
+        "dexterous": orient.section["dexterous"],
+        "constant_orientation": orient.section["constant_orientation"],
+        "tilt_field": field,
+        "note": cap.TILT_NOTE,
+    })
+    out.files = {**tilt.files, **orient.files}
+    out.arrays = {**tilt.arrays, **orient.arrays}
+    return out
+
+
+def tilt_limited(sim: Simulator, design: Design, workspace: trimesh.Trimesh,
+                 workspace_volume: Volume, voxel: float, inside=None,
+                 tell=lambda _: None) -> Capability:
+    """The tilt-limited workspaces (section keys ``tilt_limited``, ``tilt_field``), their
+    meshes and the least-tilt field's arrays."""
     cfg = design.capability
     seed = design.sweep.seed
     tilts = sorted(np.deg2rad(cfg.tilt_deg))
@@ -151,6 +177,19 @@ def of_design(sim: Simulator, design: Design, workspace: trimesh.Trimesh,
     out.arrays = {"tau_rad": field.tau.astype(np.float32), "tau_origin": g.origin,
                   "tau_h": np.array(g.h), "home_o2": sim.home.o2[0],
                   "tilt_deg": np.array([x["tilt_deg"] for x in limited])}
+    out.section = {"tilt_limited": limited, "tilt_field": field.stats}
+    return out
+
+
+def orientations(sim: Simulator, design: Design, voxel: float, tell=lambda _: None
+                 ) -> Capability:
+    """The constant-orientation and dexterous workspaces and the orientation workspace at
+    home (section keys ``constant_orientation``, ``dexterous``, ``orientation_workspace``),
+    with their meshes and the dexterous solids' arrays; none needs the reachable workspace."""
+    cfg = design.capability
+    seed = design.sweep.seed
+    tilts = sorted(np.deg2rad(cfg.tilt_deg))
+    out = Capability({})
     tell("constant-orientation workspaces")
     constant, home_solid = [], None
     for o in cfg.constant_orientation:
@@ -202,12 +241,6 @@ def of_design(sim: Simulator, design: Design, workspace: trimesh.Trimesh,
             fibre_count=max(500, int(2000 * share))).as_dict()
     except NothingReachable as exc:  # pragma: no cover - home is reachable by construction
         orientations = {"error": str(exc)}
-    out.section = {
-        "orientation_workspace": orientations,
-        "tilt_limited": limited,
-        "dexterous": dex,
-        "constant_orientation": constant,
-        "tilt_field": field.stats,
-        "note": cap.TILT_NOTE,
-    }
+    out.section = {"orientation_workspace": orientations, "dexterous": dex,
+                   "constant_orientation": constant}
     return out
