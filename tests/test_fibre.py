@@ -5,10 +5,8 @@ stacked rows) and against its defining properties; the per-cell minimum against 
 import numpy as np
 import pytest
 
-from wscli.kinematics import batch, fibre
+from wscli.kinematics import fibre
 from wscli.sweep.marking import cell_least
-
-pytestmark = pytest.mark.skipif(not batch.available(), reason="numba is a dependency")
 
 
 def _inputs(nr: int, k: int = 4000, seed: int = 3):

@@ -649,6 +649,15 @@ def loads(
         typer.echo(line)
 
 
+def _bar(label: str, *columns, transient: bool = False):
+    """A rich progress bar on stderr: ``label``, the bar, done of total, then ``columns``."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    return Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(), *columns,
+                    console=Console(stderr=True), transient=transient)
+
+
 @contextlib.contextmanager
 def _progress(quiet: bool, stages: list[str]):
     """A rich progress bar on stderr over ``stages``, with the current step; nothing when
@@ -656,18 +665,9 @@ def _progress(quiet: bool, stages: list[str]):
     if quiet:
         yield lambda _msg: None
         return
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-    )
+    from rich.progress import TimeElapsedColumn
 
-    console = Console(stderr=True)
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), console=console, transient=True) as bar:
+    with _bar("{task.description}", TimeElapsedColumn(), transient=True) as bar:
         task = bar.add_task("starting", total=len(stages))
         reached = [0]  # stages run side by side: the bar never goes back
 
@@ -842,15 +842,7 @@ def _study_progress(quiet: bool):
     if quiet:
         yield lambda done, total: None
         return
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
+    from rich.progress import TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     class Rate(TextColumn):
         def render(self, task):
@@ -859,9 +851,8 @@ def _study_progress(quiet: bool):
             rate = task.finished_speed or task.speed
             return Text("" if not rate else f"{60 * rate:.1f} variants/min")
 
-    with Progress(TextColumn("variants"), BarColumn(), MofNCompleteColumn(), Rate(""),
-                  TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(),
-                  console=Console(stderr=True)) as bar:
+    with _bar("variants", Rate(""), TimeElapsedColumn(), TextColumn("eta"),
+              TimeRemainingColumn()) as bar:
         task = bar.add_task("study", total=None)
 
         def advance(done: int, total: int) -> None:

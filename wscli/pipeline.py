@@ -93,8 +93,8 @@ class Settings:
 class Stage:
     """One registered stage. key : the name later stages give its result (the function's
     name); needs / wants : the results it requires / uses when present; shown : in the
-    progress display and in timings_s; background : its details are not shown (it runs
-    beside the stage the display follows); forks : it forks processes and runs alone;
+    progress display and in timings_s; quiet : its details are not shown (it runs beside
+    the stage the display follows); forks : it forks processes and runs alone;
     first : started before the other ready stages (it heads a long chain)."""
 
     name: str
@@ -104,7 +104,7 @@ class Stage:
     wants: tuple[str, ...]
     when: Callable[[Settings], bool]
     shown: bool
-    background: bool = False
+    quiet: bool = False
     forks: bool = False
     first: bool = False
 
@@ -117,13 +117,13 @@ def _always(_: Settings) -> bool:
 
 
 def stage(name: str, when: Callable[[Settings], bool] = _always, shown: bool = True,
-          background: bool = False, forks: bool = False, first: bool = False):
+          quiet: bool = False, forks: bool = False, first: bool = False):
     """Register the decorated function as the next stage (see the module docstring).
 
     Every stage starts as soon as its inputs exist, two at a time (:data:`THREADS`), the
     ``first`` ones, then the others in registration order; its numbers do not depend on what
-    runs beside it (it must not share mutable state). background : its progress details are
-    not shown. forks : it forks worker processes (:mod:`wscli.forked`) and runs alone, so
+    runs beside it (it must not share mutable state). quiet : its progress details are not
+    shown. forks : it forks worker processes (:mod:`wscli.forked`) and runs alone, so
     that no thread is inside a compiled parallel kernel when the process forks."""
 
     def register(fn: Callable) -> Callable:
@@ -134,7 +134,7 @@ def stage(name: str, when: Callable[[Settings], bool] = _always, shown: bool = T
         unknown = [k for k in needs + wants if k not in known]
         if unknown:
             raise TypeError(f"stage {name!r} depends on {unknown}, which no earlier stage makes")
-        STAGES.append(Stage(name, fn.__name__, fn, needs, wants, when, shown, background,
+        STAGES.append(Stage(name, fn.__name__, fn, needs, wants, when, shown, quiet,
                             forks, first))
         return fn
 
@@ -212,9 +212,9 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
 
     def start(s: Stage) -> tuple[Tell, dict]:
         waiting.remove(s)
-        if s.shown and not s.background:
+        if s.shown and not s.quiet:
             progress(s.name)
-        return (lambda _: None) if s.background else _detail(progress, s.name), inputs_of(s)
+        return (lambda _: None) if s.quiet else _detail(progress, s.name), inputs_of(s)
 
     pool = ThreadPoolExecutor(threads, thread_name_prefix="wscli-stage")
     try:
@@ -333,7 +333,7 @@ def kinematics(settings: Settings, tell: Tell) -> Kinematics:
     return Kinematics(sim, voxel_memory, assembled_fraction(sim), hardware)
 
 
-@stage("motion envelope", background=True)
+@stage("motion envelope", quiet=True)
 def motion_envelope(settings: Settings, tell: Tell, kinematics: Kinematics) -> dict:
     """The chair's single-DOF excursions from home and its ranges anywhere."""
     from wscli.analysis.envelope import envelope
@@ -343,7 +343,7 @@ def motion_envelope(settings: Settings, tell: Tell, kinematics: Kinematics) -> d
                     seed=settings.design.sweep.seed)
 
 
-@stage("home motions", background=True)
+@stage("home motions", quiet=True)
 def home_motions(settings: Settings, tell: Tell, kinematics: Kinematics) -> dict:
     """The chair's first-order motions at home and how far it surges and sways level."""
     sim = kinematics.sim
@@ -485,7 +485,7 @@ class Maps:
     task: singularity_maps.TaskMaps | None = None
 
 
-@stage("singularity maps", background=True)
+@stage("singularity maps", quiet=True)
 def maps(settings: Settings, tell: Tell, kinematics: Kinematics) -> Maps:
     sim, mc = kinematics.sim, settings.design.maps
     length = settings.characteristic_length(sim.machine)
@@ -504,7 +504,7 @@ class ActuatorLoads:
     arrays: dict[str, np.ndarray]
 
 
-@stage("actuator loads", when=lambda s: s.design.dynamics is not None, background=True)
+@stage("actuator loads", when=lambda s: s.design.dynamics is not None, quiet=True)
 def loads(settings: Settings, tell: Tell, kinematics: Kinematics, maps: Maps) -> ActuatorLoads:
     from wscli.analysis import loads as sizing
 
@@ -514,7 +514,7 @@ def loads(settings: Settings, tell: Tell, kinematics: Kinematics, maps: Maps) ->
     return ActuatorLoads(out.summary, out.arrays())
 
 
-@stage("orientations", when=lambda s: s.dense, background=True, first=True)
+@stage("orientations", when=lambda s: s.dense, quiet=True, first=True)
 def orientations(settings: Settings, tell: Tell, kinematics: Kinematics):
     """The constant-orientation and dexterous workspaces and the orientation workspace at
     home: the capability section's part that needs no reachable workspace."""
@@ -524,7 +524,7 @@ def orientations(settings: Settings, tell: Tell, kinematics: Kinematics):
                                           tell)
 
 
-@stage("capability", when=lambda s: s.dense, background=True, first=True)
+@stage("capability", when=lambda s: s.dense, quiet=True, first=True)
 def capability(settings: Settings, tell: Tell, kinematics: Kinematics,
                reachable: Reachable, dense_mesh: Mesh, orientations):
     """The tilt-limited workspaces, joined with the orientation part into the capability
@@ -542,7 +542,7 @@ def capability(settings: Settings, tell: Tell, kinematics: Kinematics,
 
 
 @stage("constrained workspace", when=lambda s: s.dense and s.design.constraints is not None,
-       background=True, first=True)
+       quiet=True, first=True)
 def constrained(settings: Settings, tell: Tell, kinematics: Kinematics,
                 reachable: Reachable, dense_mesh: Mesh, paper: Paper | None = None):
     """The real machine's workspace: joint limits, interference and the floor."""

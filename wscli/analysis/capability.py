@@ -119,18 +119,10 @@ def dexterous(sim: Simulator, home_solid, phi: float, psi: float, finest: float 
             **solid.stats}, solid
 
 
-def of_design(sim: Simulator, design: Design, workspace: trimesh.Trimesh,
-              workspace_volume: Volume, voxel: float, inside=None,
-              tell=lambda _: None) -> Capability:
-    """The capability section: tilt-limited (a list, one per tilt), dexterous (one per tilt),
-    constant-orientation (one per orientation), with the mesh files and picture arrays."""
-    return combined(tilt_limited(sim, design, workspace, workspace_volume, voxel, inside, tell),
-                    orientations(sim, design, voxel, tell))
-
-
 def combined(tilt: Capability, orient: Capability) -> Capability:
-    """The section of :func:`of_design` from its two independent parts (the sweep runs them
-    side by side): files and arrays in the same order as one pass makes them."""
+    """The capability section (tilt-limited, dexterous and constant-orientation workspaces,
+    the orientation workspace at home, the tilt field) from its two independent parts, which
+    the sweep runs side by side; files and arrays in a fixed order (tilt part first)."""
     limited, field = tilt.section["tilt_limited"], tilt.section["tilt_field"]
     out = Capability({
         "orientation_workspace": orient.section["orientation_workspace"],

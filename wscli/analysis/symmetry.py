@@ -101,7 +101,7 @@ def mesh_ious(meshes: list[tuple[trimesh.Trimesh, str]], workers: int = 1
 
     workers : forked processes (:mod:`wscli.forked`). One by default: manifold3d runs a
     boolean on every core itself (3.7 s in place, 3.6 s on two forked processes, for the
-    paper design's four), and in place the pipeline need not wait for its background stages
+    paper design's four), and in place the pipeline need not wait for the stages beside it
     before the booleans."""
     done = forked.run([(_intersection, (mesh, name, what)) for mesh, what in meshes
                        for name in MEASURED], workers)
