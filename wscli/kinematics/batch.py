@@ -401,17 +401,35 @@ if numba is not None:
 
     @pnjit
     def _ik_roots(coef, mid, half, side, phi, bisections, out_t, count):
+        m = phi.shape[0]
+        cos_phi = np.empty(m)
+        for j in range(m):
+            cos_phi[j] = np.cos(phi[j])
         for n in prange(coef.shape[0]):
             k = coef[n]
+            # The closing residual at every sample on the four branches (what _ik_closing
+            # gives, term for term): the branches share t_1 and both square roots.
+            g = np.empty((4, m))
+            for j in range(m):
+                t1 = mid[n] + half[n] * cos_phi[j]
+                b2 = k[0] + t1 * k[1]
+                r2 = np.sqrt(max(b2 * b2 - (k[2] + 2.0 * t1 * k[3] + t1 * t1) + side * side,
+                                 0.0))
+                b3 = k[4] + t1 * k[5]
+                r3 = np.sqrt(max(b3 * b3 - (k[6] + 2.0 * t1 * k[7] + t1 * t1) + side * side,
+                                 0.0))
+                for branch in range(4):
+                    t2 = b2 + (1.0 - 2.0 * (branch // 2)) * r2
+                    t3 = b3 + (1.0 - 2.0 * (branch % 2)) * r3
+                    g[branch, j] = (k[8] + t2 * t2 + t3 * t3 + 2.0 * t2 * k[9]
+                                    - 2.0 * t3 * k[11] - 2.0 * t2 * t3 * k[10]) - side * side
             c = 0
             for branch in range(4):
                 s2 = 1.0 - 2.0 * (branch // 2)
                 s3 = 1.0 - 2.0 * (branch % 2)
-                g_prev = _ik_closing(k, mid[n] + half[n] * np.cos(phi[0]), side, s2, s3)[2]
-                for j in range(1, phi.shape[0]):
-                    g = _ik_closing(k, mid[n] + half[n] * np.cos(phi[j]), side, s2, s3)[2]
-                    if np.sign(g_prev) != np.sign(g):
-                        a, b, ga = phi[j - 1], phi[j], g_prev
+                for j in range(1, m):
+                    if np.sign(g[branch, j - 1]) != np.sign(g[branch, j]):
+                        a, b, ga = phi[j - 1], phi[j], g[branch, j - 1]
                         for _ in range(bisections):
                             phi_mid = 0.5 * (a + b)
                             gm = _ik_closing(k, mid[n] + half[n] * np.cos(phi_mid), side, s2,
@@ -425,7 +443,6 @@ if numba is not None:
                             t2, t3, _ = _ik_closing(k, t1, side, s2, s3)
                             out_t[n, c, 0], out_t[n, c, 1], out_t[n, c, 2] = t1, t2, t3
                         c += 1
-                    g_prev = g
             count[n] = c
 
 

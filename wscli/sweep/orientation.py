@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from wscli.errors import WscliError
 from wscli.kinematics import fibre
@@ -94,9 +95,10 @@ def volume_rpy(sim: Simulator, x: np.ndarray, r_start: np.ndarray, samples: int,
     lo, hi = m.lower[:3], m.upper[:3]
     rng = np.random.default_rng(seed)
     theta = rng.uniform(lo, hi, (samples, 3))
-    # Start r from the fibre sample nearest in theta (a good guess on the same branch).
-    d = np.linalg.norm((theta[:, None, :] - r_start[None, :, :3]) / (hi - lo), axis=2)
-    r0 = r_start[np.argmin(d, axis=1), 3:]
+    # Start r from the fibre sample nearest in theta (a good guess on the same branch): a
+    # k-d tree, not the (samples, starts) distance matrix, which took 1.6 s.
+    _, near = cKDTree(r_start[:, :3] / (hi - lo)).query(theta / (hi - lo))
+    r0 = r_start[near, 3:]
     r, ok = _solve_inner(sim, theta, x, r0)
     box = float(np.prod(hi - lo))
     jac = np.zeros((samples, 3, 3))
