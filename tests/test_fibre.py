@@ -68,3 +68,40 @@ def test_cell_least_keeps_the_first_least_score_per_cell():
     assert np.array_equal(best[flat[first]], score[first])
     assert np.array_equal(best_q[flat[first]], q[first])
     assert np.isinf(best[np.setdiff1d(np.arange(cells), flat)]).all()
+
+
+def _general_simulator():
+    import yaml
+    from helpers import CONFIGS
+
+    from wscli.config import parse_design
+    from wscli.geometry import Machine
+    from wscli.kinematics.simulator import Simulator
+
+    data = yaml.safe_load((CONFIGS / "paper.yaml").read_text())
+    data["geometry"]["E2"] = 0.42  # E2 != e1, and a raised, twisted inner base
+    data["geometry"]["inner_base"] = {"offset_z": 0.05, "twist_deg": 12.0}
+    return Simulator(Machine.from_design(parse_design(data, "test")))
+
+
+@pytest.mark.parametrize("name", ["paper", "long-links", "general"])
+def test_fk_of_one_actuator_moves_equals_fk_bit_for_bit(name, sims):
+    """Simulator.fk_moves solves each mechanism only where it moves; every pose, flag and
+    residual equals plain FK of the same rows, including rows that do not assemble."""
+    sim = _general_simulator() if name == "general" else sims[name]
+    m = sim.machine
+    rng = np.random.default_rng(5)
+    u = rng.uniform(0.0, 1.0, (400, 6))
+    u[:20], u[20:40] = 1.0, 0.0  # at a limit: one-sided moves
+    eye = np.eye(6)
+    moves = np.concatenate([np.minimum(u[:, None] + 1e-3 * eye, 1.0),
+                            np.maximum(u[:, None] - 1e-3 * eye, 0.0)], axis=1)
+    q = m.lower + (m.upper - m.lower) * moves
+    got, ref = sim.fk_moves(q), sim.fk(q.reshape(-1, 6), bulk=True)
+    if name == "long-links":
+        assert 0.2 < got.assembled.mean() < 0.95  # both kinds of rows are checked
+    for a, b in ((got.o2, ref.o2), (got.R, ref.R), (got.assembled, ref.assembled),
+                 (got.q, ref.q), (got.outer.o, ref.outer.o), (got.outer.R, ref.outer.R),
+                 (got.outer.residual, ref.outer.residual), (got.inner.o, ref.inner.o),
+                 (got.inner.R, ref.inner.R), (got.inner.assembled, ref.inner.assembled)):
+        assert np.array_equal(a, b, equal_nan=True)

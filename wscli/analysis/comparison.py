@@ -6,15 +6,15 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
-from wscli.analysis.symmetry import checked, manifold
+from wscli.analysis.symmetry import checked, solid_of
 from wscli.grid import Grid
 
 
 def missed(dense: trimesh.Trimesh, paper: trimesh.Trimesh) -> dict:
     """What each solid has outside the other, by a manifold3d intersection of the two
     sub-voxel surfaces (|A \\ B| = |A| - |A n B|)."""
-    a = manifold(dense.vertices, dense.faces, "dense workspace")
-    b = manifold(paper.vertices, paper.faces, "paper envelope")
+    a = solid_of(dense, "dense workspace")
+    b = solid_of(paper, "paper envelope")
     both = checked(a ^ b, "dense workspace n paper envelope", True).volume()
     return {"dense_outside_paper_m3": a.volume() - both,
             "paper_outside_dense_m3": b.volume() - both,

@@ -81,11 +81,11 @@ def _missed(constrained: trimesh.Trimesh | None, paper: trimesh.Trimesh | None) 
     """Share of the constrained workspace outside the paper method's envelope."""
     if constrained is None or paper is None:
         return None
-    from wscli.analysis.symmetry import BooleanError, checked, manifold
+    from wscli.analysis.symmetry import BooleanError, checked, manifold, solid_of
 
     try:
         a = manifold(constrained.vertices, constrained.faces, "constrained workspace")
-        b = manifold(paper.vertices, paper.faces, "paper envelope")
+        b = solid_of(paper, "paper envelope")
         rest = checked(a - b, "constrained workspace less the paper envelope",
                        may_be_empty=True)
     except BooleanError:  # the comparison is a summary: without it the report says none

@@ -14,6 +14,9 @@ the unmoved grid (the samples move, the grid does not, so no resampling error en
 
 from __future__ import annotations
 
+import threading
+import weakref
+
 import manifold3d as mf
 import numpy as np
 import trimesh
@@ -64,6 +67,27 @@ def manifold(vertices: np.ndarray, faces: np.ndarray, what: str) -> mf.Manifold:
     return merged
 
 
+#: The solids built of meshes, by the mesh's id: (a weak reference to the mesh, its solid).
+_SOLIDS: dict[int, tuple[weakref.ref, mf.Manifold]] = {}
+_SOLIDS_LOCK = threading.Lock()
+
+
+def solid_of(mesh: trimesh.Trimesh, what: str) -> mf.Manifold:
+    """:func:`manifold` of a mesh, built once while the mesh lives: the dense workspace's is
+    cut by the symmetry booleans, the comparison and every tilt-limited and constrained
+    level (0.2 s each time), the paper envelope's by the first two. A sweep's meshes are not
+    changed once built. Solids are not changed by booleans, so stages side by side share
+    them."""
+    key = id(mesh)
+    with _SOLIDS_LOCK:
+        known = _SOLIDS.get(key)
+        if known is not None and known[0]() is mesh:
+            return known[1]
+        solid = manifold(mesh.vertices, mesh.faces, what)
+        _SOLIDS[key] = (weakref.ref(mesh, lambda _, k=key: _SOLIDS.pop(k, None)), solid)
+        return solid
+
+
 def checked(solid: mf.Manifold, what: str, may_be_empty: bool = False) -> mf.Manifold:
     """The solid, if manifold3d reports no error and it has positive volume (or is empty,
     where an empty result is a true answer: two valid inputs that do not overlap)."""
@@ -78,7 +102,7 @@ def checked(solid: mf.Manifold, what: str, may_be_empty: bool = False) -> mf.Man
 
 def _intersection(mesh: trimesh.Trimesh, name: str, what: str) -> tuple[float, float]:
     """(|A n TA|, |A|) of a closed mesh A and its copy under transform ``name``."""
-    a = manifold(mesh.vertices, mesh.faces, what)
+    a = solid_of(mesh, what)
     # manifold3d's transform keeps a mirrored copy's normals outward.
     b = checked(a.transform(np.hstack([TRANSFORMS[name], np.zeros((3, 1))])),
                 f"{what} ({name})")

@@ -50,7 +50,7 @@ def correct(sim: Simulator, q: np.ndarray, o2: np.ndarray, R: np.ndarray):
         up = np.minimum(q[todo, None, :] + _FD * eye, hi)  # one-sided at a bound
         down = np.maximum(q[todo, None, :] - _FD * eye, lo)
         h = (up - down)[:, np.arange(6), np.arange(6)]  # (k, 6)
-        trial = sim.fk(np.concatenate([up, down], axis=1).reshape(-1, 6), bulk=True)
+        trial = sim.fk_moves(np.concatenate([up, down], axis=1))
         P = np.concatenate([trial.o2, vee(trial.R.reshape(-1, 3, 3) @ np.repeat(
             np.swapaxes(fk.R[todo], 1, 2), 12, axis=0))], axis=1).reshape(len(todo), 12, 6)
         Jf = np.swapaxes((P[:, :6] - P[:, 6:]) / h[..., None], 1, 2)  # (k, 6 pose, 6 q)

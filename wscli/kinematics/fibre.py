@@ -138,7 +138,7 @@ def _quotients(sim: Simulator, u: np.ndarray, x: np.ndarray, residual: Callable,
     up = np.minimum(u[:, None, :] + _FD * eye, 1.0)
     down = np.maximum(u[:, None, :] - _FD * eye, 0.0)
     width = (up - down)[:, np.arange(6), np.arange(6)]  # (k, 6)
-    trial = sim.fk(lo + span * np.concatenate([up, down], axis=1).reshape(-1, 6), bulk=True)
+    trial = sim.fk_moves(lo + span * np.concatenate([up, down], axis=1))
     rt, ct = _residuals(trial, np.repeat(x, 12, axis=0), residual, np.repeat(P, 12, axis=0))
     k = len(u)
     rt, ct = rt.reshape(k, 12, -1), ct.reshape(k, 12, 3)
@@ -171,7 +171,7 @@ def restore(sim: Simulator, q: np.ndarray, x: np.ndarray, steps: int = 6,
         up = np.minimum(ul[:, None, :] + _FD * eye, 1.0)
         down = np.maximum(ul[:, None, :] - _FD * eye, 0.0)
         width = (up - down)[:, np.arange(6), np.arange(6)]
-        trial = sim.fk(lo + span * np.concatenate([up, down], axis=1).reshape(-1, 6), bulk=True)
+        trial = sim.fk_moves(lo + span * np.concatenate([up, down], axis=1))
         ct = (trial.o2 - np.repeat(x[todo], 12, axis=0)).reshape(len(todo), 12, 3)
         C = np.swapaxes((ct[:, :6] - ct[:, 6:]) / width[..., None], 1, 2)
         good = np.isfinite(C).all(axis=(1, 2))

@@ -205,6 +205,31 @@ class Simulator:
             R = outer.R @ carried.R
         return TerminalPoses(o2, R, outer, inner, outer.assembled & inner.assembled, q)
 
+    def fk_moves(self, q: np.ndarray) -> TerminalPoses:
+        """:meth:`fk` (bulk) of ``q`` (k, 12, 6), one-actuator moves of k actuator sets: row j
+        and row j + 6 of each set move actuator j alone (difference quotients). A move of a
+        theta leaves the inner mechanism where the set has it, and a move of an r the outer,
+        so each mechanism is solved at 7 of the 12 rows (its set's own values, once, and its
+        6 moves): 14 solutions of 24. FK is per sample, so the poses equal :meth:`fk`'s bit
+        for bit; returns them as (12 k) rows, set-major."""
+        q = np.asarray(q, dtype=float)
+        k = len(q)
+        outer_moves, inner_moves = np.array([0, 1, 2, 6, 7, 8]), np.array([3, 4, 5, 9, 10, 11])
+        # Row 0 moves theta_1 only, so its r are the set's own; row 3 moves r_1 only.
+        outer = self.outer_fk(np.concatenate(
+            [q[:, 3, :3], q[:, outer_moves, :3].reshape(-1, 3)]), bulk=True)
+        inner = self.inner_fk(np.concatenate([q[:, 0, 3:], q[:, inner_moves, 3:].reshape(-1, 3)]),
+                              bulk=True)
+        carried = self.on_platform(inner, bulk=True)
+        pick_outer = np.repeat(np.arange(k)[:, None], 12, axis=1)
+        pick_inner = pick_outer.copy()
+        pick_outer[:, outer_moves] = k + 6 * np.arange(k)[:, None] + np.arange(6)
+        pick_inner[:, inner_moves] = k + 6 * np.arange(k)[:, None] + np.arange(6)
+        a, b = _take(outer, pick_outer.ravel()), _take(inner, pick_inner.ravel())
+        c = b if carried is inner else _take(carried, pick_inner.ravel())
+        o2, R = batch.compose(a.o, a.R, c.o, c.R)
+        return TerminalPoses(o2, R, a, b, a.assembled & b.assembled, q.reshape(-1, 6))
+
     @cached_property
     def home(self) -> TerminalPoses:
         """Forward kinematics at the home actuator values (one sample)."""
@@ -231,6 +256,10 @@ class Simulator:
         wide = circ.take(np.zeros(len(psi), dtype=np.intp))
         o, R = pose(*points(np.cos(psi.T), np.sin(psi.T), wide), radius)
         return o, R, _matching(o, R, fk(q.T))
+
+
+def _take(p: Poses, rows: np.ndarray) -> Poses:
+    return Poses(p.o[rows], p.R[rows], p.assembled[rows], p.residual[rows])
 
 
 def _matching(o: np.ndarray, R: np.ndarray, ref: Poses) -> int | None:

@@ -199,9 +199,9 @@ def intersect(a: trimesh.Trimesh, b, what: str) -> trimesh.Trimesh | None:
 def tilt_limited(field: TiltField, workspace: trimesh.Trimesh, workspace_volume: Volume,
                  tilts: list[float]) -> list[TiltSolid]:
     """The tilt-limited workspace of every phi in ``tilts`` [rad]."""
-    from wscli.analysis.symmetry import manifold
+    from wscli.analysis.symmetry import solid_of
 
-    solid = manifold(workspace.vertices, workspace.faces, "reachable workspace")
+    solid = solid_of(workspace, "reachable workspace")
     out = []
     for phi in tilts:
         levels, meshes, cut = [], [], False

@@ -305,9 +305,9 @@ def _intersect_tracked(a: trimesh.Trimesh, mb, what: str
 def solids(field: MarginField, workspace: trimesh.Trimesh, workspace_volume: Volume
            ) -> dict[str, ConstrainedSolid]:
     """Every group's solid, W n {mu >= 0}, with its volume and error."""
-    from wscli.analysis.symmetry import manifold
+    from wscli.analysis.symmetry import solid_of
 
-    solid = manifold(workspace.vertices, workspace.faces, "reachable workspace").as_original()
+    solid = solid_of(workspace, "reachable workspace").as_original()
     out = {}
     for g, mu in field.mu.items():
         what = "constrained workspace" if g == ALL else f"workspace with {C.LABELS[g]} alone"
