@@ -22,6 +22,9 @@ The kernels compile on first use and are cached on disk; :data:`MIN_BATCH` keeps
 
 from __future__ import annotations
 
+import threading
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 
 from wscli.geometry import AXES, RADIAL
@@ -172,7 +175,7 @@ if numba is not None:
                         R2)
         return True, c0, s0, c1, s1, c2, s2, cr0, cz0, R0, cr1, cz1, R1, cr2, cz2, R2
 
-    @pnjit
+    @njit
     def _fk(kind, p0, p1, p2, radius, platform, link, rows, node_ok, cell_ok, lower, upper,
             h, n, sign, q, side, tol, step_tol, fast_iterations, hard_iterations, hard_corners,
             max_step, ratio, floor, curve, constraint_tol, ux, uy, ax, ay, o, Rm, res, ok,
@@ -185,7 +188,7 @@ if numba is not None:
         """
         N = q.shape[1]
         nan = np.nan
-        for i in prange(N):
+        for i in range(N):
             q0, q1, q2 = q[0, i], q[1, i], q[2, i]
             ok[i] = False
             retry[i] = False
@@ -342,15 +345,56 @@ def fast_fk(atlas, kind: int, params: tuple, radius: float, platform: float, lin
               for p in (tuple(params) + (0.0, 0.0))[1:3])
     link = np.array(np.broadcast_to(np.asarray(link, dtype=float), (3,)))
     side = atlas.family.side
-    _fk(kind, p0, p1, p2, radius, platform, link, atlas._rows, atlas.ok,
-        atlas._cell_ok.ravel(), np.ascontiguousarray(atlas.lower.ravel()),
-        np.ascontiguousarray(atlas.upper.ravel()), np.ascontiguousarray(atlas.h.ravel()),
-        atlas.n, atlas.sign, q,
-        side, TOL.residual_m2 * side * side, TOL.newton_step_rad, TOL.fast_iterations,
-        TOL.hard_iterations, hard_corners, TOL.max_newton_step_rad, TOL.jump_ratio,
-        TOL.jump_floor_rad, atlas.curvature, TOL.constraint_m, _UX, _UY, _AX, _AY, o, R, res,
-        ok, retry)
+    lower, upper = (np.ascontiguousarray(a.ravel()) for a in (atlas.lower, atlas.upper))
+    h, cell_ok = np.ascontiguousarray(atlas.h.ravel()), atlas._cell_ok.ravel()
+
+    def part(a: int, b: int, _: int) -> None:
+        _fk(kind, p0, p1, p2, radius, platform, link, atlas._rows, atlas.ok, cell_ok, lower,
+            upper, h, atlas.n, atlas.sign, np.ascontiguousarray(q[:, a:b]), side,
+            TOL.residual_m2 * side * side, TOL.newton_step_rad, TOL.fast_iterations,
+            TOL.hard_iterations, hard_corners, TOL.max_newton_step_rad, TOL.jump_ratio,
+            TOL.jump_floor_rad, atlas.curvature, TOL.constraint_m, _UX, _UY, _AX, _AY, o[a:b],
+            R[a:b], res[a:b], ok[a:b], retry[a:b])
+
+    in_parts(part, N)
     return o, R, res, ok, retry
+
+
+#: Samples below which a kernel run on threads (:func:`in_parts`) runs in one piece.
+PARTS_MIN = 1000
+
+
+def in_parts(part, N: int, least: int = PARTS_MIN) -> None:
+    """part(a, b, k) over [0, N) in one contiguous piece k = 0, 1, .. per core, each of at
+    least ``least`` items, on threads: the kernels release the interpreter lock. A serial
+    kernel split so runs as fast as a parallel loop and compiles in half the time (numba's
+    parallel lowering of the FK kernel took 10 s of a fresh install's first run)."""
+    n = min(threads(), N // least)
+    if n < 2:
+        part(0, N, 0)
+        return
+    cuts = np.linspace(0, N, n + 1).astype(np.int64)
+    # The first piece here: a pool thread takes a while to wake (about a millisecond).
+    rest = [_pool().submit(part, int(cuts[k]), int(cuts[k + 1]), k) for k in range(1, n)]
+    part(0, int(cuts[1]), 0)
+    for f in rest:
+        f.result()
+
+
+def threads() -> int:
+    return int(numba.config.NUMBA_NUM_THREADS) if numba is not None else 1
+
+
+_POOL = None
+_POOL_LOCK = threading.Lock()
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None:
+            _POOL = ThreadPoolExecutor(threads(), thread_name_prefix="wscli-kernel")
+        return _POOL
 
 
 def compose(o1, R1, o2l, R2):
@@ -399,13 +443,13 @@ if numba is not None:
               - 2.0 * t2 * t3 * k[10])
         return t2, t3, d2 - side * side
 
-    @pnjit
-    def _ik_roots(coef, mid, half, side, phi, bisections, out_t, count):
+    @njit
+    def _ik_roots(coef, mid, half, side, phi, bisections, out_t, count, start, stop):
         m = phi.shape[0]
         cos_phi = np.empty(m)
         for j in range(m):
             cos_phi[j] = np.cos(phi[j])
-        for n in prange(coef.shape[0]):
+        for n in range(start, stop):
             k = coef[n]
             # The closing residual at every sample on the four branches (what _ik_closing
             # gives, term for term): the branches share t_1 and both square roots.
@@ -453,9 +497,9 @@ def ik_roots(coef, mid, half, side: float, phi, bisections: int, max_roots: int 
     N = len(coef)
     out_t = np.empty((N, max_roots, 3))
     count = np.zeros(N, dtype=np.int64)
-    _ik_roots(np.ascontiguousarray(coef), np.ascontiguousarray(mid),
-              np.ascontiguousarray(half), float(side), np.ascontiguousarray(phi),
-              int(bisections), out_t, count)
+    args = (np.ascontiguousarray(coef), np.ascontiguousarray(mid), np.ascontiguousarray(half),
+            float(side), np.ascontiguousarray(phi), int(bisections), out_t, count)
+    in_parts(lambda a, b, _: _ik_roots(*args, a, b), N, least=64)
     if np.any(count > max_roots):
         raise RuntimeError(f"ik_roots: {int(count.max())} roots for one pose")
     rows = np.repeat(np.arange(N), count)

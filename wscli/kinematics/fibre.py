@@ -201,9 +201,11 @@ def step(A, C, r, c, lam, u, good, fixed=None) -> np.ndarray:
     if not batch.available():
         return _step(A, C, r, c, lam, u, good, fixed)
     f = np.ascontiguousarray
-    return _fast_step(f(A, float), f(C, float), f(r, float), f(c, float), f(lam, float),
-                      f(u, float), f(good, bool),
-                      np.zeros(6, bool) if fixed is None else f(fixed, bool))
+    args = (f(A, float), f(C, float), f(r, float), f(c, float), f(lam, float), f(u, float),
+            f(good, bool), np.zeros(6, bool) if fixed is None else f(fixed, bool))
+    out = np.zeros((len(args[0]), 6))
+    batch.in_parts(lambda a, b, _: _fast_step(*args, a, b, out), len(out), least=64)
+    return out
 
 
 def _step(A, C, r, c, lam, u, good, fixed=None) -> np.ndarray:
@@ -261,8 +263,6 @@ def _step(A, C, r, c, lam, u, good, fixed=None) -> np.ndarray:
 # (k, 9, 6) stacks was 6 of the tilt field's 13 s.
 
 if batch.available():
-    import numba
-
     njit, pnjit = batch.njit, batch.pnjit
 
     @njit
@@ -418,12 +418,10 @@ if batch.available():
             if not push:
                 break
 
-    @pnjit
-    def _fast_step(A, C, r, c, lam, u, good, fixed):
-        """:func:`_step`, compiled (the same arguments; ``fixed`` a (6,) bool array)."""
-        k = A.shape[0]
-        out = np.zeros((k, 6))
-        for n in numba.prange(k):
+    @njit
+    def _fast_step(A, C, r, c, lam, u, good, fixed, start, stop, out):
+        """:func:`_step` of points start .. stop, compiled, into out (the same arguments;
+        ``fixed`` a (6,) bool array)."""
+        for n in range(start, stop):
             if good[n]:  # elsewhere every input is zeroed: the step is nil
                 _step_one(A[n], C[n], r[n], c[n], lam[n], u[n], fixed, out[n])
-        return out

@@ -12,6 +12,7 @@ import numba
 import numpy as np
 
 from wscli.grid import Grid
+from wscli.kinematics import batch
 from wscli.surface import Band, Outermost
 
 _njit = numba.njit(cache=True, nogil=True)
@@ -153,10 +154,10 @@ def _skip(o1, R1, p, ca, cb, a_spread, a_turn, b_spread, a_T, a_dT, a_status, b_
     return depth[i, j, k] > radius + margin
 
 
-@_pnjit
+@_njit
 def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_spread, a_turn,
                 a_T, a_dT, a_status, b_centre, b_spread, b_L, b_Lmax, b_dL, slack, depth,
-                origin, h, margin, hit, slot, normal, best, best_at):
+                origin, h, margin, hit, slot, normal, best, best_at, start, stop, tid):
     """Mark o1[a] + R1[a] p[b] over all pairs, group pair by group pair, coarse then fine.
 
     Groups are numbered coarse first, then fine: a coarse group g spans fine groups
@@ -167,7 +168,8 @@ def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_sprea
     Where ``slot`` is not empty, a point landing in a band voxel (slot >= 0) is also compared
     with that voxel's outermost point so far along its normal: each thread keeps its own
     record (best : (threads, B) heights, best_at : (threads, B, 3) points, in voxel units),
-    so no two threads write the same entry.
+    so no two threads write the same entry. This call does the coarse groups start .. stop
+    as thread ``tid`` (:func:`wscli.kinematics.batch.in_parts`).
     """
     track = slot.shape[0] > 0
     nx, ny, nz = hit.shape
@@ -176,8 +178,7 @@ def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_sprea
     na, nb = a_coarse.shape[0] - 1, b_coarse.shape[0] - 1
     marked = np.zeros(na, dtype=np.int64)
     outside = np.zeros(na, dtype=np.int64)
-    for ga in numba.prange(na):
-        tid = numba.get_thread_id()
+    for ga in range(start, stop):
         for gb in range(nb):
             if _skip(o1, R1, p, a_centre[ga], b_centre[gb], a_spread[ga], a_turn[ga],
                      b_spread[gb], a_T[ga], a_dT[ga],
@@ -450,21 +451,27 @@ def mark_pairs(grid: Grid, hit: np.ndarray, poses: PoseSet, points: PointSet,
     status = poses.status if twists else np.full_like(poses.status, -1)
     # A skipped image's voxel centre lies within radius + a voxel diagonal of the centre's.
     margin = np.sqrt(3.0) * grid.h
-    threads = numba.get_num_threads()
+    threads = batch.threads()
     if band is None:
         slot, normal = np.zeros((0, 0, 0), np.int32), np.zeros((0, 3))
     else:
         slot, normal = band.slot, np.ascontiguousarray(band.normal, f8)
     best = np.full((threads, len(normal)), -np.inf)
     best_at = np.zeros((threads, len(normal), 3))
-    marked, outside = _mark_pairs(
-        np.ascontiguousarray(poses.o, f8), np.ascontiguousarray(poses.R, f8),
-        np.ascontiguousarray(points.p, f8), a.coarse, a.fine, b.coarse, b.fine, a.centre,
-        poses.spread, poses.turn, np.ascontiguousarray(poses.twist, f8),
-        np.ascontiguousarray(poses.twist_dev, f8), status, b.centre, points.spread,
-        points.line, points.line_max, points.line_dev,
-        TWIST_SLACK, depth, grid.origin.astype(f8), grid.h, margin, hit, slot, normal, best,
-        best_at)
+    args = (np.ascontiguousarray(poses.o, f8), np.ascontiguousarray(poses.R, f8),
+            np.ascontiguousarray(points.p, f8), a.coarse, a.fine, b.coarse, b.fine, a.centre,
+            poses.spread, poses.turn, np.ascontiguousarray(poses.twist, f8),
+            np.ascontiguousarray(poses.twist_dev, f8), status, b.centre, points.spread,
+            points.line, points.line_max, points.line_dev,
+            TWIST_SLACK, depth, grid.origin.astype(f8), grid.h, margin, hit, slot, normal, best,
+            best_at)
+    counts = np.zeros((threads, 2), dtype=np.int64)
+
+    def part(start: int, stop: int, k: int) -> None:
+        counts[k] = _mark_pairs(*args, start, stop, k)
+
+    batch.in_parts(part, len(a.coarse) - 1, least=1)
+    marked, outside = counts.sum(axis=0)
     if band is None:
         return int(marked), int(outside), None
     # The outermost over the threads (heights in voxel units, measured from the grid origin).
