@@ -310,10 +310,10 @@ if numba is not None:
             res[i] = worst
             ok[i] = True
 
-    @pnjit
-    def _compose(o1, R1, o2l, R2, o2, R):
-        """o2 = o1 + R1 o2_local, R = R1 R2 (Eq. 4a, 5b), per sample."""
-        for i in prange(o1.shape[0]):
+    @njit
+    def _compose(o1, R1, o2l, R2, o2, R, start, stop):
+        """o2 = o1 + R1 o2_local, R = R1 R2 (Eq. 4a, 5b), per sample start .. stop."""
+        for i in range(start, stop):
             for a_ in range(3):
                 acc = o1[i, a_]
                 for b_ in range(3):
@@ -401,16 +401,16 @@ def compose(o1, R1, o2l, R2):
     """Compiled superposition; the same as the NumPy expression in Simulator.fk."""
     o2 = np.empty_like(o1)
     R = np.empty_like(R1)
-    _compose(o1, R1, o2l, R2, o2, R)
+    in_parts(lambda a, b, _: _compose(o1, R1, o2l, R2, o2, R, a, b), len(o1), least=50_000)
     return o2, R
 
 
 if numba is not None:
 
-    @pnjit
-    def _carry(o2l, R2, t, Q, o, R):
-        """Inner poses carried into {n11}: o = t + Q o2l, R = Q R2, per sample."""
-        for i in prange(o2l.shape[0]):
+    @njit
+    def _carry(o2l, R2, t, Q, o, R, start, stop):
+        """Inner poses carried into {n11}: o = t + Q o2l, R = Q R2, per sample start .. stop."""
+        for i in range(start, stop):
             for a_ in range(3):
                 acc = t[a_]
                 for b_ in range(3):
@@ -425,8 +425,8 @@ if numba is not None:
 def carry(o2l, R2, t, Q):
     """Compiled Simulator.on_platform: the same as its NumPy expression."""
     o, R = np.empty_like(o2l), np.empty_like(R2)
-    _carry(np.ascontiguousarray(o2l), np.ascontiguousarray(R2), np.ascontiguousarray(t),
-           np.ascontiguousarray(Q), o, R)
+    args = tuple(np.ascontiguousarray(a) for a in (o2l, R2, t, Q)) + (o, R)
+    in_parts(lambda a, b, _: _carry(*args, a, b), len(o), least=50_000)
     return o, R
 
 

@@ -263,7 +263,7 @@ def _step(A, C, r, c, lam, u, good, fixed=None) -> np.ndarray:
 # (k, 9, 6) stacks was 6 of the tilt field's 13 s.
 
 if batch.available():
-    njit, pnjit = batch.njit, batch.pnjit
+    njit = batch.njit
 
     @njit
     def _jacobi_svd(C, held, W, V, sv):

@@ -16,14 +16,13 @@ from wscli.kinematics import batch
 from wscli.surface import Band, Outermost
 
 _njit = numba.njit(cache=True, nogil=True)
-_pnjit = numba.njit(cache=True, nogil=True, parallel=True)
 
 
-@_pnjit
-def _mark_points(points, origin, h, hit):
+@_njit
+def _mark_points(points, origin, h, hit, start, stop):
     nx, ny, nz = hit.shape
     outside = 0
-    for n in numba.prange(points.shape[0]):
+    for n in range(start, stop):
         i = int(np.floor((points[n, 0] - origin[0]) / h))
         j = int(np.floor((points[n, 1] - origin[1]) / h))
         k = int(np.floor((points[n, 2] - origin[2]) / h))
@@ -74,7 +73,13 @@ def mark_points_outermost(grid: Grid, hit: np.ndarray, points: np.ndarray, band:
 def mark_points(grid: Grid, hit: np.ndarray, points: np.ndarray) -> int:
     """Mark the voxels of (N, 3) points in ``hit``; returns how many fell outside the grid."""
     pts = np.ascontiguousarray(points, dtype=np.float64)
-    return int(_mark_points(pts, grid.origin.astype(np.float64), grid.h, hit))
+    outside = np.zeros(batch.threads(), dtype=np.int64)
+
+    def part(a: int, b: int, k: int) -> None:
+        outside[k] = _mark_points(pts, grid.origin.astype(np.float64), grid.h, hit, a, b)
+
+    batch.in_parts(part, len(pts), least=50_000)
+    return int(outside.sum())
 
 
 @_njit
@@ -225,10 +230,11 @@ def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_sprea
     return marked.sum(), outside.sum()
 
 
-@_pnjit
-def _pair_bounds(o1, R1, p, lo, hi):
-    """Per-pose min and max of o1[a] + R1[a] p[b] over b, written into lo and hi (A, 3)."""
-    for a in numba.prange(o1.shape[0]):
+@_njit
+def _pair_bounds(o1, R1, p, lo, hi, start, stop):
+    """Per-pose min and max of o1[a] + R1[a] p[b] over b, written into lo and hi (A, 3),
+    for the poses start .. stop."""
+    for a in range(start, stop):
         B = R1[a]
         for d in range(3):
             lo[a, d], hi[a, d] = np.inf, -np.inf
@@ -242,9 +248,8 @@ def _pair_bounds(o1, R1, p, lo, hi):
 def pair_bounds(o1: np.ndarray, R1: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(3,) min and (3,) max of o1[a] + R1[a] p[b] over all pairs."""
     lo, hi = np.empty((len(o1), 3)), np.empty((len(o1), 3))
-    _pair_bounds(np.ascontiguousarray(o1, dtype=np.float64),
-                 np.ascontiguousarray(R1, dtype=np.float64),
-                 np.ascontiguousarray(p, dtype=np.float64), lo, hi)
+    args = tuple(np.ascontiguousarray(a, dtype=np.float64) for a in (o1, R1, p)) + (lo, hi)
+    batch.in_parts(lambda a, b, _: _pair_bounds(*args, a, b), len(o1), least=16)
     return lo.min(axis=0), hi.max(axis=0)
 
 
