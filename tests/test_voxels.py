@@ -165,6 +165,56 @@ def test_mark_pairs_keeps_the_outermost_image_of_each_band_voxel():
     assert np.allclose(rec.point[has], ref.point[has], atol=1e-12)
 
 
+def test_mark_pairs_record_does_not_depend_on_how_the_pairs_are_split(monkeypatch):
+    """Lattice images with a face normal along x: many distinct images in a voxel are equally
+    far out. The record is the same on one thread, on two in one piece each, and on two
+    taking pieces as they come (in whatever order the threads meet them)."""
+    from wscli.kinematics import batch
+
+    lattice = lambda n, d: np.stack(np.meshgrid(*[np.arange(n) * d] * 3, indexing="ij"),  # noqa: E731
+                                    -1).reshape(-1, 3)
+    o1 = lattice(7, 0.07) - 0.2
+    R1 = np.broadcast_to(np.eye(3), (len(o1), 3, 3)).copy()
+    p = lattice(10, 0.05) - 0.25
+    grid = Grid.around(-0.6 * np.ones(3), 0.6 * np.ones(3), 0.1, 0.0)
+    slot = np.arange(grid.voxels, dtype=np.int32).reshape(grid.shape)
+    normal = np.tile([1.0, 0.0, 0.0], (grid.voxels, 1))
+    band = S.Band(slot, np.argwhere(slot >= 0), normal, np.zeros(grid.voxels),
+                  np.zeros(grid.shape, np.float32), np.zeros(grid.voxels, bool))
+    rng = np.random.default_rng(4)
+    poses = PoseSet.build(rng.uniform(size=(len(o1), 3)), 0.1, o1, R1,
+                          np.zeros((len(o1), 3, 6)), np.zeros((len(o1), 3), np.int8))
+    points = PointSet.build(rng.uniform(size=(len(p), 3)), 0.1, p,
+                            np.full((len(p), 2, 6), np.nan))
+    # Ties exist: voxels where several distinct images share the largest x.
+    x = (o1[:, None, :] + p[None, :, :]).reshape(-1, 3)
+    x = np.unique(x, axis=0)
+    v = np.ravel_multi_index(tuple(np.floor((x - grid.origin) / grid.h).astype(int).T),
+                             grid.shape)
+    top = np.full(grid.voxels, -np.inf)
+    np.maximum.at(top, v, x[:, 0])
+    assert np.bincount(v[x[:, 0] == top[v]], minlength=grid.voxels).max() > 5
+
+    run = batch.in_parts
+
+    def record(threads: int, split: int):
+        with monkeypatch.context() as m:
+            m.setattr(batch, "threads", lambda: threads)
+            m.setattr(batch, "in_parts",
+                      lambda part, N, least=1, pieces=1: run(part, N, least, split))
+            hit = np.zeros(grid.shape, dtype=bool)
+            marked, _, rec = mark_pairs(grid, hit, poses, points, twists=False, band=band)
+        return marked, hit, rec
+
+    ref = record(1, 1)
+    assert ref[0] == len(o1) * len(p)
+    for threads, pieces in ((2, 1), (2, 16), (2, 16), (2, 64)):
+        got = record(threads, pieces)
+        assert got[0] == ref[0] and np.array_equal(got[1], ref[1])
+        assert np.array_equal(got[2].height, ref[2].height)
+        assert np.array_equal(got[2].point, ref[2].point)
+
+
 def test_depth_skipping_does_not_change_the_solid():
     """As in the dense sweep: a sparse pass fills a solid, then a full pass skips the group
     pairs whose images all fall inside it. The filled result equals marking every pair."""

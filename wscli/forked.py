@@ -10,6 +10,7 @@ way.
 
 from __future__ import annotations
 
+import gc
 import multiprocessing as mp
 import os
 import signal
@@ -41,8 +42,13 @@ def run(calls: list[tuple[Callable, tuple]], workers: int | None = None) -> list
             mp.current_process().daemon:
         return [fn(*args) for fn, args in calls]
     _PENDING = calls
+    # The parent's objects out of the collector's reach while the workers live: a worker's
+    # collection would otherwise touch every one of them and so copy each page they are on
+    # (a sweep's parent holds about a gigabyte).
+    gc.freeze()
     try:
         with mp.get_context("fork").Pool(min(n, len(calls)), initializer=_quiet_worker) as pool:
             return pool.map(_call, range(len(calls)), chunksize=1)
     finally:
+        gc.unfreeze()
         _PENDING = []

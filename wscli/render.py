@@ -707,9 +707,31 @@ def pictures(report: dict, meshes: dict, grids: dict, maps: dict, views=VIEWS,
     """Every picture of one result, by file name, drawn by ``workers`` forked processes
     (:mod:`wscli.forked`; matplotlib holds the interpreter lock)."""
     jobs = _jobs(report, meshes, grids, maps, views, dpi)
+    _warm_up()
     # The most expensive (the two 3-D views) come first, so the two workers end together.
     drawn = forked.run([(fn, args) for _, fn, args in jobs], workers)
     return {name: data for (name, _, _), data in zip(jobs, drawn, strict=True)}
+
+
+_WARM = []
+
+
+def _warm_up() -> None:
+    """One small figure of each kind drawn here, once: matplotlib's first figure in a process
+    loads fonts and builds caches (about 0.5 s), which forked workers then inherit instead
+    of each doing it again."""
+    if _WARM:
+        return
+    fig = plt.figure(figsize=(3.0, 2.0), layout="constrained")
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    ax.plot([0.0, 1.0], [0.0, 1.0], [0.0, 1.0])
+    ax.set_title("warm-up")
+    ax = fig.add_subplot(1, 2, 2)
+    fig.colorbar(ax.imshow([[0.0, 1.0], [1.0, 0.0]]), ax=ax)
+    ax.set_xlabel("x")
+    fig.suptitle("warm-up")
+    _png(fig, DPI)
+    _WARM.append(True)
 
 
 def render_folder(run: Path, views=VIEWS, dpi: int = DPI) -> dict[str, bytes]:

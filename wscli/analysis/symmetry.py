@@ -14,6 +14,7 @@ the unmoved grid (the samples move, the grid does not, so no resampling error en
 
 from __future__ import annotations
 
+import atexit
 import threading
 import weakref
 
@@ -70,6 +71,8 @@ def manifold(vertices: np.ndarray, faces: np.ndarray, what: str) -> mf.Manifold:
 #: The solids built of meshes, by the mesh's id: (a weak reference to the mesh, its solid).
 _SOLIDS: dict[int, tuple[weakref.ref, mf.Manifold]] = {}
 _SOLIDS_LOCK = threading.Lock()
+# Freed before the interpreter's teardown, which would report them as leaked.
+atexit.register(_SOLIDS.clear)
 
 
 def solid_of(mesh: trimesh.Trimesh, what: str) -> mf.Manifold:

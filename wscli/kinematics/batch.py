@@ -22,6 +22,7 @@ The kernels compile on first use and are cached on disk; :data:`MIN_BATCH` keeps
 
 from __future__ import annotations
 
+import itertools
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
@@ -364,19 +365,32 @@ def fast_fk(atlas, kind: int, params: tuple, radius: float, platform: float, lin
 PARTS_MIN = 1000
 
 
-def in_parts(part, N: int, least: int = PARTS_MIN) -> None:
-    """part(a, b, k) over [0, N) in one contiguous piece k = 0, 1, .. per core, each of at
-    least ``least`` items, on threads: the kernels release the interpreter lock. A serial
-    kernel split so runs as fast as a parallel loop and compiles in half the time (numba's
-    parallel lowering of the FK kernel took 10 s of a fresh install's first run)."""
+def in_parts(part, N: int, least: int = PARTS_MIN, pieces: int = 1) -> None:
+    """part(a, b, k) over [0, N) on threads (the kernels release the interpreter lock), k the
+    worker 0, 1, .. (one per core) running it: in one contiguous piece per worker, each of at
+    least ``least`` items, or, with ``pieces`` > 1, in about that many pieces per worker,
+    each worker taking the next piece when it is done (for work whose cost is uneven).
+
+    A serial kernel split so runs as fast as a parallel loop and compiles in half the time
+    (numba's parallel lowering of the FK kernel took 10 s of a fresh install's first run)."""
     n = min(threads(), N // least)
     if n < 2:
         part(0, N, 0)
         return
-    cuts = np.linspace(0, N, n + 1).astype(np.int64)
-    # The first piece here: a pool thread takes a while to wake (about a millisecond).
-    rest = [_pool().submit(part, int(cuts[k]), int(cuts[k + 1]), k) for k in range(1, n)]
-    part(0, int(cuts[1]), 0)
+    m = max(n, min(N // least, n * pieces))
+    cuts = np.linspace(0, N, m + 1).astype(np.int64)
+    taken = itertools.count()  # next() is atomic under the interpreter lock
+
+    def worker(k: int) -> None:
+        if m == n:  # one piece each
+            part(int(cuts[k]), int(cuts[k + 1]), k)
+            return
+        while (i := next(taken)) < m:
+            part(int(cuts[i]), int(cuts[i + 1]), k)
+
+    # Worker 0 is this thread: a pool thread takes a while to wake (about a millisecond).
+    rest = [_pool().submit(worker, k) for k in range(1, n)]
+    worker(0)
     for f in rest:
         f.result()
 

@@ -160,6 +160,13 @@ def _skip(o1, R1, p, ca, cb, a_spread, a_turn, b_spread, a_T, a_dT, a_status, b_
 
 
 @_njit
+def _before(x, y, z, at) -> bool:
+    """(x, y, z) before the point ``at`` (3,) lexicographically: of two images equally far
+    out, the record keeps the first in this order, whichever thread met it first."""
+    return x < at[0] or x == at[0] and (y < at[1] or y == at[1] and z < at[2])
+
+
+@_njit
 def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_spread, a_turn,
                 a_T, a_dT, a_status, b_centre, b_spread, b_L, b_Lmax, b_dL, slack, depth,
                 origin, h, margin, hit, slot, normal, best, best_at, start, stop, tid):
@@ -173,8 +180,10 @@ def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_sprea
     Where ``slot`` is not empty, a point landing in a band voxel (slot >= 0) is also compared
     with that voxel's outermost point so far along its normal: each thread keeps its own
     record (best : (threads, B) heights, best_at : (threads, B, 3) points, in voxel units),
-    so no two threads write the same entry. This call does the coarse groups start .. stop
-    as thread ``tid`` (:func:`wscli.kinematics.batch.in_parts`).
+    so no two threads write the same entry; ties go to the point first in :func:`_before`'s
+    order, so the merged record does not depend on which thread met which pair. This call
+    does the coarse groups start .. stop as worker ``tid``
+    (:func:`wscli.kinematics.batch.in_parts`).
     """
     track = slot.shape[0] > 0
     nx, ny, nz = hit.shape
@@ -219,7 +228,8 @@ def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_sprea
                                     if s >= 0:
                                         t = (normal[s, 0] * x + normal[s, 1] * y
                                              + normal[s, 2] * z)
-                                        if t > best[tid, s]:
+                                        if t > best[tid, s] or t == best[tid, s] and _before(
+                                                x, y, z, best_at[tid, s]):
                                             best[tid, s] = t
                                             best_at[tid, s, 0] = x
                                             best_at[tid, s, 1] = y
@@ -473,17 +483,22 @@ def mark_pairs(grid: Grid, hit: np.ndarray, poses: PoseSet, points: PointSet,
     counts = np.zeros((threads, 2), dtype=np.int64)
 
     def part(start: int, stop: int, k: int) -> None:
-        counts[k] = _mark_pairs(*args, start, stop, k)
+        counts[k] += _mark_pairs(*args, start, stop, k)
 
-    batch.in_parts(part, len(a.coarse) - 1, least=1)
+    # Coarse groups differ in cost by far (most pairs of some are skipped): many pieces.
+    batch.in_parts(part, len(a.coarse) - 1, least=1, pieces=16)
     marked, outside = counts.sum(axis=0)
     if band is None:
         return int(marked), int(outside), None
-    # The outermost over the threads (heights in voxel units, measured from the grid origin).
-    top = np.argmax(best, axis=0)
-    cols = np.arange(len(normal))
-    height = best[top, cols]
-    point = grid.origin + grid.h * best_at[top, cols]
+    # The outermost over the threads (heights in voxel units, measured from the grid origin),
+    # ties by the kernel's rule.
+    height, at = best[0].copy(), best_at[0].copy()
+    for b, p in zip(best[1:], best_at[1:], strict=True):
+        first = (p[:, 0] < at[:, 0]) | (p[:, 0] == at[:, 0]) & (
+            (p[:, 1] < at[:, 1]) | (p[:, 1] == at[:, 1]) & (p[:, 2] < at[:, 2]))
+        take = (b > height) | (b == height) & first
+        height[take], at[take] = b[take], p[take]
+    point = grid.origin + grid.h * at
     rec = Outermost(np.where(np.isfinite(height), np.einsum("ij,ij->i", normal, point),
                              -np.inf), point)
     return int(marked), int(outside), rec
