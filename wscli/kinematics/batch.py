@@ -366,11 +366,12 @@ def fast_fk(atlas, kind: int, params: tuple, radius: float, platform: float, lin
 PARTS_MIN = 1000
 
 
-def in_parts(part, N: int, least: int = PARTS_MIN, pieces: int = 1) -> None:
+def in_parts(part, N: int, least: int = PARTS_MIN, pieces: int = 8) -> None:
     """part(a, b, k) over [0, N) on threads (the kernels release the interpreter lock), k the
-    worker 0, 1, .. (one per core) running it: in one contiguous piece per worker, each of at
-    least ``least`` items, or, with ``pieces`` > 1, in about that many pieces per worker,
-    each worker taking the next piece when it is done (for work whose cost is uneven).
+    worker 0, 1, .. (one per core) running it: in about ``pieces`` contiguous pieces per
+    worker, each of at least ``least`` items, each worker taking the next piece when it is
+    done (the cost of a sample is uneven: FK of a batch is slow where it meets a fold); with
+    ``pieces=1``, one piece each.
 
     A serial kernel split so runs as fast as a parallel loop and compiles in half the time
     (numba's parallel lowering of the FK kernel took 10 s of a fresh install's first run)."""
