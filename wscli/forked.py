@@ -2,10 +2,12 @@
 (matplotlib), so threads would not run it side by side.
 
 The workers inherit the calls' arguments by fork instead of receiving pickled copies of
-meshes and grids. They must not enter numba's parallel kernels: with numba's GNU OpenMP
-threading layer a forked child that does is killed. Where the platform cannot fork, or with
-one worker, or in a daemonic process, the calls run here; the results are the same either
-way.
+meshes and grids. The parent's objects are frozen out of the garbage collector's reach while
+they run (a collection in a worker would touch, and so copy, every page they are on). A worker
+must not enter a numba parallel loop (with numba's GNU OpenMP threading layer a forked child
+that does is killed); the kernels split over threads (``batch.in_parts``) are safe there.
+Where the platform cannot fork, or with one worker, or in a daemonic process, the calls run
+here; the results are the same either way.
 """
 
 from __future__ import annotations

@@ -14,8 +14,11 @@ tolerances:
 Samples outside the actuator box are handed back to the NumPy path. Tests compare the two
 paths sample by sample.
 
-All per-sample work is scalar code inside one parallel loop: a per-sample call passing
-arrays would reference-count each of them (atomic operations), costing more than the maths.
+All per-sample work is scalar code inside one loop over a range of samples: a per-sample
+call passing arrays would reference-count each of them (atomic operations), costing more than
+the maths. The loops are serial kernels that :func:`in_parts` runs in pieces on one thread per
+core (they release the interpreter lock), not numba parallel loops, whose lowering doubled the
+time a fresh install spends compiling them.
 The kernels compile on first use and are cached on disk; :data:`MIN_BATCH` keeps small calls
 (a single ``wscli fk``) on NumPy, so they never wait for the compiler.
 """

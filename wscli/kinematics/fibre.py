@@ -342,7 +342,7 @@ if batch.available():
 
     @njit
     def _step_one(A, C, r, c, lam, u, fixed, d):
-        """One point's step into d (6,) (a separate function: the parallel loop around a
+        """One point's step into d (6,) (a separate function: a numba parallel loop around a
         body this size took 6 s to compile, twice the body alone)."""
         nr = A.shape[0]
         held = fixed.copy()
