@@ -365,7 +365,7 @@ def fast_fk(atlas, kind: int, params: tuple, radius: float, platform: float, lin
     return o, R, res, ok, retry
 
 
-#: Samples below which a kernel run on threads (:func:`in_parts`) runs in one piece.
+#: Fewest samples in a piece of :func:`in_parts` (a batch under twice this runs in one).
 PARTS_MIN = 1000
 
 
