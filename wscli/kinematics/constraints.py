@@ -28,13 +28,15 @@ from pathlib import Path
 import numpy as np
 
 from wscli.geometry import AXES, RADIAL, Machine
+from wscli.kinematics.batch import in_parts
 from wscli.kinematics.mechanisms import elbow_points
 
 try:
     import numba
 except ImportError:  # pragma: no cover - numba is a dependency
     numba = None
-prange = range  # numba.prange once compiled (below)
+#: Fewest configurations in a piece of a kernel split over threads (``batch.in_parts``).
+_LEAST = 64
 
 #: The kinds of constraint, in the order reports list them.
 KINDS = ("rrs_spherical", "spr_spherical", "elbow", "spr_revolute", "interference", "chair",
@@ -340,16 +342,17 @@ def _box_clearance(S, E, n, a, o2, R, centre, half, radius, cap, steps, p, q):
     return min(_segment_box(p, q, half, steps) - radius[a], cap)
 
 
-def _clearances(start, end, radius, pairs, cap, out):
-    """out[n, k] = :func:`_pair_clearance` of capsule pair k (P, 2), for every n."""
-    for n in prange(start.shape[0]):
+def _clearances_of(start, end, radius, pairs, cap, out, lo, hi):
+    """out[n, k] = :func:`_pair_clearance` of capsule pair k (P, 2), for n = lo .. hi."""
+    for n in range(lo, hi):
         for k in range(pairs.shape[0]):
             out[n, k] = _pair_clearance(start, end, n, pairs[k, 0], pairs[k, 1], radius, cap)
 
 
-def _chair_clearances(start, end, radius, which, o2, R, centre, half, cap, steps, out):
-    """out[n, k] = :func:`_box_clearance` of capsule which[k], for every n."""
-    for n in prange(start.shape[0]):
+def _chair_clearances_of(start, end, radius, which, o2, R, centre, half, cap, steps, out, lo,
+                         hi):
+    """out[n, k] = :func:`_box_clearance` of capsule which[k], for n = lo .. hi."""
+    for n in range(lo, hi):
         p = np.empty(3)
         q = np.empty(3)
         for k in range(which.shape[0]):
@@ -376,17 +379,17 @@ def _angle3(a, b):
 
 def _fused(theta, o1, R1, o2, R, geo, Q, t, radial, axes, rrs_socket, spr_socket, rev0,
            limits, radius, cyl, pis, pairs, chair_pairs, box, corners, flags, cap, steps,
-           out):
+           out, lo, hi):
     """Every margin of the flagged kinds (KINDS order: 3 RRS spherical, 3 SPR spherical,
     3 elbows, 3 SPR revolutes, the capsule pairs, the chair pairs, the floor's bodies) for
     each configuration: the joints, angles and capsules of :func:`joints`,
     :func:`joint_angles` and :func:`capsules` in one pass.
 
     geo = (E1, e1, E2, e2, d1_1, d1_2, d1_3); limits = (rrs max, spr max, elbow lo, hi,
-    revolute lo, hi, min clearance, floor z); box = (centre, half) (6,) or empty."""
-    N = theta.shape[0]
+    revolute lo, hi, min clearance, floor z); box = (centre, half) (6,) or empty. For the
+    configurations lo .. hi."""
     E1, e1, E2, e2 = geo[0], geo[1], geo[2], geo[3]
-    for n in prange(N):
+    for n in range(lo, hi):
         S = np.empty((1, 15, 3))
         E = np.empty((1, 15, 3))
         C1 = np.empty((3, 3))
@@ -504,13 +507,22 @@ if numba is not None:
     _wrap = _jit(_wrap)
     _dot3 = _jit(_dot3)
     _angle3 = _jit(_angle3)
-    _pjit = numba.njit(cache=True, nogil=True, parallel=True, error_model="numpy")
-    _fused = _pjit(_fused)
-    _clearances = _pjit(_clearances)
-    _chair_clearances = _pjit(_chair_clearances)
-    prange = numba.prange
-else:  # pragma: no cover
-    prange = range
+    _fused = _jit(_fused)
+    _clearances_of = _jit(_clearances_of)
+    _chair_clearances_of = _jit(_chair_clearances_of)
+
+
+def _clearances(start, end, radius, pairs, cap, out) -> None:
+    """:func:`_clearances_of` of every configuration, on threads (``batch.in_parts``)."""
+    in_parts(lambda a, b, _: _clearances_of(start, end, radius, pairs, cap, out, a, b),
+             len(start), least=_LEAST)
+
+
+def _chair_clearances(start, end, radius, which, o2, R, centre, half, cap, steps, out) -> None:
+    """:func:`_chair_clearances_of` of every configuration, on threads."""
+    in_parts(lambda a, b, _: _chair_clearances_of(start, end, radius, which, o2, R, centre,
+                                                  half, cap, steps, out, a, b),
+             len(start), least=_LEAST)
 
 
 def clearances(hw: Hardware, J: Joints, cap: float = CLEARANCE_CAP
@@ -677,12 +689,13 @@ def fast_margins(hw: Hardware, m: Machine, q: np.ndarray, fk, kinds: list[str] |
                     hw.min_clearance, nan if hw.floor_z is None else hw.floor_z])
     box = np.zeros(0) if hw.box_half is None else np.r_[hw.box_centre, hw.box_half]
     corners = _chair_points(hw) if hw.has_chair else np.zeros((0, 3))
-    _fused(f(q[:, :3]), f(fk.outer.o), f(fk.outer.R), f(fk.o2), f(fk.R),
-           np.r_[m.E1, m.e1, m.E2, m.e2, m.d1], f(m.inner_base_rotation),
-           f(m.inner_base_offset), f(RADIAL), f(AXES), f(hw.rrs_socket), f(hw.spr_socket),
-           f(hw.revolute_home), lim, f(hw.radius), f(hw.cylinder_length),
-           f(hw.piston_length), hw.pairs, hw.chair_pairs, box, f(corners), flags, cap,
-           _GOLDEN_STEPS, out)
+    args = (f(q[:, :3]), f(fk.outer.o), f(fk.outer.R), f(fk.o2), f(fk.R),
+            np.r_[m.E1, m.e1, m.E2, m.e2, m.d1], f(m.inner_base_rotation),
+            f(m.inner_base_offset), f(RADIAL), f(AXES), f(hw.rrs_socket), f(hw.spr_socket),
+            f(hw.revolute_home), lim, f(hw.radius), f(hw.cylinder_length),
+            f(hw.piston_length), hw.pairs, hw.chair_pairs, box, f(corners), flags, cap,
+            _GOLDEN_STEPS, out)
+    in_parts(lambda a, b, _: _fused(*args, a, b), N, least=_LEAST)
     if flags[KINDS.index("chair")] and hw.chair_mesh is not None:
         from wscli.kinematics.chair_mesh import mesh_clearances
 
