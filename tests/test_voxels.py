@@ -120,6 +120,21 @@ def test_fill_keeps_a_cavity_only_when_the_shell_is_closed():
     assert fill(hit_open).sum() < 0.5 * closed  # a hole in the shell lets the outside in
 
 
+def test_mark_points_counts_and_marks_as_numpy():
+    """Enough points to be split over threads in many pieces: the voxels marked and the count
+    of points outside the grid equal a NumPy computation of both."""
+    rng = np.random.default_rng(8)
+    pts = rng.uniform(-1.3, 1.3, (2_000_000, 3))
+    grid = Grid.around(-np.ones(3), np.ones(3), 0.05, 0.0)
+    idx = np.floor((pts - grid.origin) / grid.h).astype(np.int64)
+    inside = np.all((idx >= 0) & (idx < np.array(grid.shape)), axis=1)
+    ref = np.zeros(grid.shape, dtype=bool)
+    ref[tuple(idx[inside].T)] = True
+    hit = np.zeros(grid.shape, dtype=bool)
+    assert mark_points(grid, hit, pts) == int((~inside).sum()) > 100_000
+    assert np.array_equal(hit, ref)
+
+
 def _random_pairs(rng, a, b):
     o1 = rng.normal(0, 0.05, (a, 3))
     R1 = Rotation.random(a, random_state=3).as_matrix()

@@ -73,10 +73,11 @@ def mark_points_outermost(grid: Grid, hit: np.ndarray, points: np.ndarray, band:
 def mark_points(grid: Grid, hit: np.ndarray, points: np.ndarray) -> int:
     """Mark the voxels of (N, 3) points in ``hit``; returns how many fell outside the grid."""
     pts = np.ascontiguousarray(points, dtype=np.float64)
+    origin = grid.origin.astype(np.float64)
     outside = np.zeros(batch.threads(), dtype=np.int64)
 
     def part(a: int, b: int, k: int) -> None:
-        outside[k] = _mark_points(pts, grid.origin.astype(np.float64), grid.h, hit, a, b)
+        outside[k] += _mark_points(pts, origin, grid.h, hit, a, b)  # a worker takes many
 
     batch.in_parts(part, len(pts), least=50_000)
     return int(outside.sum())
