@@ -34,11 +34,17 @@ def _call(i: int):
     return fn(*args)
 
 
+def worker_count(n: int | None = None) -> int:
+    """The workers :func:`run` uses for ``workers=n``: n, or by default one per core, at
+    most two."""
+    return min(2, os.cpu_count() or 1) if n is None else n
+
+
 def run(calls: list[tuple[Callable, tuple]], workers: int | None = None) -> list:
     """[fn(*args) for fn, args in calls], on ``workers`` forked processes (default: one per
     core, at most two), in order; the first calls start first."""
     global _PENDING
-    n = min(2, os.cpu_count() or 1) if workers is None else workers
+    n = worker_count(workers)
     # A daemonic process (a Dask worker, say) may not have children: the calls run here.
     if n < 2 or len(calls) < 2 or "fork" not in mp.get_all_start_methods() or \
             mp.current_process().daemon:

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
-from wscli import __version__, memory, results
+from wscli import __version__, compiled, memory, results
 from wscli import mesh as meshing
 from wscli.analysis import maps as singularity_maps
 from wscli.analysis.assembly import assembled_fraction
@@ -330,6 +330,8 @@ def kinematics(settings: Settings, tell: Tell) -> Kinematics:
         hardware = constraints.from_design(settings.design, sim)
         check_home(hardware, sim)  # a machine that cannot stand at home: refused at once
     voxel_memory = reachable_method.check_voxel_memory(sim, settings.voxel)
+    # Every refusal is made by now: a fresh install compiles its kernels, on both cores.
+    compiled.compile_cold(machine, settings.design, tell)
     return Kinematics(sim, voxel_memory, assembled_fraction(sim), hardware)
 
 

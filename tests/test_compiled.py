@@ -1,0 +1,69 @@
+"""Compiling the kernels side by side on a fresh install (wscli.compiled): the listed argument
+types are the ones the sweeps pass, so that after compile_cold on an empty cache a sweep
+compiles nothing more, and the forked processes' kernels reach this one through the cache."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+from helpers import CONFIGS, ROOT, SWEEP_VOXEL
+
+from wscli import compiled
+
+# Runs in a fresh interpreter on an empty numba cache: paper-built (the constraints kernel)
+# and decoupled (raised inner base: the carry and the general root search) call every kernel
+# listed between them.
+_SCRIPT = """
+import gc, json, sys
+from numba.core.registry import CPUDispatcher
+from wscli import compiled, pipeline
+from wscli.config import load_design
+from wscli.geometry import Machine
+
+designs = [load_design(p) for p in sys.argv[2:]]
+first = [compiled.compile_cold(Machine.from_design(d), d) for d in designs]
+for d in designs:
+    pipeline.sweep(d, voxel=float(sys.argv[1]), skip=frozenset({"pictures"}))
+again = [compiled.compile_cold(Machine.from_design(d), d) for d in designs]
+kernels = {}
+for o in gc.get_objects():
+    if isinstance(o, CPUDispatcher) and o.py_func.__module__.startswith("wscli"):
+        kernels[o.py_func.__module__ + "." + o.py_func.__name__] = {
+            "misses": sum(o._cache_misses.values()), "hits": sum(o._cache_hits.values())}
+print(json.dumps({"first": first, "again": again, "kernels": kernels}))
+"""
+
+
+@pytest.mark.slow
+def test_after_compile_cold_a_sweep_compiles_nothing(tmp_path):
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"), "MPLBACKEND": "Agg"}
+    out = subprocess.run(
+        [sys.executable, "-c", _SCRIPT, str(SWEEP_VOXEL), str(CONFIGS / "paper-built.yaml"),
+         str(CONFIGS / "decoupled.yaml")], env=env, cwd=ROOT, capture_output=True, text=True,
+        check=True)
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    listed = {f"{k.module}.{k.name}" for k in compiled.KERNELS}
+    # The empty cache held none: every listed kernel compiled once, in the forked workers.
+    first = [f"{k.module}.{k.name}" for k in compiled.KERNELS
+             if k.name in {n for names in r["first"] for n in names}]
+    assert sorted(first) == sorted(listed)
+    assert sum(len(names) for names in r["first"]) == len(listed)
+    assert r["again"] == [[], []]
+    # This process compiled nothing: every kernel the sweeps called came from the cache
+    # (a listed type that differs from the one passed would compile here and count a miss).
+    assert {name: v for name, v in r["kernels"].items() if v["misses"]} == {}
+    # And every listed kernel was called: the list holds no kernel the sweeps do not use.
+    assert {name for name, v in r["kernels"].items() if v["hits"]} == listed
+
+
+def test_shares_split_the_compile_time_evenly():
+    kernels = list(compiled.KERNELS)
+    parts = compiled.shares(kernels, 2)
+    assert sorted(k.name for p in parts for k in p) == sorted(k.name for k in kernels)
+    loads = [sum(k.seconds for k in p) for p in parts]
+    # Longest first, each to the lighter share: the shares differ by at most the largest
+    # kernel they could swap.
+    assert abs(loads[0] - loads[1]) <= max(k.seconds for k in kernels)
+    assert compiled.shares(kernels[:1], 2) == [kernels[:1]]
