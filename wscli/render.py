@@ -145,9 +145,13 @@ def workspace_views(mesh, title: str, views=VIEWS, dpi: int = DPI) -> bytes:
     return _png(fig, dpi)
 
 
+#: zlib level of the PNGs: 2 encodes in half the time of PIL's default 6, for 7 % more bytes.
+PNG_COMPRESSION = 2
+
+
 def _png(fig, dpi: int) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
+    fig.savefig(buf, format="png", dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESSION})
     plt.close(fig)
     return buf.getvalue()
 
