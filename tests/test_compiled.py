@@ -67,3 +67,19 @@ def test_shares_split_the_compile_time_evenly():
     # kernel they could swap.
     assert abs(loads[0] - loads[1]) <= max(k.seconds for k in kernels)
     assert compiled.shares(kernels[:1], 2) == [kernels[:1]]
+
+
+def test_the_kinematics_stage_forks_only_when_its_sweep_is_the_only_one(monkeypatch):
+    """Another sweep in this process (a Dask worker's threads) may hold a lock that a forked
+    child would wait on for ever: then the kernels compile here."""
+    from wscli import pipeline
+    from wscli.config import load_design
+
+    asked = []
+    monkeypatch.setattr(compiled, "compile_cold",
+                        lambda machine, design, tell, workers=None: asked.append(workers))
+    settings = pipeline.Settings(load_design(CONFIGS / "paper.yaml"))
+    for running, expected in ((1, None), (2, 1)):
+        monkeypatch.setattr(pipeline, "_RUNNING", [running])
+        pipeline.kinematics(settings, lambda _: None)
+        assert asked.pop() == expected

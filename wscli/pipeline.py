@@ -25,6 +25,7 @@ workspace), register it at its place in the order, and add its section in
 from __future__ import annotations
 
 import inspect
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
@@ -180,12 +181,28 @@ class Result:
 #: through a stage's NumPy parts.
 THREADS = 2
 
+#: Sweeps running in this process: a Dask worker may run several side by side, in threads,
+#: and a process must not fork while another sweep's threads may hold a lock.
+_RUNNING = [0]
+_RUNNING_LOCK = threading.Lock()
+
 
 def sweep(design: Design, method: str = "both", voxel: float | None = None,
           progress: Tell = lambda _: None, skip: frozenset = frozenset(),
           threads: int = THREADS) -> Result:
     """Run every stage of one sweep and return the report and the files to write
     (``threads=1``: one after another, in registration order; the same numbers)."""
+    with _RUNNING_LOCK:
+        _RUNNING[0] += 1
+    try:
+        return _sweep(design, method, voxel, progress, skip, threads)
+    finally:
+        with _RUNNING_LOCK:
+            _RUNNING[0] -= 1
+
+
+def _sweep(design: Design, method: str, voxel: float | None, progress: Tell, skip: frozenset,
+           threads: int) -> Result:
     settings = Settings(design, method, voxel, frozenset(skip))
     stages = plan(settings)
     keys = {s.key for s in stages}
@@ -330,8 +347,9 @@ def kinematics(settings: Settings, tell: Tell) -> Kinematics:
         hardware = constraints.from_design(settings.design, sim)
         check_home(hardware, sim)  # a machine that cannot stand at home: refused at once
     voxel_memory = reachable_method.check_voxel_memory(sim, settings.voxel)
-    # Every refusal is made by now: a fresh install compiles its kernels, on both cores.
-    compiled.compile_cold(machine, settings.design, tell)
+    # Every refusal is made by now: a fresh install compiles its kernels, on both cores
+    # (forked workers: this stage runs alone, but another sweep in this process may not).
+    compiled.compile_cold(machine, settings.design, tell, None if _RUNNING[0] <= 1 else 1)
     return Kinematics(sim, voxel_memory, assembled_fraction(sim), hardware)
 
 
