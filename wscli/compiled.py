@@ -15,6 +15,7 @@ first call, as before.
 from __future__ import annotations
 
 import importlib
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -101,7 +102,8 @@ def cold(machine, design) -> list[Kernel]:
     cache holds."""
     from wscli.kinematics import batch
 
-    if not batch.available():
+    # WSCLI_KERNEL=numpy: the kinematics take NumPy; what still compiles does so on first use.
+    if not batch.available() or os.environ.get("WSCLI_KERNEL", "auto") == "numpy":
         return []
     return [k for k in KERNELS if k.needed(machine, design)
             and not _cached(k.dispatcher(), k.signature())]
