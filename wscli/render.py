@@ -131,8 +131,8 @@ def workspace_views(mesh, title: str, views=VIEWS, dpi: int = DPI) -> bytes:
     fig = plt.figure(figsize=(width, height))
     # Fixed margins in inches (title above, axis labels below and left), not constrained
     # layout: it lays the figure out in a whole extra drawing pass, a third of its time.
-    fig.subplots_adjust(left=0.6 / width, right=1.0 - 0.25 / width, bottom=0.5 / height,
-                        top=1.0 - 0.7 / height, wspace=0.16, hspace=0.2)
+    fig.subplots_adjust(left=0.8 / width, right=1.0 - 0.25 / width, bottom=0.5 / height,
+                        top=1.0 - 0.7 / height, wspace=0.2, hspace=0.2)
     for k, view in enumerate(views):
         if view == "iso":
             _iso(fig.add_subplot(rows, cols, k + 1, projection="3d"), V, F, bounds)
