@@ -717,12 +717,22 @@ def pictures(report: dict, meshes: dict, grids: dict, maps: dict, views=VIEWS,
     (:mod:`wscli.forked`; matplotlib holds the interpreter lock)."""
     jobs = _jobs(report, meshes, grids, maps, views, dpi)
     _warm_up()
-    # The most expensive (the two 3-D views) come first, so the two workers end together.
-    drawn = forked.run([(fn, args) for _, fn, args in jobs], workers)
-    return {name: data for (name, _, _), data in zip(jobs, drawn, strict=True)}
+    # The most expensive first, so that the workers end together (the files keep the order
+    # of _jobs).
+    order = sorted(range(len(jobs)), key=lambda i: -_COST.get(jobs[i][1].__name__, 0.3))
+    drawn = forked.run([(jobs[i][1], jobs[i][2]) for i in order], workers)
+    by_job = dict(zip(order, drawn, strict=True))
+    return {name: by_job[i] for i, (name, _, _) in enumerate(jobs)}
 
 
 _WARM = []
+
+#: Seconds each picture took for the paper design (paper-built's for the constrained ones),
+#: only to hand the longest out first.
+_COST = {"loads_map": 0.8, "workspace_views": 0.6, "constrained_binding": 0.6,
+         "singularity_map": 0.4, "sections": 0.3, "actuator_map": 0.3,
+         "constrained_actuator_map": 0.3, "mechanism": 0.2, "capability_sections": 0.2,
+         "envelope_chart": 0.1, "orientation_chart": 0.1, "degenerate_map": 0.1}
 
 
 def _warm_up() -> None:
