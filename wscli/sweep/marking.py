@@ -192,8 +192,7 @@ def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_sprea
     hit_flat, slot_flat = hit.reshape(-1), slot.reshape(-1)  # views
     inv = 1.0 / h
     na, nb = a_coarse.shape[0] - 1, b_coarse.shape[0] - 1
-    marked = np.zeros(na, dtype=np.int64)
-    outside = np.zeros(na, dtype=np.int64)
+    marked = outside = 0
     for ga in range(start, stop):
         for gb in range(nb):
             if _skip(o1, R1, p, a_centre[ga], b_centre[gb], a_spread[ga], a_turn[ga],
@@ -238,9 +237,9 @@ def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_sprea
                                             best_at[tid, s, 1] = y
                                             best_at[tid, s, 2] = z
                             else:
-                                outside[ga] += 1
-                    marked[ga] += (ea - sa) * (eb - sb)
-    return marked.sum(), outside.sum()
+                                outside += 1
+                    marked += (ea - sa) * (eb - sb)
+    return marked, outside
 
 
 @_njit
@@ -496,11 +495,12 @@ def mark_pairs(grid: Grid, hit: np.ndarray, poses: PoseSet, points: PointSet,
     # The outermost over the threads (heights in voxel units, measured from the grid origin),
     # ties by the kernel's rule.
     height, at = best[0].copy(), best_at[0].copy()
-    for b, p in zip(best[1:], best_at[1:], strict=True):
-        first = (p[:, 0] < at[:, 0]) | (p[:, 0] == at[:, 0]) & (
-            (p[:, 1] < at[:, 1]) | (p[:, 1] == at[:, 1]) & (p[:, 2] < at[:, 2]))
-        take = (b > height) | (b == height) & first
-        height[take], at[take] = b[take], p[take]
+    for their_height, their_at in zip(best[1:], best_at[1:], strict=True):
+        x, y, z = their_at.T
+        first = (x < at[:, 0]) | (x == at[:, 0]) & ((y < at[:, 1]) | (y == at[:, 1])
+                                                     & (z < at[:, 2]))
+        take = (their_height > height) | (their_height == height) & first
+        height[take], at[take] = their_height[take], their_at[take]
     point = grid.origin + grid.h * at
     rec = Outermost(np.where(np.isfinite(height), np.einsum("ij,ij->i", normal, point),
                              -np.inf), point)
