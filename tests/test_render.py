@@ -197,3 +197,10 @@ def test_paper_points_map_onto_themselves(swept, name):
     tree = cKDTree(p)
     for T in SY.TRANSFORMS.values():
         assert tree.query(p @ T.T)[0].max() < 1e-6
+
+
+def test_every_picture_cost_names_a_drawing_function():
+    """The costs that order the pictures are keyed by function name: a renamed function would
+    silently fall back to the default cost."""
+    for name in drawing._COST:
+        assert callable(getattr(drawing, name, None)), name

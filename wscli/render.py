@@ -145,7 +145,7 @@ def workspace_views(mesh, title: str, views=VIEWS, dpi: int = DPI) -> bytes:
     return _png(fig, dpi)
 
 
-#: zlib level of the PNGs: 2 encodes in half the time of PIL's default 6, for 7 % more bytes.
+#: zlib level of the PNGs: 2 encodes in half the time of PIL's default 6, for 9 % more bytes.
 PNG_COMPRESSION = 2
 
 
