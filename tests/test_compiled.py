@@ -69,7 +69,7 @@ def test_shares_split_the_compile_time_evenly():
     assert compiled.shares(kernels[:1], 2) == [kernels[:1]]
 
 
-def test_the_kinematics_stage_forks_only_when_its_sweep_is_the_only_one(monkeypatch):
+def test_the_kernel_stage_forks_only_when_its_sweep_is_the_only_one(monkeypatch):
     """Another sweep in this process (a Dask worker's threads) may hold a lock that a forked
     child would wait on for ever: then the kernels compile here."""
     from wscli import pipeline
@@ -79,7 +79,19 @@ def test_the_kinematics_stage_forks_only_when_its_sweep_is_the_only_one(monkeypa
     monkeypatch.setattr(compiled, "compile_cold",
                         lambda machine, design, tell, workers=None: asked.append(workers))
     settings = pipeline.Settings(load_design(CONFIGS / "paper.yaml"))
+    kin = pipeline.kinematics(settings, lambda _: None)
     for running, expected in ((1, None), (2, 1)):
         monkeypatch.setattr(pipeline, "_RUNNING", [running])
-        pipeline.kinematics(settings, lambda _: None)
+        pipeline.kernels(settings, lambda _: None, kin)
         assert asked.pop() == expected
+
+
+def test_the_kernel_stage_runs_alone_right_after_the_kinematics(swept):
+    """It forks: nothing may run beside it, and every other stage waits for it (none started
+    before it, at the second place of the registration order)."""
+    from wscli import pipeline
+
+    names = list(swept["paper"].report["timings_s"])
+    assert names[:2] == ["kinematics", "compiling kernels"]
+    stage = next(s for s in pipeline.STAGES if s.key == "kernels")
+    assert stage.forks and stage.first

@@ -135,7 +135,7 @@ def compile_cold(machine, design, tell: Callable[[str], None] = lambda _: None,
     todo = cold(machine, design)
     if not todo:
         return []
-    tell(f"compiling {len(todo)} kernels (first run; cached for the next)")
+    tell(f"{len(todo)}, first run only (cached for the next)")
     n = forked.worker_count(workers)
     done = forked.run([(_compile, (share,)) for share in shares(todo, n)], n)
     return [name for names in done for name in names]

@@ -347,10 +347,18 @@ def kinematics(settings: Settings, tell: Tell) -> Kinematics:
         hardware = constraints.from_design(settings.design, sim)
         check_home(hardware, sim)  # a machine that cannot stand at home: refused at once
     voxel_memory = reachable_method.check_voxel_memory(sim, settings.voxel)
-    # Every refusal is made by now: a fresh install compiles its kernels, on both cores
-    # (forked workers: this stage runs alone, but another sweep in this process may not).
-    compiled.compile_cold(machine, settings.design, tell, None if _RUNNING[0] <= 1 else 1)
     return Kinematics(sim, voxel_memory, assembled_fraction(sim), hardware)
+
+
+@stage("compiling kernels", forks=True, first=True)
+def kernels(settings: Settings, tell: Tell, kinematics: Kinematics) -> list[str]:
+    """On a fresh install, the kernels this design calls that numba's disk cache does not hold
+    yet, compiled on both cores (:func:`wscli.compiled.compile_cold`); nothing, in a few
+    milliseconds, once they are cached. After the kinematics stage, so that every refusal of
+    bad input comes first; alone, as a stage that forks. Forked workers only when this sweep
+    is the only one in the process: another sweep's thread may hold a lock."""
+    return compiled.compile_cold(kinematics.sim.machine, settings.design, tell,
+                                 None if _RUNNING[0] <= 1 else 1)
 
 
 @stage("motion envelope", quiet=True)
