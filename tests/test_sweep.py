@@ -284,8 +284,8 @@ def test_stage_names_are_the_stages_the_sweep_times(swept):
     design = load_design(CONFIGS / "paper.yaml")
     assert stage_names(Settings(design))[:-1] == list(swept["paper"].report["timings_s"])
     assert stage_names(Settings(design, "paper")) == [
-        "kinematics", "compiling kernels", "motion envelope", "home motions", "paper procedure",
-        "sub-workspaces",
+        "kinematics", "compiling kernels", "assembly", "motion envelope", "home motions",
+        "paper procedure", "sub-workspaces",
         "symmetry", "singularity maps", "actuator loads", "pictures", "writing files"]
 
 

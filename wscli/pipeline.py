@@ -282,12 +282,11 @@ def _detail(progress: Tell, name: str) -> Tell:
 
 @dataclass
 class Kinematics:
-    """The simulator (home branches of both mechanisms), the voxel grid's memory estimate and
-    the share of each actuator box on the home branch."""
+    """The simulator (home branches of both mechanisms) and the voxel grid's memory
+    estimate."""
 
     sim: Simulator
     memory: dict
-    assembled: dict
     hardware: object = None  # wscli.kinematics.constraints.Hardware, None for the ideal machine
 
 
@@ -347,7 +346,7 @@ def kinematics(settings: Settings, tell: Tell) -> Kinematics:
         hardware = constraints.from_design(settings.design, sim)
         check_home(hardware, sim)  # a machine that cannot stand at home: refused at once
     voxel_memory = reachable_method.check_voxel_memory(sim, settings.voxel)
-    return Kinematics(sim, voxel_memory, assembled_fraction(sim), hardware)
+    return Kinematics(sim, voxel_memory, hardware)
 
 
 @stage("compiling kernels", forks=True, first=True)
@@ -359,6 +358,13 @@ def kernels(settings: Settings, tell: Tell, kinematics: Kinematics) -> list[str]
     is the only one in the process: another sweep's thread may hold a lock."""
     return compiled.compile_cold(kinematics.sim.machine, settings.design, tell,
                                  None if _RUNNING[0] <= 1 else 1)
+
+
+@stage("assembly")
+def assembly(settings: Settings, tell: Tell, kinematics: Kinematics, kernels: list[str]) -> dict:
+    """The share of each actuator box on the home branch (by FK on a lattice: the first
+    compiled FK, so after the kernels)."""
+    return assembled_fraction(kinematics.sim)
 
 
 @stage("motion envelope", quiet=True)
@@ -595,8 +601,8 @@ class Contents:
 
 
 @stage("report", shown=False)
-def report(settings: Settings, tell: Tell, kinematics: Kinematics, home_motions: dict,
-           maps: Maps, sub_workspaces: dict, symmetry: dict,
+def report(settings: Settings, tell: Tell, kinematics: Kinematics, assembly: dict,
+           home_motions: dict, maps: Maps, sub_workspaces: dict, symmetry: dict,
            reachable: Reachable | None = None,
            dense_mesh: Mesh | None = None, paper: Paper | None = None,
            comparison: Comparison | None = None, extremes: dict | None = None,
@@ -647,7 +653,7 @@ def report(settings: Settings, tell: Tell, kinematics: Kinematics, home_motions:
     if comparison is not None:
         rep["paper_missed_fraction"] = comparison.missed_fraction
         rep["paper"]["comparison"] = comparison.distances
-    rep["assembled_fraction"] = kinematics.assembled
+    rep["assembled_fraction"] = assembly
     rep["envelope"] = motion_envelope
     if motion_envelope is not None and extremes:
         from wscli.analysis.envelope import with_extremes
