@@ -301,3 +301,25 @@ def test_forked_calls_return_what_the_calls_return_in_order():
     assert forked.run(calls, workers=2) == expected
     assert forked.run(calls, workers=1) == expected
     assert forked._PENDING == []  # nothing left behind for the next call
+
+
+def test_the_mirror_iou_from_half_the_solid_equals_the_whole_boolean():
+    """The mirror's intersection is measured as 2 |A+ n M A-| (A+, A- the halves of A at
+    x >= 0 and x <= 0). Checked against the boolean of the whole solid on a solid without
+    the symmetry: two boxes across the plane, turned about two axes."""
+    import manifold3d as mf
+
+    a = trimesh.creation.box((0.5, 0.3, 0.2))
+    a.apply_translation((0.15, 0.05, 0.0))
+    b = trimesh.creation.box((0.2, 0.6, 0.3))
+    b.apply_translation((-0.1, 0.1, 0.15))
+    mesh = trimesh.boolean.union([a, b], engine="manifold")
+    mesh.apply_transform(trimesh.transformations.euler_matrix(0.3, 0.2, 0.4))
+    solid = mf.Manifold(mf.Mesh(vert_properties=mesh.vertices.astype(np.float32),
+                                tri_verts=mesh.faces.astype(np.uint32)))
+    T = np.hstack([SY.TRANSFORMS["mirror_x"], np.zeros((3, 1))])
+    whole = (solid ^ solid.transform(T)).volume()
+    inter, volume = SY._intersection(mesh, "mirror_x", "two boxes")
+    assert 0.05 * volume < whole < 0.95 * volume  # neither empty nor the whole
+    assert inter == pytest.approx(whole, rel=1e-6)
+    assert volume == pytest.approx(solid.volume(), rel=1e-6)

@@ -103,17 +103,35 @@ def checked(solid: mf.Manifold, what: str, may_be_empty: bool = False) -> mf.Man
     return solid
 
 
+def _affine(name: str) -> np.ndarray:
+    return np.hstack([TRANSFORMS[name], np.zeros((3, 1))])
+
+
 def _intersection(mesh: trimesh.Trimesh, name: str, what: str) -> tuple[float, float]:
-    """(|A n TA|, |A|) of a closed mesh A and its copy under transform ``name``."""
+    """(|A n TA|, |A|) of a closed mesh A and its copy under transform ``name``.
+
+    The mirror M maps A n MA onto MA n A, itself, and the plane x = 0 halves it: |A n MA| =
+    2 |A+ n M A-| with A+, A- the parts of A at x >= 0 and x <= 0 (M A- lies at x >= 0).
+    That boolean has half the faces of the whole one and takes half its time; a plane cut is
+    cheap. This holds for every A, symmetric or not (a test checks it against the whole
+    boolean)."""
     a = solid_of(mesh, what)
-    # manifold3d's transform keeps a mirrored copy's normals outward.
-    b = checked(a.transform(np.hstack([TRANSFORMS[name], np.zeros((3, 1))])),
-                f"{what} ({name})")
-    inter = checked(a ^ b, f"{what}: intersection with {name}", True).volume()
-    if not 0.0 <= inter <= min(a.volume(), b.volume()) * (1 + 1e-9):
+    if name == "mirror_x":
+        pos, neg = (checked(p, f"{what} (half at x {side} 0)", True)
+                    for p, side in zip(a.split_by_plane((1.0, 0.0, 0.0), 0.0), (">=", "<="),
+                                       strict=True))
+        # manifold3d's transform keeps a mirrored copy's normals outward.
+        half = checked(pos ^ neg.transform(_affine(name)),
+                       f"{what}: half intersection with {name}", True).volume()
+        inter = 2.0 * half
+    else:
+        b = checked(a.transform(_affine(name)), f"{what} ({name})")
+        inter = checked(a ^ b, f"{what}: intersection with {name}", True).volume()
+    volume = a.volume()  # |TA| = |A|: an isometry
+    if not 0.0 <= inter <= volume * (1 + 1e-9):
         raise BooleanError(f"{what}: intersection with {name} has volume {inter:.6g} m^3, "
-                           f"outside [0, {min(a.volume(), b.volume()):.6g}]")
-    return float(inter), float(a.volume())
+                           f"outside [0, {volume:.6g}]")
+    return float(inter), float(volume)
 
 
 #: The booleans measured: A n R240 A = R240 (R120 A n A) (R240 R120 = I) has the volume of
