@@ -5,15 +5,16 @@ with tilt <= phi at any yaw), the constant-orientation workspaces and the dexter
 **Tilt-limited: a level set of the least tilt.** tau(x), the least tilt over the fibre of x
 (every actuator set within the limits that puts o2 at x on the home branch,
 :mod:`wscli.kinematics.fibre`), makes the tilt-limited workspace of every phi one level set,
-W_phi = {x in W : tau(x) <= phi}, so the workspaces nest by construction. tau is found at the
-nodes of a grid over the reachable workspace W: random actuator sets through FK give each
-node's cell its sample of least tilt (an upper bound on tau there, the brute-force estimate),
-and from it the fibre's least squares find tau at the node itself. Marching cubes of
-tau - phi on the nodes (linear along each edge: tau is smooth where it is below the limits'
-reach) gives {tau <= phi} to a fraction of a node spacing, and a manifold3d intersection with
-the reachable workspace's own sub-voxel mesh cuts it where W ends first. The volume's error
-comes from the same construction on every second and fourth node (the sequence of
-:func:`wscli.surface.volume`), plus, where W's boundary bounds it, W's own error in proportion.
+W_phi = {x in W : tau(x) <= phi}, so the workspaces nest by construction. tau is found at
+the nodes of a grid over the reachable workspace W: random actuator sets (random pairs of
+outer and inner ones, their poses superposed) give each node's cell its sample of least tilt
+(an upper bound on tau there, the brute-force estimate), and from it the fibre's least
+squares find tau at the node itself. Marching cubes of tau - phi on the nodes (linear along
+each edge: tau is smooth where it is below the limits' reach) gives {tau <= phi} to a
+fraction of a node spacing, and a manifold3d intersection with the reachable workspace's own
+sub-voxel mesh cuts it where W ends first. The volume's error comes from the same
+construction on every second and fourth node (the sequence of :func:`wscli.surface.volume`),
+plus, where W's boundary bounds it, W's own error in proportion.
 
 **Constant orientation and dexterous: a predicate solid.** At a fixed orientation the
 workspace is where the home-branch inverse kinematics has a solution within the limits
@@ -41,6 +42,8 @@ from wscli.sweep.marking import cell_least, mark_points
 
 #: Random actuator sets per batch of the forward seeds.
 SEED_CHUNK = 500_000
+#: Pairs per outer (and per inner) actuator set of the seeds' pools.
+PAIRING = 4
 #: Nodes whose seed tilt is above the largest phi by more than this keep the seed's value
 #: (an upper bound on tau, far above every level asked for) [rad].
 CEILING_MARGIN = np.deg2rad(8.0)
@@ -75,22 +78,46 @@ class TiltField:
 def _cell_bests(sim: Simulator, grid: Grid, samples: int, seed: int
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Per cell of ``grid``: the least tilt of the random actuator sets whose o2 falls in it
-    (inf where none) and that set (flat arrays over the cells)."""
+    (inf where none) and that set (flat arrays over the cells).
+
+    Each set is a random pair of an outer and an inner one, drawn from pools of assembled
+    sets :data:`PAIRING` times smaller than the batch, and its pose their superposition
+    (Eq. 4a, 5b): the mechanisms' FK is the cost, a superposition a small part of it. Each
+    mechanism assembles or not by its own actuators alone, so the pairs are uniform over the
+    assembled part of the box, as sets drawn whole and kept where they assemble would be."""
     m = sim.machine
-    R_home = sim.home.R[0]
+    h = sim.home.R[0][2]  # tilt: arccos of (R R_home^T)[2, 2] = R[2] . h
     best = np.full(grid.voxels, np.inf)
-    best_q = np.full((grid.voxels, 6), np.nan)
+    best_pair = np.full((grid.voxels, 2), np.nan)  # rows of the pools below, as floats
     rng = np.random.default_rng(seed)
     shape = np.array(grid.shape)
+    thetas, rs = [], []
+    pooled = 0
     for start in range(0, samples, SEED_CHUNK):
         n = min(SEED_CHUNK, samples - start)
-        q = rng.uniform(m.lower, m.upper, (n, 6))
-        fk = sim.fk(q, bulk=True)
-        a = fk.assembled
-        idx = grid.index(fk.o2[a])
-        inside = np.all((idx >= 0) & (idx < shape), axis=1)
-        flat = np.ravel_multi_index(tuple(idx[inside].T), grid.shape)
-        cell_least(flat, fibre.tilt(fk.R[a][inside], R_home), q[a][inside], best, best_q)
+        k = max(n // PAIRING, 1)
+        thetas.append(rng.uniform(m.lower[:3], m.upper[:3], (k, 3)))
+        rs.append(rng.uniform(m.lower[3:], m.upper[3:], (k, 3)))
+        outer = sim.outer_fk(thetas[-1], bulk=True)
+        inner = sim.on_platform(sim.inner_fk(rs[-1], bulk=True), bulk=True)
+        a, b = np.flatnonzero(outer.assembled), np.flatnonzero(inner.assembled)
+        if len(a) and len(b):
+            i, j = a[rng.integers(len(a), size=n)], b[rng.integers(len(b), size=n)]
+            # np.take, not fancy indexing: 3 to 5 times faster on rows of a few numbers.
+            R1 = np.take(outer.R, i, axis=0)
+            o2 = np.take(outer.o, i, axis=0) + np.einsum("nij,nj->ni", R1,
+                                                         np.take(inner.o, j, axis=0))
+            z = np.einsum("nk,nk->n", R1[:, 2, :], np.take(inner.R @ h, j, axis=0))
+            idx = grid.index(o2)
+            inside = np.flatnonzero(np.all((idx >= 0) & (idx < shape), axis=1))
+            flat = np.ravel_multi_index(tuple(np.take(idx, inside, axis=0).T), grid.shape)
+            pair = np.column_stack([i[inside], j[inside]]).astype(float) + pooled
+            cell_least(flat, np.arccos(np.clip(z[inside], -1.0, 1.0)), pair, best, best_pair)
+        pooled += k
+    best_q = np.full((grid.voxels, 6), np.nan)
+    won = np.flatnonzero(np.isfinite(best))
+    i, j = best_pair[won].astype(np.int64).T
+    best_q[won] = np.hstack([np.concatenate(thetas)[i], np.concatenate(rs)[j]])
     return best, best_q
 
 
