@@ -206,15 +206,18 @@ def refine_normals(pts: np.ndarray, normals: np.ndarray, h: float) -> np.ndarray
     found = np.isfinite(d)
     jj = np.where(found, j, 0)
     w0 = _weights(d, NORMAL_REACH_VOXELS * h)
+    # np.take, not fancy indexing: several times faster on rows of three numbers.
+    near = np.take(pts, jj, axis=0)  # (n, k, 3)
     for _ in range(NORMAL_PASSES):
-        like = found & (np.einsum("nd,nkd->nk", normals, normals[jj]) > LIKE_FACING)
+        like = found & (np.einsum("nd,nkd->nk", normals, np.take(normals, jj, axis=0))
+                        > LIKE_FACING)
         w = np.where(like, w0, 0.0)
         total = w.sum(axis=1, keepdims=True)
         usable = (like.sum(axis=1) >= 5) & (total[:, 0] > 0)
         # A point with no like-facing neighbour keeps its normal (and has no covariance:
         # 0/0, on which eigh would fail).
-        centre = (w[:, :, None] * pts[jj]).sum(axis=1) / np.where(total > 0, total, 1.0)
-        off = pts[jj] - centre[:, None, :]
+        centre = (w[:, :, None] * near).sum(axis=1) / np.where(total > 0, total, 1.0)
+        off = near - centre[:, None, :]
         cov = np.einsum("nk,nki,nkj->nij", w, off, off)
         cov[~usable] = np.eye(3)
         _, vec = np.linalg.eigh(cov)
@@ -242,12 +245,14 @@ def field(grid: Grid, b: Band, pts: np.ndarray, normals: np.ndarray,
     d, j = tree.query(z, k=NEIGHBOURS, distance_upper_bound=REACH_VOXELS * grid.h, workers=-1)
     found = np.isfinite(d)
     jj = np.where(found, j, 0)
+    # np.take, not fancy indexing: several times faster on rows of three numbers.
+    near_pts, near_normals = np.take(pts, jj, axis=0), np.take(normals, jj, axis=0)
     # Only points facing like the nearest one: at a crease the two faces' planes are not
     # averaged (that would bulge it outward), the nearer face decides, as on the true solid.
-    like = found & (np.einsum("nd,nkd->nk", normals[jj[:, 0]], normals[jj]) > LIKE_FACING)
+    like = found & (np.einsum("nd,nkd->nk", near_normals[:, 0], near_normals) > LIKE_FACING)
     weight = _weights(d, WEIGHT_VOXELS * grid.h)
     w = np.where(like, weight, 0.0)
-    dist = np.einsum("nkd,nkd->nk", normals[jj], z[:, None, :] - pts[jj])
+    dist = np.einsum("nkd,nkd->nk", near_normals, z[:, None, :] - near_pts)
     total = w.sum(axis=1)
     has = found[:, 0] & (total > 1e-12)
     value = (w * dist).sum(axis=1)[has] / total[has]
@@ -260,8 +265,8 @@ def field(grid: Grid, b: Band, pts: np.ndarray, normals: np.ndarray,
     other = total2 > 1e-12
     d2 = np.divide((w2 * dist[has]).sum(axis=1), total2, out=np.zeros_like(total2),
                    where=other)
-    below = np.einsum("nd,nkd->nk", normals[jj[has, 0]],
-                      pts[jj[has]] - pts[jj[has, 0]][:, None, :])
+    below = np.einsum("nd,nkd->nk", near_normals[has, 0],
+                      near_pts[has] - near_pts[has, 0][:, None, :])
     convex = (w2 * below).sum(axis=1) < 0
     value = np.where(other, np.where(convex, np.maximum(value, d2), np.minimum(value, d2)),
                      value)
@@ -269,8 +274,8 @@ def field(grid: Grid, b: Band, pts: np.ndarray, normals: np.ndarray,
     # and its distance to the surface is its distance to the nearest tangent disc: on a face
     # that is the tangent-plane distance, past a rim it is the distance to the rim, where a
     # face's plane extended would put the surface on top of the centre.
-    off = z[:, None, :] - pts[jj]
-    along = np.linalg.norm(off - dist[:, :, None] * normals[jj], axis=2)
+    off = z[:, None, :] - near_pts
+    along = np.linalg.norm(off - dist[:, :, None] * near_normals, axis=2)
     beyond = np.maximum(along - DISC_VOXELS * grid.h, 0.0)
     disc = np.where(found, np.hypot(dist, beyond), np.inf).min(axis=1)
     outside = b.distance[near] > 0

@@ -259,7 +259,9 @@ class Simulator:
 
 
 def _take(p: Poses, rows: np.ndarray) -> Poses:
-    return Poses(p.o[rows], p.R[rows], p.assembled[rows], p.residual[rows])
+    """The poses of ``rows`` (integer indices), by np.take: several times faster than fancy
+    indexing on rows of a few numbers."""
+    return Poses(*(np.take(a, rows, axis=0) for a in (p.o, p.R, p.assembled, p.residual)))
 
 
 def _matching(o: np.ndarray, R: np.ndarray, ref: Poses) -> int | None:
