@@ -149,10 +149,11 @@ def workspace_views(mesh, title: str, views=VIEWS, dpi: int = DPI) -> bytes:
 PNG_COMPRESSION = 2
 
 
-def _png(fig, dpi: int) -> bytes:
+def _png(fig, dpi: int, close: bool = True) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESSION})
-    plt.close(fig)
+    if close:
+        plt.close(fig)
     return buf.getvalue()
 
 
@@ -292,24 +293,27 @@ def _status_image(ax, u, v, status):
            cmap=ListedColormap(_STATUS_GREYS), vmin=-0.5, vmax=2.5)
 
 
-def singularity_map(maps: dict, indicator: str, report: dict, dpi: int = DPI) -> bytes:
-    """One indicator on every task-space slice, one colour bar, unreachable points in grey."""
+def singularity_maps(maps: dict, indicators: list[str], report: dict, dpi: int = DPI
+                     ) -> dict[str, bytes]:
+    """Each indicator on every task-space slice, one colour bar, unreachable points in grey:
+    one picture per indicator (by file name). The pictures share one figure, whose images,
+    colour scale and titles change between them: its axes, ticks and texts are built once
+    (that is most of a picture's time here), and what is drawn is what a figure of its own
+    would draw (a test compares the two)."""
     n = int(maps["slices"])
     cols = min(n, 4)
     rows = int(np.ceil(n / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(4.0 * cols, 3.6 * rows), squeeze=False)
     # Fixed margins, not constrained layout: it costs seconds with this many axes.
     fig.subplots_adjust(left=0.06, right=0.86, bottom=0.16, top=0.86, wspace=0.38, hspace=0.5)
-    values = [maps[f"slice{k}_{indicator}"] for k in range(n)]
-    finite = [v[np.isfinite(v)] for v in values]
-    vmax = max([float(f.max()) for f in finite if f.size] or [1.0])
-    mesh = None
+    images = []
     for k in range(n):
         ax = axes.flat[k]
         u, v, status = maps[f"slice{k}_u"], maps[f"slice{k}_v"], maps[f"slice{k}_status"]
         plane, at = str(maps[f"slice{k}_plane"]), float(maps[f"slice{k}_at"])
         _status_image(ax, u, v, status)
-        mesh = _image(ax, u, v, values[k], cmap="viridis", vmin=0.0, vmax=vmax)
+        images.append(_image(ax, u, v, np.full((len(u), len(v)), np.nan), cmap="viridis",
+                             vmin=0.0, vmax=1.0))
         a, b = {"z": ("x", "y"), "x": ("y", "z"), "y": ("x", "z")}[plane]
         ax.set_xlabel(f"{a} [m]")
         ax.set_ylabel(f"{b} [m]")
@@ -317,17 +321,27 @@ def singularity_map(maps: dict, indicator: str, report: dict, dpi: int = DPI) ->
         ax.tick_params(labelsize=7)
     for ax in axes.flat[n:]:
         ax.axis("off")
-    cbar = fig.colorbar(mesh, cax=fig.add_axes((0.89, 0.16, 0.015, 0.7)))
-    cbar.set_label(f"{indicator} (0 = singular)")
+    cbar = fig.colorbar(images[-1], cax=fig.add_axes((0.89, 0.16, 0.015, 0.7)))
     euler = ", ".join(f"{x:g}" for x in maps["euler_xyx_deg"])
-    title = report["singularity"]["indicators"][indicator]
-    fig.suptitle(f"{report['name']}: {title}\nterminal orientation "
-                 f"XYX ({euler}) deg, L = {float(maps['length_m']):.3f} m; "
-                 f"axes not to the same scale", fontsize=10)
     greys = zip(_STATUS_GREYS, [str(name) for name in maps["status_names"][:3]], strict=True)
     fig.legend(handles=[Patch(color=c, label=s) for c, s in greys], loc="lower center",
                fontsize=8, ncol=3)
-    return _png(fig, dpi)
+    title = fig.suptitle("", fontsize=10)
+    out = {}
+    for indicator in indicators:
+        values = [maps[f"slice{k}_{indicator}"] for k in range(n)]
+        finite = [v[np.isfinite(v)] for v in values]
+        vmax = max([float(f.max()) for f in finite if f.size] or [1.0])
+        for image, value in zip(images, values, strict=True):
+            image.set_data(np.asarray(value, dtype=float).T)
+            image.set_clim(0.0, vmax)
+        cbar.set_label(f"{indicator} (0 = singular)")
+        title.set_text(f"{report['name']}: {report['singularity']['indicators'][indicator]}\n"
+                       f"terminal orientation XYX ({euler}) deg, L = "
+                       f"{float(maps['length_m']):.3f} m; axes not to the same scale")
+        out[results.singularity_map(indicator)] = _png(fig, dpi, close=False)
+    plt.close(fig)
+    return out
 
 
 def degenerate_map(reason: str, report: dict, dpi: int = DPI) -> bytes:
@@ -666,7 +680,8 @@ def orientation_chart(report: dict, dpi: int = DPI) -> bytes:
 
 
 def _jobs(report: dict, meshes: dict, grids: dict, maps: dict, views, dpi: int) -> list:
-    """Every picture of one result as (file name, function, arguments)."""
+    """Every picture of one result as (file name, function, arguments); a function that draws
+    several pictures has their file names as a list and returns their bytes by name."""
     jobs = []
     dense = report.get("dense")
     if "workspace" in meshes:
@@ -687,9 +702,9 @@ def _jobs(report: dict, meshes: dict, grids: dict, maps: dict, views, dpi: int) 
             jobs.append((results.DEGENERATE_MAP, degenerate_map,
                          (str(maps["degenerate"]), report, dpi)))
         else:
-            for ind in maps["indicators"]:
-                jobs.append((results.singularity_map(str(ind)), singularity_map,
-                             (maps, str(ind), report, dpi)))
+            names = [str(ind) for ind in maps["indicators"]]
+            jobs.append(([results.singularity_map(ind) for ind in names], singularity_maps,
+                         (maps, names, report, dpi)))
         jobs.append((results.ACTUATOR_MAP, actuator_map, (maps, report, dpi)))
         jobs.append((results.MECHANISM_HOME, mechanism, (maps, grids, report, dpi)))
         if report.get("envelope"):
@@ -722,7 +737,11 @@ def pictures(report: dict, meshes: dict, grids: dict, maps: dict, views=VIEWS,
     order = sorted(range(len(jobs)), key=lambda i: -_COST.get(jobs[i][1].__name__, 0.3))
     drawn = forked.run([(jobs[i][1], jobs[i][2]) for i in order], workers)
     by_job = dict(zip(order, drawn, strict=True))
-    return {name: by_job[i] for i, (name, _, _) in enumerate(jobs)}
+    out = {}
+    for i, (name, _, _) in enumerate(jobs):
+        out.update({n: by_job[i][n] for n in name} if isinstance(name, list) else
+                   {name: by_job[i]})
+    return out
 
 
 _WARM = []
@@ -730,7 +749,7 @@ _WARM = []
 #: Seconds each picture took for the paper design (paper-built's for the constrained ones),
 #: only to hand the longest out first.
 _COST = {"loads_map": 0.8, "workspace_views": 0.6, "constrained_binding": 0.6,
-         "singularity_map": 0.4, "sections": 0.3, "actuator_map": 0.3,
+         "singularity_maps": 1.1, "sections": 0.3, "actuator_map": 0.3,
          "constrained_actuator_map": 0.3, "mechanism": 0.2, "capability_sections": 0.2,
          "envelope_chart": 0.1, "orientation_chart": 0.1, "degenerate_map": 0.1}
 
