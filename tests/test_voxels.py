@@ -107,6 +107,22 @@ def test_mesh_is_closed_outward_and_agrees_with_the_voxels(shape):
     assert d.max() < 1.5 * grid.h
 
 
+def test_contains_reads_the_voxel_of_each_point_and_false_outside_the_grid():
+    """Against the definition, point by point: the voxel floor((p - origin) / h), False when
+    any index leaves the grid (on either side of every axis)."""
+    rng = np.random.default_rng(3)
+    grid = Grid(np.array([-0.3, 0.1, -0.2]), 0.05, (7, 5, 9))
+    mask = rng.random(grid.shape) < 0.5
+    lo, hi = grid.origin, grid.origin + np.array(grid.shape) * grid.h
+    pts = rng.uniform(lo - 0.12, hi + 0.12, (4000, 3))
+    want = []
+    for p in pts:
+        i = [int(np.floor((p[k] - lo[k]) / grid.h)) for k in range(3)]
+        want.append(all(0 <= i[k] < grid.shape[k] for k in range(3)) and bool(mask[tuple(i)]))
+    assert np.array_equal(grid.contains(mask, pts), want)
+    assert 0.05 < np.mean(want) < 0.5  # both answers, and points outside, are exercised
+
+
 def test_fill_keeps_a_cavity_only_when_the_shell_is_closed():
     h = 0.05
     rng = np.random.default_rng(1)

@@ -75,10 +75,10 @@ class Grid:
         """(N,) True where a point falls in a True voxel of ``mask`` (False outside the grid)."""
         idx = self.index(points)
         inside = np.all((idx >= 0) & (idx < np.array(self.shape)), axis=1)
-        out = np.zeros(len(idx), dtype=bool)
-        i = idx[inside]
-        out[inside] = mask[i[:, 0], i[:, 1], i[:, 2]]
-        return out
+        # A flat index (clipped: the points outside read some voxel, then count as False)
+        # and np.take: fancy indexing by three index arrays is several times slower here.
+        flat = np.ravel_multi_index(idx.T, self.shape, mode="clip")
+        return np.take(mask.reshape(-1), flat) & inside
 
 
 # -- solids and volumes ----------------------------------------------------------------------
