@@ -98,11 +98,14 @@ class BranchAtlas:
             plain = (self.c, self.s, self.ok)
         except HomeNotAssembled:
             plain = None
-        self.curvature = TOL.jump_curvature
-        self._flood()
-        if plain is not None and self.ok.sum() <= plain[2].sum():
-            self.curvature = 0.0
-            self.c, self.s, self.ok = plain
+        # The allowance is kept only where it reaches more nodes; where the plain test
+        # reached every node it cannot, and its flood (half the atlas's time) is not run.
+        if plain is None or not plain[2].all():
+            self.curvature = TOL.jump_curvature
+            self._flood()
+            if plain is not None and self.ok.sum() <= plain[2].sum():
+                self.curvature = 0.0
+                self.c, self.s, self.ok = plain
         G = np.full((3, 3, self.q.shape[1]), np.nan)
         on = np.flatnonzero(self.ok)
         G[:, :, on] = tangent(self.c[:, on], self.s[:, on], family.circles(self.q[:, on]))
