@@ -88,8 +88,10 @@ def box_surface(lo, hi, n: int, edge_factor: int = 1) -> tuple[np.ndarray, np.nd
             q.append(lo + (hi - lo) * e / (edge_n - 1))
             level.append(levels(e[:, [axis]]))
     q, level = np.concatenate(q), np.concatenate(level)
-    # Corners appear on three edges: keep one copy of each point.
-    _, first = np.unique(np.round((q - lo) / (hi - lo) * (edge_n - 1)).astype(np.int64), axis=0,
+    # Corners appear on three edges: keep one copy of each point (by one integer per point:
+    # np.unique over rows is several times slower).
+    idx = np.round((q - lo) / (hi - lo) * (edge_n - 1)).astype(np.int64)
+    _, first = np.unique((idx[:, 0] * edge_n + idx[:, 1]) * edge_n + idx[:, 2],
                          return_index=True)
     first.sort()
     return q[first], level[first]
