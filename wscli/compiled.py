@@ -75,6 +75,7 @@ KERNELS = (
            "i8)", 0.27),
     Kernel("wscli.sweep.marking", "_mark_triangles", f"({_F2}, i8[:, ::1], f8, {_F}, f8, "
            f"b1[:, :, ::1], i4[:, :, ::1], {_F2}, {_F}, {_F2})", 1.0),
+    Kernel("wscli.distance", "_squared_lines", f"({_F2}, i8, i8)", 0.7),
     Kernel("wscli.kinematics.fibre", "_fast_step", f"({_F3}, {_F3}, {_F2}, {_F2}, {_F}, {_F2}, "
            f"b1[::1], b1[::1], i8, i8, {_F2})", 2.05),
     Kernel("wscli.kinematics.constraints", "_fused", f"({_F2}, {_F2}, {_F3}, {_F2}, {_F3}, "

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from wscli.distance import edt
+
 
 @dataclass(frozen=True)
 class Grid:
@@ -113,7 +115,7 @@ def fill(hit: np.ndarray) -> np.ndarray:
 
 def depth(solid: np.ndarray, h: float) -> np.ndarray:
     """Distance [m] from each voxel centre to the nearest centre outside ``solid`` (0 outside)."""
-    return ndimage.distance_transform_edt(solid).astype(np.float32) * h
+    return edt(solid).astype(np.float32) * h
 
 
 @dataclass(frozen=True)

@@ -37,6 +37,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
+from wscli.distance import edt
 from wscli.grid import Grid, Volume, coarsen_any
 
 #: Half-width of the band of voxels that keep an outermost sample, in voxels.
@@ -68,7 +69,7 @@ def signed_distance(solid: np.ndarray) -> np.ndarray:
     a voxel further out, which is all the band needs."""
     outside = ~solid
     layer = solid & ndimage.binary_dilation(outside, border_value=1)
-    d = ndimage.distance_transform_edt(~layer).astype(np.float32)
+    d = edt(~layer).astype(np.float32)
     # Inside: the layer is at -0.5. Outside: the layer's centres are 1 voxel in from the
     # boundary's outside neighbours, so the first outside layer (d = 1) is at +0.5.
     return np.where(solid, -0.5 - d, d - 0.5)
