@@ -18,8 +18,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from wscli.distance import edt
-
 
 @dataclass(frozen=True)
 class Grid:
@@ -115,6 +113,8 @@ def fill(hit: np.ndarray) -> np.ndarray:
 
 def depth(solid: np.ndarray, h: float) -> np.ndarray:
     """Distance [m] from each voxel centre to the nearest centre outside ``solid`` (0 outside)."""
+    from wscli.distance import edt  # compiled: the folder side of the layout loads no numba
+
     return edt(solid).astype(np.float32) * h
 
 
