@@ -37,7 +37,6 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from wscli.distance import edt
 from wscli.grid import Grid, Volume, coarsen_any
 
 #: Half-width of the band of voxels that keep an outermost sample, in voxels.
@@ -67,6 +66,8 @@ def signed_distance(solid: np.ndarray) -> np.ndarray:
     One distance transform, to the centres of the inner layer (voxels of the solid with a
     face neighbour outside it): exact in that layer and next to it, within a few tenths of
     a voxel further out, which is all the band needs."""
+    from wscli.distance import edt  # compiled: imported only where it is used
+
     outside = ~solid
     layer = solid & ndimage.binary_dilation(outside, border_value=1)
     d = edt(~layer).astype(np.float32)
