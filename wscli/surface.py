@@ -254,7 +254,8 @@ def field(grid: Grid, b: Band, pts: np.ndarray, normals: np.ndarray,
     like = found & (np.einsum("nd,nkd->nk", near_normals[:, 0], near_normals) > LIKE_FACING)
     weight = _weights(d, WEIGHT_VOXELS * grid.h)
     w = np.where(like, weight, 0.0)
-    dist = np.einsum("nkd,nkd->nk", near_normals, z[:, None, :] - near_pts)
+    off = z[:, None, :] - near_pts  # (n, k, 3): from each point to the centre
+    dist = np.einsum("nkd,nkd->nk", near_normals, off)
     total = w.sum(axis=1)
     has = found[:, 0] & (total > 1e-12)
     value = (w * dist).sum(axis=1)[has] / total[has]
@@ -276,7 +277,6 @@ def field(grid: Grid, b: Band, pts: np.ndarray, normals: np.ndarray,
     # and its distance to the surface is its distance to the nearest tangent disc: on a face
     # that is the tangent-plane distance, past a rim it is the distance to the rim, where a
     # face's plane extended would put the surface on top of the centre.
-    off = z[:, None, :] - near_pts
     along = np.linalg.norm(off - dist[:, :, None] * near_normals, axis=2)
     beyond = np.maximum(along - DISC_VOXELS * grid.h, 0.0)
     disc = np.where(found, np.hypot(dist, beyond), np.inf).min(axis=1)
