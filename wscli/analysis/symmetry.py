@@ -46,10 +46,11 @@ TRANSFORMS = {
 POINTS_PER_VOXEL = 4
 
 
-#: Edges manifold3d may collapse before the booleans [m]: it merges the many coplanar
-#: triangles of a marching-cubes surface (2.6 to 3.5 fewer faces, so booleans run about twice
-#: as fast) and moves the surface by at most this much, far below float32 vertex precision
-#: at a metre. The volume before and after is compared.
+#: Edges manifold3d may collapse before the booleans [m]: it merges coplanar triangles and
+#: moves the surface by at most this much, far below float32 vertex precision at a metre. The
+#: volume before and after is compared. On the voxel-face meshes of before it cut the faces
+#: 2.6 to 3.5 times; the sub-voxel meshes have few coplanar faces (85,272 -> 85,168 for the
+#: paper workspace), and the merge's 0.1 s is about what the boolean gains from it.
 MERGE_TOLERANCE_M = 1e-7
 
 
