@@ -30,7 +30,18 @@ def test_the_distance_transform_of_solids_and_their_outsides():
     assert edt(ball).max() > 16.0  # a deep interior, not only the first layers
 
 
-def test_without_numba_the_transform_is_scipys(monkeypatch):
-    monkeypatch.setenv("WSCLI_KERNEL", "numpy")
+def test_numpy_selected_or_no_zero_voxel_goes_to_scipy(monkeypatch):
+    """WSCLI_KERNEL=numpy is honoured (the kernel is not entered), and a mask without a zero
+    voxel, where the envelopes would leave every distance infinite, takes scipy's answer."""
+    from wscli import distance
+
     mask = np.random.default_rng(1).random((9, 8, 7)) < 0.8
+    full = np.ones((6, 5, 4), dtype=bool)
+    assert np.array_equal(edt(full), ndimage.distance_transform_edt(full))
+
+    def kernel(_):
+        raise AssertionError("the compiled kernel ran")
+
+    monkeypatch.setattr(distance, "_pass", kernel)
+    monkeypatch.setenv("WSCLI_KERNEL", "numpy")
     assert np.array_equal(edt(mask), ndimage.distance_transform_edt(mask))
