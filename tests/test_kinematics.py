@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from helpers import random_actuators
 
+from wscli.geometry import RADIAL, turned_rows
 from wscli.kinematics.mechanisms import (
     inner_constraint_residuals,
     outer_constraint_residuals,
@@ -18,6 +19,16 @@ from wscli.kinematics.triangle import (
     track,
 )
 from wscli.rotations import euler_xyx_from_matrix
+
+
+def test_turned_rows_turns_each_row_by_each_rotation():
+    rng = np.random.default_rng(5)
+    R = rng.standard_normal((7, 4, 3, 3))  # any leading shape, any matrices
+    V = np.vstack([RADIAL, rng.standard_normal((2, 3))])
+    out = turned_rows(R, V)
+    assert out.shape == (7, 4, 5, 3)
+    for a, b, j in np.ndindex(7, 4, 5):
+        assert np.allclose(out[a, b, j], R[a, b] @ V[j], rtol=0, atol=1e-14)
 
 
 def test_home_is_level_and_centred(sim):

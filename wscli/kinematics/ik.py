@@ -21,7 +21,7 @@ import numpy as np
 
 from wscli.checks import check_batch, check_point, check_rotations
 from wscli.errors import WscliError
-from wscli.geometry import AXES, RADIAL, Z_AXIS
+from wscli.geometry import AXES, RADIAL, Z_AXIS, turned_rows
 from wscli.kinematics import batch
 from wscli.kinematics import ik_general as general
 from wscli.kinematics.mechanisms import (
@@ -94,7 +94,7 @@ def _actuators(m, P: np.ndarray, o2: np.ndarray, R: np.ndarray):
     cos12 = (m.d1**2 + L**2 - m.d2**2) / (2.0 * m.d1 * L)
     reach = np.all(np.abs(cos12) <= 1.0, axis=1)
     theta = np.arctan2(z, m.E1 - rho) + np.arccos(np.clip(cos12, -1.0, 1.0))
-    B2 = o2[:, None, :] + m.e2 * np.einsum("nik,jk->nji", R, RADIAL)  # Eq. 5c
+    B2 = o2[:, None, :] + m.e2 * turned_rows(R, RADIAL)  # Eq. 5c
     r = np.linalg.norm(B2 - P, axis=2)
     o1, R1 = frame_from_triangle(P, m.e1)
     R1t = np.swapaxes(R1, 1, 2)
@@ -327,8 +327,8 @@ def _batch_lines(o2: np.ndarray, R: np.ndarray, e2: float):
     and on the plane through B_2j normal to the inner revolute axis R R_j (Eq. 6, 8).
     p0 (N, 3, 3) the points closest to the origin, d (N, 3, 3) unit directions, ``ok`` (N,)
     False where an inner revolute plane is parallel to its outer leg plane (no line)."""
-    B2 = o2[:, None, :] + e2 * np.einsum("nik,jk->nji", R, RADIAL)
-    w = np.einsum("nik,jk->nji", R, AXES)
+    B2 = o2[:, None, :] + e2 * turned_rows(R, RADIAL)
+    w = turned_rows(R, AXES)
     d = np.cross(AXES[None], w)
     norm = np.linalg.norm(d, axis=-1)
     ok = np.all(norm > 1e-9, axis=1)

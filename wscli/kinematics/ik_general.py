@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from wscli.geometry import AXES, RADIAL, Z_AXIS, Machine
+from wscli.geometry import AXES, RADIAL, Z_AXIS, Machine, turned_rows
 from wscli.kinematics import batch
 from wscli.kinematics.mechanisms import inner_constraint_residuals, outer_constraint_residuals
 
@@ -163,8 +163,8 @@ def outer_pose(a: np.ndarray, b: np.ndarray, Z: np.ndarray, e1: float, family: i
 
 def coefficients(m: Machine, o2: np.ndarray, R: np.ndarray):
     """Per pose, the coefficients C (N, 3, 12) with A_j = C_j . basis(a, b), and n_z (N, 3)."""
-    n = np.einsum("nik,jk->nji", R, AXES)  # n_j = R R_j
-    B2 = o2[:, None, :] + m.e2 * np.einsum("nik,jk->nji", R, RADIAL)  # Eq. 5c
+    n = turned_rows(R, AXES)  # n_j = R R_j
+    B2 = o2[:, None, :] + m.e2 * turned_rows(R, RADIAL)  # Eq. 5c
     w = m.inner_base_offset + m.E2 * RADIAL @ m.inner_base_rotation.T  # (3 legs, 3)
     C = np.empty((len(o2), 3, 12))
     C[:, :, 0] = np.sum(n * B2, axis=-1)
@@ -360,7 +360,7 @@ def actuators_from_outer(m: Machine, o1: np.ndarray, R1: np.ndarray, o2: np.ndar
     (o2, R): theta elbow out (Eq. 14), r = |B_2j - A_2j| (Eq. 15); the largest joint
     constraint residual of both mechanisms and whether every RRS leg reaches its joint.
     returns q (K, 6), residual (K,) [m], reach (K,)."""
-    B1 = o1[:, None, :] + m.e1 * np.einsum("nik,jk->nji", R1, RADIAL)
+    B1 = o1[:, None, :] + m.e1 * turned_rows(R1, RADIAL)
     rho, z = np.einsum("kjx,jx->kj", B1, RADIAL), B1 @ Z_AXIS
     L = np.hypot(m.E1 - rho, z)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -370,8 +370,8 @@ def actuators_from_outer(m: Machine, o1: np.ndarray, R1: np.ndarray, o2: np.ndar
     Q, t = m.inner_base_rotation, m.inner_base_offset
     R20 = R1 @ Q
     o20 = o1 + R1 @ t
-    A2 = o20[:, None, :] + m.E2 * np.einsum("nik,jk->nji", R20, RADIAL)
-    B2 = o2[:, None, :] + m.e2 * np.einsum("nik,jk->nji", R, RADIAL)
+    A2 = o20[:, None, :] + m.E2 * turned_rows(R20, RADIAL)
+    B2 = o2[:, None, :] + m.e2 * turned_rows(R, RADIAL)
     r = np.linalg.norm(B2 - A2, axis=2)
     R20t = np.swapaxes(R20, 1, 2)
     o2l = np.einsum("kij,kj->ki", R20t, o2 - o20)

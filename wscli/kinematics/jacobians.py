@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wscli.geometry import AXES, RADIAL, Z_AXIS, Machine
+from wscli.geometry import AXES, RADIAL, Z_AXIS, Machine, turned_rows
 from wscli.kinematics.mechanisms import elbow_points
 from wscli.rotations import skew
 
@@ -46,7 +46,7 @@ def _rows(direction: np.ndarray, arm: np.ndarray) -> np.ndarray:
 
 def outer_jacobians(m: Machine, theta: np.ndarray, o1: np.ndarray, R1: np.ndarray):
     """Constraint Jacobians of the 3-RRS at N poses (Eq. 22, 26a). Twist of {n11} at o1."""
-    e = m.e1 * np.einsum("nik,jk->nji", R1, RADIAL)  # B_1j - o1
+    e = m.e1 * turned_rows(R1, RADIAL)  # B_1j - o1
     d2 = o1[:, None, :] + e - elbow_points(m, theta)
     st, ct = np.sin(theta), np.cos(theta)
     dC = m.d1[:, None] * (st[..., None] * RADIAL + ct[..., None] * Z_AXIS)  # dC_1j/dtheta_j
@@ -56,10 +56,10 @@ def outer_jacobians(m: Machine, theta: np.ndarray, o1: np.ndarray, R1: np.ndarra
 
 def inner_jacobians(m: Machine, r: np.ndarray, o2l: np.ndarray, R2: np.ndarray):
     """Constraint Jacobians of the 3-SPR at N poses in {n20} (Eq. 24, 27b). Twist at o2."""
-    e = m.e2 * np.einsum("nik,jk->nji", R2, RADIAL)  # B_2j - o2
+    e = m.e2 * turned_rows(R2, RADIAL)  # B_2j - o2
     leg = o2l[:, None, :] + e - m.E2 * RADIAL  # B_2j - A_2j
     delta = leg / np.linalg.norm(leg, axis=-1, keepdims=True)
-    w = np.einsum("nik,jk->nji", R2, AXES)
+    w = turned_rows(R2, AXES)
     arm_A = m.E2 * RADIAL - o2l[:, None, :]  # A_2j - o2
     Phi_x = np.concatenate([_rows(delta, e), _rows(w, arm_A)], axis=1)
     return MechanismJacobians(Phi_x, np.ones(np.shape(r)))

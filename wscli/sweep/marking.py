@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from wscli.geometry import turned_rows
 from wscli.grid import Grid
 from wscli.kinematics import batch
 from wscli.surface import Band, Outermost
@@ -510,7 +511,7 @@ def mark_pairs(grid: Grid, hit: np.ndarray, poses: PoseSet, points: PointSet,
 def mark_pairs_reference(grid: Grid, hit: np.ndarray, o1: np.ndarray, R1: np.ndarray,
                          p: np.ndarray) -> int:
     """NumPy version of :func:`mark_pairs` without skipping (small inputs only)."""
-    x = (o1[:, None, :] + np.einsum("aij,bj->abi", R1, p)).reshape(-1, 3)
+    x = (o1[:, None, :] + turned_rows(R1, p)).reshape(-1, 3)
     idx = grid.index(x)
     inside = np.all((idx >= 0) & (idx < np.array(grid.shape)), axis=1)
     i = idx[inside]

@@ -27,6 +27,7 @@ import numpy as np
 
 from wscli import surface
 from wscli.errors import WscliError
+from wscli.geometry import turned_rows
 from wscli.grid import Grid, Volume, depth, fill
 from wscli.kinematics.simulator import Simulator
 from wscli.memory import budget
@@ -273,7 +274,7 @@ def check_voxel_memory(sim: Simulator, h: float, available: int | None = None) -
     # NumPy FK and bounds (a few hundred samples): a refusal does not wait for the compiler.
     outer, inner = sim.outer_fk(qt), sim.on_platform(sim.inner_fk(qr))
     a, b = outer.assembled, inner.assembled
-    x = outer.o[a][:, None, :] + np.einsum("aij,bj->abi", outer.R[a], inner.o[b])
+    x = outer.o[a][:, None, :] + turned_rows(outer.R[a], inner.o[b])
     lo, hi = x.reshape(-1, 3).min(axis=0), x.reshape(-1, 3).max(axis=0)
     extent = (hi - lo) * 1.1  # the coarse lattice under-reaches the true bounds a little
     if h > np.min(extent) / MIN_VOXELS_ACROSS:
