@@ -16,7 +16,7 @@ from wscli.sweep.marking import (
     mark_triangles,
     nest,
 )
-from wscli.sweep.samples import box_surface, fold_points
+from wscli.sweep.samples import box_surface, fold_points, levels
 
 
 def _sphere(rng, n, radius):
@@ -319,6 +319,18 @@ def test_box_surface_levels_nest():
         # Edges: ef times denser at every level; corners shared.
         e = (n - 1) * ef // 2**k + 1
         assert np.sum((level >= k) & on_edge) == 12 * (e - 2) + 8
+
+
+def test_levels_follow_their_definition():
+    # 2 where every index is a multiple of 4, 1 where every one is even, else 0; negative
+    # indices and one to three columns included.
+    rng = np.random.default_rng(3)
+    for d in (1, 2, 3):
+        idx = rng.integers(-40, 41, size=(5000, d))
+        want = [2 if all(x % 4 == 0 for x in row) else 1 if all(x % 2 == 0 for x in row)
+                else 0 for row in idx.tolist()]
+        assert levels(idx).tolist() == want
+        assert {0, 1, 2} <= set(want)
 
 
 def test_fold_points_lie_on_the_edge_of_the_feasible_set():
