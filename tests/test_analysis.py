@@ -7,6 +7,7 @@ import pytest
 import trimesh
 from helpers import random_actuators
 
+from wscli.analysis import loads as LD
 from wscli.analysis import maps as MP
 from wscli.analysis import symmetry as SY
 from wscli.geometry import AXES
@@ -323,3 +324,14 @@ def test_the_mirror_iou_from_half_the_solid_equals_the_whole_boolean():
     assert 0.05 * volume < whole < 0.95 * volume  # neither empty nor the whole
     assert inter == pytest.approx(whole, rel=1e-6)
     assert volume == pytest.approx(solid.volume(), rel=1e-6)
+
+
+def test_the_largest_effort_is_reported_where_it_is_first_reached():
+    top = 930.173323047823
+    # A tie to rounding (as on a line of grid points): the first, whichever is a bit larger.
+    v = np.array([1.0, np.nan, top, top * (1 + 3e-16), 2.0, top * (1 + 1e-15)])
+    assert LD._first_largest(v) == 2
+    assert LD._first_largest(v[::-1]) == 0
+    # A larger one later is no tie; nor is a negative effort (a static one of either sign).
+    assert LD._first_largest(np.array([top, 1.0, top * (1 + 1e-6)])) == 2
+    assert LD._first_largest(np.array([-5.0, -3.0, -3.0 - 1e-14])) == 1

@@ -120,12 +120,23 @@ def sizing(sim: Simulator, bodies: Bodies, workload: np.ndarray, linear: float,
                  peak.reshape(shape + (6,)), summary)
 
 
+#: Efforts within this share of the largest are tied for it: the first of them (in grid order)
+#: is where it is reported. The largest effort is often taken on a whole line of points, equal
+#: to rounding, and a plain argmax would pick one of them by the last bits.
+TIE = 1e-9
+
+
+def _first_largest(v: np.ndarray) -> int:
+    top = np.nanmax(v)
+    return int(np.flatnonzero(v >= top - TIE * abs(top))[0])
+
+
 def _summary(grid, reach, static, peak, inv_kappa, euler, n, linear, angular, workload,
              status) -> dict:
     per = {}
     for j, name in enumerate(ACTUATORS):
         s, p = np.abs(static[reach, j]), peak[reach, j]
-        ks, kp = int(np.nanargmax(s)), int(np.nanargmax(p))
+        ks, kp = _first_largest(s), _first_largest(p)
         per[name] = {
             "unit": UNITS[j],
             "static_max": float(s[ks]), "static_max_at": grid[reach][ks].tolist(),
