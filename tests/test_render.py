@@ -208,13 +208,16 @@ def test_every_picture_cost_names_a_drawing_function():
 
 def test_the_singularity_maps_sharing_a_figure_draw_what_a_figure_of_their_own_draws(folders):
     """The four indicators' pictures are drawn in turn on one figure, changing its images,
-    colour scale and titles: each must be what its own figure, drawn alone, shows (the last
-    one's and the first one's scales and titles left nothing behind)."""
+    colour scale and titles, each drawing only those over the rest drawn once: each must be
+    what its own figure, drawn whole and alone, shows (the last one's and the first one's
+    scales and titles left nothing behind), pixel for pixel and byte for byte."""
     folder = results.read_folder(folders["paper"])
     names = [str(ind) for ind in folder.maps["indicators"]]
     shared = drawing.singularity_maps(folder.maps, names, folder.report, dpi=40)
-    for name in (names[0], names[-1]):
-        alone = drawing.singularity_maps(folder.maps, [name], folder.report, dpi=40)
+    for name in names:
+        alone = drawing.singularity_maps(folder.maps, [name], folder.report, dpi=40,
+                                         redraw_all=True)
         key = results.singularity_map(name)
         assert np.array_equal(_image(shared[key]), _image(alone[key])), name
+        assert shared[key] == alone[key], name
     assert len({shared[results.singularity_map(n)] for n in names}) == len(names)

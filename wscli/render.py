@@ -293,13 +293,14 @@ def _status_image(ax, u, v, status):
            cmap=ListedColormap(_STATUS_GREYS), vmin=-0.5, vmax=2.5)
 
 
-def singularity_maps(maps: dict, indicators: list[str], report: dict, dpi: int = DPI
-                     ) -> dict[str, bytes]:
+def singularity_maps(maps: dict, indicators: list[str], report: dict, dpi: int = DPI,
+                     redraw_all: bool = False) -> dict[str, bytes]:
     """Each indicator on every task-space slice, one colour bar, unreachable points in grey:
     one picture per indicator (by file name). The pictures share one figure, whose images,
-    colour scale and titles change between them: its axes, ticks and texts are built once
-    (that is most of a picture's time here), and what is drawn is what a figure of its own
-    would draw (a test compares the two)."""
+    colour scale and titles change between them: its axes, ticks and texts are built once,
+    and drawn once (without what changes); each picture then draws only what changes over
+    that (see :func:`_over_background`). ``redraw_all`` draws each whole figure instead, as
+    a figure of its own would: a test checks that the pixels are the same."""
     n = int(maps["slices"])
     cols = min(n, 4)
     rows = int(np.ceil(n / cols))
@@ -327,6 +328,12 @@ def singularity_maps(maps: dict, indicators: list[str], report: dict, dpi: int =
     fig.legend(handles=[Patch(color=c, label=s) for c, s in greys], loc="lower center",
                fontsize=8, ncol=3)
     title = fig.suptitle("", fontsize=10)
+    # What changes between the pictures, in the order a whole draw draws it: each axes' value
+    # image, then its spines (over the image's edge), the colour bar and the title.
+    changing = [*images, *(sp for ax in axes.flat[:n] for sp in ax.spines.values()), cbar.ax,
+                title]
+    draw = (lambda: _png(fig, dpi, close=False)) if redraw_all else \
+        _over_background(fig, dpi, changing)
     out = {}
     for indicator in indicators:
         values = [maps[f"slice{k}_{indicator}"] for k in range(n)]
@@ -339,9 +346,40 @@ def singularity_maps(maps: dict, indicators: list[str], report: dict, dpi: int =
         title.set_text(f"{report['name']}: {report['singularity']['indicators'][indicator]}\n"
                        f"terminal orientation XYX ({euler}) deg, L = "
                        f"{float(maps['length_m']):.3f} m; axes not to the same scale")
-        out[results.singularity_map(indicator)] = _png(fig, dpi, close=False)
+        out[results.singularity_map(indicator)] = draw()
     plt.close(fig)
     return out
+
+
+def _over_background(fig, dpi: int, changing: list):
+    """A function drawing ``fig`` as PNG bytes, given that only the artists ``changing``
+    (in drawing order, each drawn last among what it overlaps) differ between its calls: the
+    rest is drawn once, here, without them, and each call restores those pixels and draws
+    ``changing`` over them. What is unchanged is most of the time of a draw (ticks, labels,
+    the legend); the pixels equal a whole draw's, since each pixel sees the same draws in the
+    same order (the value images lie inside their axes, the spines and colour bar over
+    them, and nothing else is drawn over either)."""
+    fig.set_dpi(dpi)  # as savefig(dpi=...) draws
+    canvas = fig.canvas
+    for artist in changing:
+        artist.set_visible(False)
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    for artist in changing:
+        artist.set_visible(True)
+
+    def draw() -> bytes:
+        renderer = canvas.get_renderer()
+        canvas.restore_region(background)
+        for artist in changing:
+            artist.draw(renderer)
+        buf = io.BytesIO()
+        # As FigureCanvasAgg.print_png writes the canvas (savefig does the same).
+        matplotlib.image.imsave(buf, canvas.buffer_rgba(), format="png", origin="upper",
+                                dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESSION})
+        return buf.getvalue()
+
+    return draw
 
 
 def degenerate_map(reason: str, report: dict, dpi: int = DPI) -> bytes:
