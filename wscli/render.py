@@ -787,7 +787,7 @@ _WARM = []
 #: Seconds each picture took for the paper design (paper-built's for the constrained ones),
 #: only to hand the longest out first.
 _COST = {"loads_map": 0.8, "workspace_views": 0.6, "constrained_binding": 0.6,
-         "singularity_maps": 1.1, "sections": 0.3, "actuator_map": 0.3,
+         "singularity_maps": 0.6, "sections": 0.3, "actuator_map": 0.3,
          "constrained_actuator_map": 0.3, "mechanism": 0.2, "capability_sections": 0.2,
          "envelope_chart": 0.1, "orientation_chart": 0.1, "degenerate_map": 0.1}
 
