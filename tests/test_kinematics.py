@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from helpers import random_actuators
 
-from wscli.geometry import RADIAL, turned_rows
+from wscli.geometry import RADIAL, lengths, turned_rows
 from wscli.kinematics.mechanisms import (
     inner_constraint_residuals,
     outer_constraint_residuals,
@@ -29,6 +29,14 @@ def test_turned_rows_turns_each_row_by_each_rotation():
     assert out.shape == (7, 4, 5, 3)
     for a, b, j in np.ndindex(7, 4, 5):
         assert np.allclose(out[a, b, j], R[a, b] @ V[j], rtol=0, atol=1e-14)
+
+
+def test_lengths_are_numpys_norms_bit_for_bit():
+    rng = np.random.default_rng(6)
+    v = rng.standard_normal((50, 7, 3)) * np.logspace(-150, 150, 7)[:, None]
+    assert np.array_equal(lengths(v), np.linalg.norm(v, axis=-1))
+    assert np.array_equal(lengths(v[0], keepdims=True), np.linalg.norm(v[0], axis=1,
+                                                                        keepdims=True))
 
 
 def test_home_is_level_and_centred(sim):

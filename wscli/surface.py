@@ -37,6 +37,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
+from wscli.geometry import lengths
 from wscli.grid import Grid, Volume, coarsen_any
 
 #: Half-width of the band of voxels that keep an outermost sample, in voxels.
@@ -111,7 +112,7 @@ def band(solid: np.ndarray, width: float = BAND_VOXELS) -> Band:
         hi[:, axis] = np.minimum(hi[:, axis] + 1, upper[axis])
         lo[:, axis] = np.maximum(lo[:, axis] - 1, 0)
         grad[:, axis] = (smooth[tuple(hi.T)] - smooth[tuple(lo.T)])
-    norm = np.linalg.norm(grad, axis=1, keepdims=True)
+    norm = lengths(grad, keepdims=True)
     normal = np.divide(grad, norm, out=np.zeros_like(grad), where=norm > 0)
     slot = np.full(solid.shape, -1, dtype=np.int32)
     slot[tuple(index.T)] = np.arange(len(index), dtype=np.int32)
@@ -278,7 +279,7 @@ def field(grid: Grid, b: Band, pts: np.ndarray, normals: np.ndarray,
     # and its distance to the surface is its distance to the nearest tangent disc: on a face
     # that is the tangent-plane distance, past a rim it is the distance to the rim, where a
     # face's plane extended would put the surface on top of the centre.
-    along = np.linalg.norm(off - dist[:, :, None] * near_normals, axis=2)
+    along = lengths(off - dist[:, :, None] * near_normals)
     beyond = np.maximum(along - DISC_VOXELS * grid.h, 0.0)
     disc = np.where(found, np.hypot(dist, beyond), np.inf).min(axis=1)
     outside = b.distance[near] > 0

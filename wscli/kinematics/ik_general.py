@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from wscli.geometry import AXES, RADIAL, Z_AXIS, Machine, turned_rows
+from wscli.geometry import AXES, RADIAL, Z_AXIS, Machine, lengths, turned_rows
 from wscli.kinematics import batch
 from wscli.kinematics.mechanisms import inner_constraint_residuals, outer_constraint_residuals
 
@@ -372,7 +372,7 @@ def actuators_from_outer(m: Machine, o1: np.ndarray, R1: np.ndarray, o2: np.ndar
     o20 = o1 + R1 @ t
     A2 = o20[:, None, :] + m.E2 * turned_rows(R20, RADIAL)
     B2 = o2[:, None, :] + m.e2 * turned_rows(R, RADIAL)
-    r = np.linalg.norm(B2 - A2, axis=2)
+    r = lengths(B2 - A2)
     R20t = np.swapaxes(R20, 1, 2)
     o2l = np.einsum("kij,kj->ki", R20t, o2 - o20)
     res = np.maximum(
