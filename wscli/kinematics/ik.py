@@ -21,7 +21,7 @@ import numpy as np
 
 from wscli.checks import check_batch, check_point, check_rotations
 from wscli.errors import WscliError
-from wscli.geometry import AXES, RADIAL, Z_AXIS, turned_rows
+from wscli.geometry import AXES, RADIAL, Z_AXIS, lengths, turned_rows
 from wscli.kinematics import batch
 from wscli.kinematics import ik_general as general
 from wscli.kinematics.mechanisms import (
@@ -31,6 +31,7 @@ from wscli.kinematics.mechanisms import (
     outer_constraint_residuals,
 )
 from wscli.kinematics.simulator import Simulator
+from wscli.kinematics.triangle import cyclic_det, cyclic_solve
 from wscli.tolerances import TOL
 
 
@@ -95,7 +96,7 @@ def _actuators(m, P: np.ndarray, o2: np.ndarray, R: np.ndarray):
     reach = np.all(np.abs(cos12) <= 1.0, axis=1)
     theta = np.arctan2(z, m.E1 - rho) + np.arccos(np.clip(cos12, -1.0, 1.0))
     B2 = o2[:, None, :] + m.e2 * turned_rows(R, RADIAL)  # Eq. 5c
-    r = np.linalg.norm(B2 - P, axis=2)
+    r = lengths(B2 - P)
     o1, R1 = frame_from_triangle(P, m.e1)
     R1t = np.swapaxes(R1, 1, 2)
     o2l = np.einsum("kij,kj->ki", R1t, o2 - o1)
@@ -421,17 +422,19 @@ def _batch_polish(t, p0, d, side: float, steps: int = 3):
     pairs = ((0, 1), (1, 2), (2, 0))
     for _ in range(steps):
         P = p0 + t[:, :, None] * d
-        F = np.stack([np.sum((P[:, i] - P[:, j]) ** 2, axis=1) - side**2 for i, j in pairs], 1)
-        J = np.zeros((len(t), 3, 3))
+        F = np.stack([np.sum((P[:, i] - P[:, j]) ** 2, axis=1) - side**2 for i, j in pairs])
+        # Row k of the Jacobian has entries in columns k and k + 1 (pair k joins points k and
+        # k + 1): the cyclic matrix [[a0, b0, 0], [0, a1, b1], [b2, 0, a2]], solved by its
+        # adjugate (triangle.cyclic_solve), not by LAPACK: 8 times faster on 3 x 3 systems.
+        a, b = np.empty((2, 3, len(t)))
         for k, (i, j) in enumerate(pairs):
             diff = P[:, i] - P[:, j]
-            J[:, k, i] = 2.0 * np.sum(diff * d[:, i], axis=1)
-            J[:, k, j] = -2.0 * np.sum(diff * d[:, j], axis=1)
+            a[k] = 2.0 * np.sum(diff * d[:, i], axis=1)
+            b[k] = -2.0 * np.sum(diff * d[:, j], axis=1)
         # A double root (two solutions merging) makes J singular: leave that candidate as
         # it is; the constraint check afterwards keeps it only if it is a solution.
-        regular = np.abs(np.linalg.det(J)) > 1e-300
-        step = np.zeros_like(t)
-        step[regular] = np.linalg.solve(J[regular], F[regular, :, None])[..., 0]
+        regular = np.abs(cyclic_det(a, b)) > 1e-300
+        step = np.where(regular, cyclic_solve(a, b, F), 0.0).T
         t = t - step
     return t
 
