@@ -67,10 +67,15 @@ def check_rotations(x, name: str, allow_nan: bool = False) -> np.ndarray:
     nan = np.isnan(a).any(axis=(-2, -1))
     if nan.any() and not (allow_nan and np.isnan(a[nan]).all()):
         raise ValueError(f"{name}: expected rotation matrices, got NaN entries")
-    b = a[~nan]
+    b = a[~nan] if nan.any() else a
     if b.size:
         gram = np.abs(np.swapaxes(b, -1, -2) @ b - np.eye(3)).max()
-        det = np.abs(np.linalg.det(b) - 1.0).max()
+        # The 3 x 3 determinant by cofactors of the first row: LAPACK's LU per matrix is 5
+        # times slower.
+        det = (b[..., 0, 0] * (b[..., 1, 1] * b[..., 2, 2] - b[..., 1, 2] * b[..., 2, 1])
+               - b[..., 0, 1] * (b[..., 1, 0] * b[..., 2, 2] - b[..., 1, 2] * b[..., 2, 0])
+               + b[..., 0, 2] * (b[..., 1, 0] * b[..., 2, 1] - b[..., 1, 1] * b[..., 2, 0]))
+        det = np.abs(det - 1.0).max()
         if not (gram <= ROTATION_TOLERANCE and det <= ROTATION_TOLERANCE):
             raise ValueError(f"{name}: expected rotation matrices (orthonormal, det +1), got "
                              f"|R^T R - I| up to {gram:.2g} and |det R - 1| up to {det:.2g}")
