@@ -105,3 +105,12 @@ def test_fk_of_one_actuator_moves_equals_fk_bit_for_bit(name, sims):
                  (got.outer.residual, ref.outer.residual), (got.inner.o, ref.inner.o),
                  (got.inner.R, ref.inner.R), (got.inner.assembled, ref.inner.assembled)):
         assert np.array_equal(a, b, equal_nan=True)
+
+
+def test_inverse3_inverts():
+    rng = np.random.default_rng(8)
+    C = rng.standard_normal((500, 3, 6))
+    G = C @ np.swapaxes(C, 1, 2)  # Gram matrices, as the chord steps form them
+    X = fibre._inverse3(G)
+    assert np.allclose(X, np.linalg.inv(G), rtol=1e-10, atol=0)
+    assert np.abs(G @ X - np.eye(3)).max() < 1e-11

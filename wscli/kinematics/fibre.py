@@ -102,7 +102,7 @@ def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Calla
         Cg = np.where(good[:, None, None], C, 0.0)
         gram = Cg @ np.swapaxes(Cg, 1, 2)
         gram += (1e-14 * np.trace(gram, axis1=1, axis2=2) + 1e-300)[:, None, None] * np.eye(3)
-        back = np.swapaxes(Cg, 1, 2) @ np.linalg.inv(gram)  # C^T (C C^T)^-1 (k, 6, 3)
+        back = np.swapaxes(Cg, 1, 2) @ _inverse3(gram)  # C^T (C C^T)^-1 (k, 6, 3)
         for _ in range(_CHORD_STEPS):
             tf = sim.fk(lo + span * cand, bulk=True)
             rn, cn = _residuals(tf, x[live], residual, P[live])
@@ -126,6 +126,19 @@ def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Calla
     on = fk.assembled & (np.linalg.norm(c, axis=1) < ON_FIBRE)
     value = np.where(on, np.linalg.norm(r, axis=1), np.inf)
     return q, value, on
+
+
+def _inverse3(M: np.ndarray) -> np.ndarray:
+    """Inverses of (k, 3, 3) matrices by their adjugates: LAPACK's inverse per 3 x 3 matrix
+    takes 6 times as long (the Gram matrices here are regularised, so none is singular)."""
+    a, b, c = M[:, 0, 0], M[:, 0, 1], M[:, 0, 2]
+    d, e, f = M[:, 1, 0], M[:, 1, 1], M[:, 1, 2]
+    g, h, i = M[:, 2, 0], M[:, 2, 1], M[:, 2, 2]
+    adj = np.stack([e * i - f * h, c * h - b * i, b * f - c * e,
+                    f * g - d * i, a * i - c * g, c * d - a * f,
+                    d * h - e * g, b * g - a * h, a * e - b * d], axis=1).reshape(-1, 3, 3)
+    det = a * adj[:, 0, 0] + b * adj[:, 1, 0] + c * adj[:, 2, 0]
+    return adj / det[:, None, None]
 
 
 def _quotients(sim: Simulator, u: np.ndarray, x: np.ndarray, residual: Callable,
