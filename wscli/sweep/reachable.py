@@ -136,6 +136,9 @@ def sample_mechanism(fk: Callable, lo: float, hi: float, spacing: float, lever: 
     b = boundary(_assembles(fk), lo, hi, n, edge_factor)
     poses = fk(b.q)
     ok = poses.assembled  # fold points assemble by construction; a few may not, re-checked here
+    if ok.all():  # as a rule: no copies of millions of rows then
+        return Mapping(b.q, b.level, b.on_fold, poses.o, poses.R if keep_rotation else None, n,
+                       b.lost, lip)
     return Mapping(b.q[ok], b.level[ok], b.on_fold[ok], poses.o[ok],
                    poses.R[ok] if keep_rotation else None, n, b.lost, lip)
 
