@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from helpers import random_actuators
 
-from wscli.geometry import RADIAL, lengths, turned_rows
+from wscli.geometry import RADIAL, box_of, lengths, turned_rows
 from wscli.kinematics.mechanisms import (
     inner_constraint_residuals,
     outer_constraint_residuals,
@@ -37,6 +37,14 @@ def test_lengths_are_numpys_norms_bit_for_bit():
     assert np.array_equal(lengths(v), np.linalg.norm(v, axis=-1))
     assert np.array_equal(lengths(v[0], keepdims=True), np.linalg.norm(v[0], axis=1,
                                                                         keepdims=True))
+
+
+def test_box_of_is_each_columns_min_and_max():
+    x = np.random.default_rng(7).standard_normal((1001, 3))
+    lo, hi = box_of(x)
+    assert np.array_equal(lo, x.min(axis=0)) and np.array_equal(hi, x.max(axis=0))
+    x[5, 1] = np.nan  # NaN propagates as numpy's does
+    assert np.isnan(box_of(x)[0][1]) and np.isnan(np.min(x, axis=0)[1])
 
 
 def test_home_is_level_and_centred(sim):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from wscli.geometry import box_of
 from wscli.kinematics.simulator import Simulator
 from wscli.sweep.reachable import box_workspace
 
@@ -17,10 +18,10 @@ def measure_sub_workspaces(sim: Simulator, seed: int) -> dict:
     for name, fk, (lo, hi) in (("outer_o1", sim.bulk_outer_fk, machine.theta_limits),
                                ("inner_o2_local", sim.bulk_inner_fk, machine.r_limits)):
         bw = box_workspace(fk, lo, hi, seed=seed)
-        pts = bw.samples.o
+        lo, hi = box_of(bw.samples.o)
         missed = bw.stats["interior_check"]["outside_shell"]
         out[name] = {"volume": bw.volume.as_dict(), "volume_m3": bw.volume.value_m3,
-                     "bbox_min": _vec(pts.min(axis=0)), "bbox_max": _vec(pts.max(axis=0)),
+                     "bbox_min": _vec(lo), "bbox_max": _vec(hi),
                      # Random interior samples outside the boundary-sampled solid mean its
                      # boundary was not captured (interior critical points, a leak): the volume
                      # is then not to be trusted.

@@ -27,7 +27,7 @@ import numpy as np
 
 from wscli import surface
 from wscli.errors import WscliError
-from wscli.geometry import turned_rows
+from wscli.geometry import box_of, turned_rows
 from wscli.grid import Grid, Volume, depth, fill
 from wscli.kinematics.simulator import Simulator
 from wscli.memory import budget
@@ -467,7 +467,7 @@ def box_workspace(fk: Callable, lo: float, hi: float, interior: int = 20_000, se
     is_regular = regular(fk, lo, hi)
     if not is_regular:
         samples = with_interior(fk, samples, lo, hi)
-    grid = Grid.around(samples.o.min(axis=0), samples.o.max(axis=0), h, 4.0 * h)
+    grid = Grid.around(*box_of(samples.o), h, 4.0 * h)
     # The sub-voxel surface, and the self-similar sequence of its error: voxel 2h from half
     # the sampling density, 4h from a quarter (surface.volume).
     levels, solid, fine = [], None, None
