@@ -121,8 +121,9 @@ def sizing(sim: Simulator, bodies: Bodies, workload: np.ndarray, linear: float,
 
 
 #: Efforts within this share of the largest are tied for it: the first of them (in grid order)
-#: is where it is reported. The largest effort is often taken on a whole line of points, equal
-#: to rounding, and a plain argmax would pick one of them by the last bits.
+#: is where it is reported (the value reported is the largest itself). The largest effort is
+#: often taken on a whole line of points, equal to rounding, and a plain argmax would pick one
+#: of them by the last bits.
 TIE = 1e-9
 
 
@@ -139,10 +140,10 @@ def _summary(grid, reach, static, peak, inv_kappa, euler, n, linear, angular, wo
         ks, kp = _first_largest(s), _first_largest(p)
         per[name] = {
             "unit": UNITS[j],
-            "static_max": float(s[ks]), "static_max_at": grid[reach][ks].tolist(),
+            "static_max": float(np.nanmax(s)), "static_max_at": grid[reach][ks].tolist(),
             "static_range": [float(np.nanmin(static[reach, j])),
                              float(np.nanmax(static[reach, j]))],
-            "peak_max": float(p[kp]), "peak_max_at": grid[reach][kp].tolist(),
+            "peak_max": float(np.nanmax(p)), "peak_max_at": grid[reach][kp].tolist(),
             "inverse_condition_at_peak": float(inv_kappa[reach][kp]),
         }
     return {
