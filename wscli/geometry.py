@@ -20,7 +20,7 @@ Z_AXIS = np.array([0.0, 0.0, 1.0])
 def turned_rows(R: np.ndarray, V: np.ndarray) -> np.ndarray:
     """Every row of V (J, 3) turned by every rotation of R (..., 3, 3): (..., J, 3), out[..., j]
     = R V_j, as ``np.einsum("nik,jk->nji", R, V)``. One matrix product over all of R's rows,
-    then a transposed view: 15 to 25 times faster than that einsum on 10^3 to 10^5 rotations
+    then a transposed view: 10 to 25 times faster than that einsum on 10^3 to 10^5 rotations
     (numpy 2.4), the same to rounding (a test checks it)."""
     R = np.asarray(R, dtype=float)
     out = (R.reshape(-1, 3) @ np.asarray(V, dtype=float).T).reshape(*R.shape[:-1], len(V))
