@@ -114,3 +114,7 @@ def test_inverse3_inverts():
     X = fibre._inverse3(G)
     assert np.allclose(X, np.linalg.inv(G), rtol=1e-10, atol=0)
     assert np.abs(G @ X - np.eye(3)).max() < 1e-11
+    # An all-zero Gram matrix, regularised as the chord steps do: LAPACK's 1e300 I, no NaN.
+    tiny = np.broadcast_to(1e-300 * np.eye(3), (2, 3, 3))
+    with np.errstate(all="raise"):
+        assert np.array_equal(fibre._inverse3(tiny), np.linalg.inv(tiny))

@@ -129,16 +129,20 @@ def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Calla
 
 
 def _inverse3(M: np.ndarray) -> np.ndarray:
-    """Inverses of (k, 3, 3) matrices by their adjugates: LAPACK's inverse per 3 x 3 matrix
-    takes 6 times as long (the Gram matrices here are regularised, so none is singular)."""
-    a, b, c = M[:, 0, 0], M[:, 0, 1], M[:, 0, 2]
-    d, e, f = M[:, 1, 0], M[:, 1, 1], M[:, 1, 2]
-    g, h, i = M[:, 2, 0], M[:, 2, 1], M[:, 2, 2]
+    """Inverses of (k, 3, 3) positive definite matrices by their adjugates: LAPACK's inverse
+    per 3 x 3 matrix takes 6 times as long. Each is scaled by its mean diagonal first, so that
+    a tiny one (an all-zero Gram matrix, regularised to 1e-300 I) is inverted to 1e300 I as
+    LAPACK does, not to 0 / 0 (its determinant and adjugate underflow)."""
+    s = np.trace(M, axis1=1, axis2=2) / 3.0
+    N = M / s[:, None, None]
+    a, b, c = N[:, 0, 0], N[:, 0, 1], N[:, 0, 2]
+    d, e, f = N[:, 1, 0], N[:, 1, 1], N[:, 1, 2]
+    g, h, i = N[:, 2, 0], N[:, 2, 1], N[:, 2, 2]
     adj = np.stack([e * i - f * h, c * h - b * i, b * f - c * e,
                     f * g - d * i, a * i - c * g, c * d - a * f,
                     d * h - e * g, b * g - a * h, a * e - b * d], axis=1).reshape(-1, 3, 3)
     det = a * adj[:, 0, 0] + b * adj[:, 1, 0] + c * adj[:, 2, 0]
-    return adj / det[:, None, None]
+    return adj / (det * s)[:, None, None]
 
 
 def _quotients(sim: Simulator, u: np.ndarray, x: np.ndarray, residual: Callable,
