@@ -68,9 +68,9 @@ KERNELS = (
            f"i4[:, :, ::1], {_F2}, {_F}, {_F2})", 0.22),
     Kernel("wscli.sweep.marking", "_cell_least", f"(i8[::1], {_F}, {_F2}, {_F}, {_F2})", 0.11),
     Kernel("wscli.sweep.marking", "_mark_pairs", f"({_F2}, {_F3}, {_F2}, i8[::1], i8[::1], "
-           f"i8[::1], i8[::1], i8[::1], {_F}, {_F}, {_F3}, {_F2}, i1[:, ::1], i8[::1], {_F}, "
-           f"{_F3}, {_F}, {_F}, f8, {_F3}, {_F}, f8, f8, b1[:, :, ::1], i4[:, :, ::1], {_F2}, "
-           f"{_F2}, {_F3}, i8, i8, i8)", 1.6),
+           f"i8[::1], i8[::1], i8[::1], {_F}, {_F}, {_F3}, {_F2}, {_F2}, i1[:, ::1], i8[::1], "
+           f"{_F}, {_F3}, {_F}, {_F}, f8, {_F3}, {_F}, f8, f8, i4[:, :, ::1], {_F2}, {_F}, "
+           f"{_F2}, i8, i8)", 1.6),
     Kernel("wscli.sweep.marking", "_pair_bounds", f"({_F2}, {_F3}, {_F2}, {_F2}, {_F2}, i8, "
            "i8)", 0.27),
     Kernel("wscli.sweep.marking", "_mark_triangles", f"({_F2}, i8[:, ::1], f8, {_F}, f8, "

@@ -103,17 +103,18 @@ def cell_least(flat: np.ndarray, score: np.ndarray, q: np.ndarray, best: np.ndar
 
 
 @_njit
-def _interior(T, dT, status, L, Lmax, dL, slack):
+def _interior(T, Tn, dT, status, L, Lmax, dL, slack):
     """Whether moving the outer pose inside its feasible cone carries the inner surface point
     into the moved copy of the inner workspace (the image is then interior), for every pair of
     a pose group and a point group.
 
     g_k = <T_k, L> is the outward speed of the image per unit theta_k, with T_k = (w, Omega)
-    the body twist of the outer pose along +theta_k and L = (n, p x n) an outward normal line
-    of the inner surface at p. On a face both rows of L are that face's line; on an edge of the
-    r box (a crease) they are the two faces' lines, and the point is carried inside only if
-    both speeds are positive. A free axis can move either way; an axis at its lower limit can
-    only increase, one at its upper only decrease. Bounds: |g - g_centre| <= dT Lmax + |T| dL.
+    the body twist of the outer pose along +theta_k (Tn_k = |T_k|) and L = (n, p x n) an
+    outward normal line of the inner surface at p. On a face both rows of L are that face's
+    line; on an edge of the r box (a crease) they are the two faces' lines, and the point is
+    carried inside only if both speeds are positive. A free axis can move either way; an axis
+    at its lower limit can only increase, one at its upper only decrease. Bounds:
+    |g - g_centre| <= dT Lmax + |T| dL.
     """
     for k in range(3):
         st = status[k]
@@ -121,12 +122,10 @@ def _interior(T, dT, status, L, Lmax, dL, slack):
             continue
         g0 = 0.0
         g1 = 0.0
-        norm = 0.0
         for d in range(6):
             g0 += T[k, d] * L[0, d]
             g1 += T[k, d] * L[1, d]
-            norm += T[k, d] * T[k, d]
-        eps = slack * (dT[k] * Lmax + np.sqrt(norm) * dL)
+        eps = slack * (dT[k] * Lmax + Tn[k] * dL)
         up = g0 > eps and g1 > eps
         down = g0 < -eps and g1 < -eps
         if (st == 0 and (up or down)) or (st == 1 and up) or (st == 2 and down):
@@ -135,12 +134,11 @@ def _interior(T, dT, status, L, Lmax, dL, slack):
 
 
 @_njit
-def _skip(o1, R1, p, ca, cb, a_spread, a_turn, b_spread, a_T, a_dT, a_status, b_L, b_Lmax,
-          b_dL, slack, depth, origin, h, margin):
+def _skip(o1, R1, p, ca, cb, a_spread, a_turn, b_spread, a_T, a_Tn, a_dT, a_status, b_L,
+          b_Lmax, b_dL, slack, depth, origin, h, margin):
     """Whether the pair (pose group with centre ca, point group with centre cb) can be skipped:
     all its images are interior by :func:`_interior`, or fall inside the known solid."""
-    if b_Lmax > 0.0 and _interior(a_T, a_dT, a_status, b_L, b_Lmax, b_dL,
-                                                       slack):
+    if b_Lmax > 0.0 and _interior(a_T, a_Tn, a_dT, a_status, b_L, b_Lmax, b_dL, slack):
         return True
     if depth.shape[0] == 0:
         return False
@@ -168,10 +166,14 @@ def _before(x, y, z, at) -> bool:
     return x < at[0] or x == at[0] and (y < at[1] or y == at[1] and z < at[2])
 
 
+#: Codes of the voxels outside the band in :func:`_mark_pairs` (band voxels hold their slot).
+_NOT_HIT, _HIT = -1, -2
+
+
 @_njit
 def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_spread, a_turn,
-                a_T, a_dT, a_status, b_centre, b_spread, b_L, b_Lmax, b_dL, slack, depth,
-                origin, h, margin, hit, slot, normal, best, best_at, start, stop, tid):
+                a_T, a_Tn, a_dT, a_status, b_centre, b_spread, b_L, b_Lmax, b_dL, slack, depth,
+                origin, h, margin, code, normal, best, best_at, start, stop):
     """Mark o1[a] + R1[a] p[b] over all pairs, group pair by group pair, coarse then fine.
 
     Groups are numbered coarse first, then fine: a coarse group g spans fine groups
@@ -179,33 +181,33 @@ def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_sprea
     samples a_fine[f] .. a_fine[f + 1]; per-group arrays hold the C coarse entries, then the F
     fine ones. Returns (pairs marked, points outside the grid).
 
-    Where ``slot`` is not empty, a point landing in a band voxel (slot >= 0) is also compared
-    with that voxel's outermost point so far along its normal: each thread keeps its own
-    record (best : (threads, B) heights, best_at : (threads, B, 3) points, in voxel units),
-    so no two threads write the same entry; ties go to the point first in :func:`_before`'s
-    order, so the merged record does not depend on which thread met which pair. This call
-    does the coarse groups start .. stop as worker ``tid``
-    (:func:`wscli.kinematics.batch.in_parts`).
+    ``code`` (nx, ny, nz) holds per voxel its band slot (>= 0) or, outside the band,
+    :data:`_NOT_HIT` / :data:`_HIT`: one array to look up per image instead of a hit mask and
+    a slot array (two cache misses; 12 % of the pass). A band voxel is hit when its record is,
+    so its hit is not written here. An image in a band voxel is compared with that voxel's
+    outermost point so far along its normal: each worker keeps its own record (best : (B,)
+    heights, best_at : (B, 3) points, in voxel units), so no two threads write the same
+    entry; ties go to the point first in :func:`_before`'s order, so the merged record does
+    not depend on which thread met which pair. This call does the coarse groups
+    start .. stop (:func:`wscli.kinematics.batch.in_parts`).
     """
-    track = slot.shape[0] > 0
-    nx, ny, nz = hit.shape
+    nx, ny, nz = code.shape
     fx, fy, fz = float(nx), float(ny), float(nz)
-    hit_flat, slot_flat = hit.reshape(-1), slot.reshape(-1)  # views
+    code_flat = code.reshape(-1)  # a view
     inv = 1.0 / h
     na, nb = a_coarse.shape[0] - 1, b_coarse.shape[0] - 1
     marked = outside = 0
     for ga in range(start, stop):
         for gb in range(nb):
             if _skip(o1, R1, p, a_centre[ga], b_centre[gb], a_spread[ga], a_turn[ga],
-                     b_spread[gb], a_T[ga], a_dT[ga],
-                     a_status[ga], b_L[gb], b_Lmax[gb], b_dL[gb], slack, depth, origin, h,
-                     margin):
+                     b_spread[gb], a_T[ga], a_Tn[ga], a_dT[ga], a_status[ga], b_L[gb],
+                     b_Lmax[gb], b_dL[gb], slack, depth, origin, h, margin):
                 continue
             for fa in range(na + a_coarse[ga], na + a_coarse[ga + 1]):
                 for fb in range(nb + b_coarse[gb], nb + b_coarse[gb + 1]):
                     if _skip(o1, R1, p, a_centre[fa], b_centre[fb], a_spread[fa], a_turn[fa],
-                             b_spread[fb], a_T[fa], a_dT[fa], a_status[fa], b_L[fb], b_Lmax[fb],
-                             b_dL[fb], slack, depth, origin, h, margin):
+                             b_spread[fb], a_T[fa], a_Tn[fa], a_dT[fa], a_status[fa], b_L[fb],
+                             b_Lmax[fb], b_dL[fb], slack, depth, origin, h, margin):
                         continue
                     sa, ea = a_fine[fa - na], a_fine[fa - na + 1]
                     sb, eb = b_fine[fb - nb], b_fine[fb - nb + 1]
@@ -225,18 +227,17 @@ def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_sprea
                             if 0.0 <= x < fx and 0.0 <= y < fy and 0.0 <= z < fz:
                                 # One flat index, not three: a sixth less time per image.
                                 idx = (int(x) * ny + int(y)) * nz + int(z)
-                                hit_flat[idx] = True
-                                if track:
-                                    s = slot_flat[idx]
-                                    if s >= 0:
-                                        t = (normal[s, 0] * x + normal[s, 1] * y
-                                             + normal[s, 2] * z)
-                                        if t > best[tid, s] or t == best[tid, s] and _before(
-                                                x, y, z, best_at[tid, s]):
-                                            best[tid, s] = t
-                                            best_at[tid, s, 0] = x
-                                            best_at[tid, s, 1] = y
-                                            best_at[tid, s, 2] = z
+                                s = code_flat[idx]
+                                if s >= 0:
+                                    t = normal[s, 0] * x + normal[s, 1] * y + normal[s, 2] * z
+                                    if t > best[s] or t == best[s] and _before(x, y, z,
+                                                                               best_at[s]):
+                                        best[s] = t
+                                        best_at[s, 0] = x
+                                        best_at[s, 1] = y
+                                        best_at[s, 2] = z
+                                elif s == _NOT_HIT:
+                                    code_flat[idx] = _HIT  # both threads write the same
                             else:
                                 outside += 1
                     marked += (ea - sa) * (eb - sb)
@@ -389,7 +390,8 @@ class PoseSet:
 
     o : (A, 3), R : (A, 3, 3) sorted poses; groups : their :class:`Nesting`
     spread, turn : (C + F,) max |o - o_centre| and Frobenius |R - R_centre| per group
-    twist : (C + F, 3, 6) centre body twists along +theta_k; twist_dev : (C + F, 3)
+    twist : (C + F, 3, 6) centre body twists along +theta_k; twist_norm : (C + F, 3) their
+    lengths; twist_dev : (C + F, 3)
     status : (C + F, 3) int8: 0 free, 1 at its lower limit, 2 at its upper, -1 unknown
     (no twist: on the fold); a group is uniform in status by construction
     """
@@ -400,6 +402,7 @@ class PoseSet:
     spread: np.ndarray
     turn: np.ndarray
     twist: np.ndarray
+    twist_norm: np.ndarray
     twist_dev: np.ndarray
     status: np.ndarray
 
@@ -409,8 +412,12 @@ class PoseSet:
         g = nest(keys, cell, tag)
         o, R, twist, status = o[g.order], R[g.order], twist[g.order], status[g.order]
         st = status[g.centre].astype(np.int8)
-        return cls(o, R, g, g.deviation(o), g.deviation(R.reshape(-1, 9)), twist[g.centre],
-                   g.deviation(twist), st)
+        centre = twist[g.centre]
+        square = np.zeros(centre.shape[:2])
+        for d in range(6):  # summed in the kernel's order of before: the same skips
+            square += centre[..., d] * centre[..., d]
+        return cls(o, R, g, g.deviation(o), g.deviation(R.reshape(-1, 9)), centre,
+                   np.sqrt(square), g.deviation(twist), st)
 
 
 @dataclass(frozen=True)
@@ -471,28 +478,31 @@ def mark_pairs(grid: Grid, hit: np.ndarray, poses: PoseSet, points: PointSet,
     margin = np.sqrt(3.0) * grid.h
     threads = batch.threads()
     if band is None:
-        slot, normal = np.zeros((0, 0, 0), np.int32), np.zeros((0, 3))
+        code, normal = np.full(grid.shape, _NOT_HIT, np.int32), np.zeros((0, 3))
     else:
-        slot, normal = band.slot, np.ascontiguousarray(band.normal, f8)
+        code, normal = band.slot.copy(), np.ascontiguousarray(band.normal, f8)
+    code[hit & (code < 0)] = _HIT
     best = np.full((threads, len(normal)), -np.inf)
     best_at = np.zeros((threads, len(normal), 3))
     args = (np.ascontiguousarray(poses.o, f8), np.ascontiguousarray(poses.R, f8),
             np.ascontiguousarray(points.p, f8), a.coarse, a.fine, b.coarse, b.fine, a.centre,
             poses.spread, poses.turn, np.ascontiguousarray(poses.twist, f8),
+            np.ascontiguousarray(poses.twist_norm, f8),
             np.ascontiguousarray(poses.twist_dev, f8), status, b.centre, points.spread,
             points.line, points.line_max, points.line_dev,
-            TWIST_SLACK, depth, grid.origin.astype(f8), grid.h, margin, hit, slot, normal, best,
-            best_at)
+            TWIST_SLACK, depth, grid.origin.astype(f8), grid.h, margin, code, normal)
     counts = np.zeros((threads, 2), dtype=np.int64)
 
     def part(start: int, stop: int, k: int) -> None:
-        counts[k] += _mark_pairs(*args, start, stop, k)
+        counts[k] += _mark_pairs(*args, best[k], best_at[k], start, stop)
 
     # Coarse groups differ in cost by far (most pairs of some are skipped): many pieces.
     batch.in_parts(part, len(a.coarse) - 1, least=1, pieces=16)
     marked, outside = counts.sum(axis=0)
+    hit |= code == _HIT
     if band is None:
         return int(marked), int(outside), None
+    hit[tuple(band.index.T)] |= np.isfinite(best).any(axis=0)  # a band voxel's hits
     # The outermost over the threads (heights in voxel units, measured from the grid origin),
     # ties by the kernel's rule.
     height, at = best[0].copy(), best_at[0].copy()
