@@ -8,7 +8,10 @@ Each run is a separate process (``wscli sweep CONFIG --quiet --out TMP``), so it
 resident memory is its own, and its wall time is what a user waits for (interpreter start
 and imports included). The first run compiles the kernels into an empty numba cache (as on a
 fresh install) and is reported as ``first_run_s``; the other figures are the best of the
-following ``--repeat`` runs, with the kernels cached.
+following ``--repeat`` runs, with the kernels cached. ``cpu_s`` is the best run's CPU time
+(its forked picture workers included): on 2 cores the wall time cannot fall below half of it.
+``machine_speed`` times a fixed pure-Python loop before and after (``spin_s``): this machine's
+speed varies by a third from day to day, so compare wall times at similar spin times.
 
 The stages' times (``stages_s``) include the capability parts of issue 12 (tilt-limited,
 dexterous, constant-orientation and orientation workspaces), whose whole sweep must stay
@@ -61,14 +64,19 @@ def run_once(config: Path, out: Path, cold: bool = False) -> dict:
         if cold:
             env["NUMBA_CACHE_DIR"] = cache  # an empty cache: every kernel compiles
         start = time.perf_counter()
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         proc = subprocess.run([sys.executable, __file__, "--child", str(config), str(out)],
                               capture_output=True, text=True, check=False, env=env)
         wall = time.perf_counter() - start
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode:
         raise SystemExit(f"sweep failed on {config}: {proc.stderr.strip()}")
     stats = json.loads(proc.stderr.strip().splitlines()[-1])
     rep = json.loads((out / "report.json").read_text())
-    return {"wall_s": wall, "in_process_s": stats["wall_s"],
+    # CPU seconds of the sweep and of the workers it forks (the pictures): on 2 cores the
+    # wall time is at least half of it.
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return {"wall_s": wall, "in_process_s": stats["wall_s"], "cpu_s": cpu,
             "peak_gib": stats["peak_bytes"] / 2**30, "report": rep}
 
 
@@ -103,6 +111,21 @@ def vertex_distances(config: Path, mesh: Path, voxel: float) -> dict:
     return boundary_distances(sim, trimesh.load(str(mesh)), voxel)
 
 
+def spin_s() -> float:
+    """Seconds of a fixed pure-Python loop, the best of three: how fast this machine is right
+    now (it varies from day to day and within a day here), so that figures of different
+    days can be compared: 0.70 to 0.74 s on 2026-12-22, a slow day, when the paper design's
+    warm sweep took 17 to 25 s."""
+    best = float("inf")
+    for _ in range(3):
+        start = time.perf_counter()
+        total = 0
+        for i in range(20_000_000):
+            total += i
+        best = min(best, time.perf_counter() - start)
+    return round(best, 2)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("configs", nargs="*", type=Path, default=DEFAULT)
@@ -116,6 +139,7 @@ def main() -> None:
         return
     sys.path.insert(0, str(Path(__file__).parent))
     designs = {}
+    speed = {"spin_s_before": spin_s()}
     with tempfile.TemporaryDirectory() as tmp:
         for config in args.configs:
             out = Path(tmp) / config.stem
@@ -129,6 +153,7 @@ def main() -> None:
                 "wall_s": round(best["wall_s"], 2),
                 "wall_s_runs": [round(r["wall_s"], 2) for r in runs],
                 "in_process_s": round(best["in_process_s"], 2),
+                "cpu_s": round(best["cpu_s"], 1),
                 "first_run_s": round(first["wall_s"], 2),
                 "peak_gib": round(max(r["peak_gib"] for r in [first, *runs]), 3),
                 "stages_s": rep["timings_s"],
@@ -163,7 +188,9 @@ def main() -> None:
                                                    <= TARGETS["median_vertex_distance_m"])
             entry["targets_met"] = met
             designs[rep["name"]] = entry
+    speed["spin_s_after"] = spin_s()
     print(json.dumps({"benchmark": "sweep", "targets": TARGETS, "designs": designs,
+                      "machine_speed": speed,
                       "cpus": os.cpu_count(), "machine": platform.machine(),
                       "python": platform.python_version()}))
 
