@@ -187,8 +187,10 @@ def test_mark_pairs_keeps_the_outermost_image_of_each_band_voxel():
     poses = PoseSet.build(rng.uniform(size=(200, 3)), 0.1, o1, R1, zeros6,
                           np.zeros((200, 3), np.int8))
     points = PointSet.build(rng.uniform(size=(1500, 3)), 0.1, p, np.full((1500, 2, 6), np.nan))
-    _, _, rec = mark_pairs(grid, np.zeros(grid.shape, dtype=bool), poses, points,
-                           twists=False, band=b)
+    marked = np.zeros(grid.shape, dtype=bool)
+    _, _, rec = mark_pairs(grid, marked, poses, points, twists=False, band=b)
+    # The hit mask too, inside the band (where the kernel derives it from the record) and out.
+    assert np.array_equal(marked, hit) and (marked & (b.slot >= 0)).any()
     ref = S.outermost(grid, b, x)
     has = np.isfinite(ref.height)
     assert np.array_equal(np.isfinite(rec.height), has) and has.sum() > 1000

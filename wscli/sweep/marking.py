@@ -183,8 +183,8 @@ def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_sprea
 
     ``code`` (nx, ny, nz) holds per voxel its band slot (>= 0) or, outside the band,
     :data:`_NOT_HIT` / :data:`_HIT`: one array to look up per image instead of a hit mask and
-    a slot array (two cache misses; 12 % of the pass). A band voxel is hit when its record is,
-    so its hit is not written here. An image in a band voxel is compared with that voxel's
+    a slot array (two cache misses: 5 to 12 % of the pass). A band voxel is hit when its
+    record is, so its hit is not written here. An image in a band voxel is compared with its
     outermost point so far along its normal: each worker keeps its own record (best : (B,)
     heights, best_at : (B, 3) points, in voxel units), so no two threads write the same
     entry; ties go to the point first in :func:`_before`'s order, so the merged record does
