@@ -413,11 +413,8 @@ class PoseSet:
         o, R, twist, status = o[g.order], R[g.order], twist[g.order], status[g.order]
         st = status[g.centre].astype(np.int8)
         centre = twist[g.centre]
-        square = np.zeros(centre.shape[:2])
-        for d in range(6):  # summed in the kernel's order of before: the same skips
-            square += centre[..., d] * centre[..., d]
         return cls(o, R, g, g.deviation(o), g.deviation(R.reshape(-1, 9)), centre,
-                   np.sqrt(square), g.deviation(twist), st)
+                   np.linalg.norm(centre, axis=2), g.deviation(twist), st)
 
 
 @dataclass(frozen=True)

@@ -136,11 +136,10 @@ def sample_mechanism(fk: Callable, lo: float, hi: float, spacing: float, lever: 
     b = boundary(_assembles(fk), lo, hi, n, edge_factor)
     poses = fk(b.q)
     ok = poses.assembled  # fold points assemble by construction; a few may not, re-checked here
-    if ok.all():  # as a rule: no copies of millions of rows then
-        return Mapping(b.q, b.level, b.on_fold, poses.o, poses.R if keep_rotation else None, n,
-                       b.lost, lip)
-    return Mapping(b.q[ok], b.level[ok], b.on_fold[ok], poses.o[ok],
-                   poses.R[ok] if keep_rotation else None, n, b.lost, lip)
+    # As a rule all do: views then, not copies of millions of rows through a mask.
+    keep = slice(None) if ok.all() else ok
+    return Mapping(b.q[keep], b.level[keep], b.on_fold[keep], poses.o[keep],
+                   poses.R[keep] if keep_rotation else None, n, b.lost, lip)
 
 
 #: Interior lattice points per axis at most, where a map has interior critical points.
