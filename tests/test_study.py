@@ -183,6 +183,46 @@ def _refused(tmp_path, study) -> str:
     return r.output
 
 
+#: Ctrl-C inside ``distributed.utils.sync`` while its event loop is still busy, so that the
+#: coroutine it waits for has not started when its cancel callback runs.
+_CTRL_C_IN_SYNC = """
+import os, signal, sys, threading, time
+from distributed.utils import LoopRunner, sync
+from wscli.study.runner import quiet_sync_cancel
+if sys.argv[1] == "filtered":
+    quiet_sync_cancel()
+runner = LoopRunner(asynchronous=False)
+runner.start()
+async def work():
+    return 1
+runner.loop.add_callback(time.sleep, 0.6)
+threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)).start()
+try:
+    sync(runner.loop, work)
+except KeyboardInterrupt:
+    print("interrupted", file=sys.stderr)
+time.sleep(0.8)
+runner.stop()
+"""
+
+
+def test_ctrl_c_inside_a_dask_call_prints_no_traceback():
+    """The study's client drops the one traceback distributed's ``sync`` logs when Ctrl-C
+    comes before the coroutine it waits for has started (a CI run of the study's Ctrl-C
+    test printed it). Where that distributed still has the defect, the same script without
+    the filter shows it: the scenario is real."""
+    def run(mode):
+        return subprocess.run([sys.executable, "-c", _CTRL_C_IN_SYNC, mode], text=True,
+                              capture_output=True, timeout=60).stderr
+
+    err = run("filtered")
+    assert "interrupted" in err and "Traceback" not in err, err
+    bare = run("bare")
+    assert "interrupted" in bare
+    if "Traceback" in bare:  # distributed still has the defect: it is exactly that one
+        assert "NameError" in bare and "'future'" in bare, bare
+
+
 @pytest.mark.parametrize("change,field", [
     ({"parameters": {"geometry.nope": {"min": 0.5, "max": 0.8}}}, "parameters.geometry.nope"),
     ({"parameters": {"geometry.d1": {"min": 0.8, "max": 0.5}}}, "parameters.geometry.d1"),

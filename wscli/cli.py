@@ -826,8 +826,9 @@ def study(
             stats = runner.run(spec, target, scheduler, workers, advance)
     except KeyboardInterrupt:
         done = len(runner.read_rows(target))
-        typer.echo(f"error: interrupted; {target / runner.PARQUET} keeps the {done} finished "
-                   f"variants (run the same command again to go on)", err=True)
+        kept = f"the {done} finished variants" if done != 1 else "the 1 finished variant"
+        typer.echo(f"error: interrupted; {target / runner.PARQUET} keeps {kept} (run the same "
+                   f"command again to go on)", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None
     if not quiet and stats["already_done"]:
         typer.echo(f"{stats['already_done']} of {stats['variants']} variants were already in "

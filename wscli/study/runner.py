@@ -111,12 +111,42 @@ def write_rows(out: Path, rows: list[dict], study: Study) -> None:
     os.replace(tmp, path)
 
 
+class _DropSyncCancelNameError:
+    """A logging filter for ``tornado.application``: drops the traceback of one known defect
+    of ``distributed.utils.sync`` (2026.11 and earlier). When Ctrl-C lands in ``sync`` before
+    the coroutine it waits for has started, its ``cancel`` callback reads the still unassigned
+    ``future`` and the event loop logs a ``NameError`` (harmless: there is nothing to cancel
+    yet). Every other record passes."""
+
+    def filter(self, record) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        if not isinstance(exc, NameError) or "'future'" not in str(exc):
+            return True
+        tb = exc.__traceback__
+        while tb is not None and tb.tb_next is not None:
+            tb = tb.tb_next
+        code = tb.tb_frame.f_code if tb is not None else None
+        return not (code is not None and code.co_name == "cancel"
+                    and code.co_filename.endswith(os.path.join("distributed", "utils.py")))
+
+
+def quiet_sync_cancel() -> None:
+    """Install :class:`_DropSyncCancelNameError` once."""
+    import logging
+
+    log = logging.getLogger("tornado.application")
+    if not any(isinstance(f, _DropSyncCancelNameError) for f in log.filters):
+        log.addFilter(_DropSyncCancelNameError())
+
+
 def start_client(scheduler: str | None, workers: int | None):
     """(client, cluster or None): an existing scheduler, or a LocalCluster of ``workers``
     processes (default: one per core)."""
     import logging
 
     from dask.distributed import Client, LocalCluster
+
+    quiet_sync_cancel()
 
     if scheduler:
         try:
@@ -171,8 +201,11 @@ def run(study: Study, out: Path, scheduler: str | None = None, workers: int | No
         futures = client.map(evaluate, payloads, pure=False, key=[f"variant-{v.index}-{v.hash}"
                                                                   for v in todo])
         last, cost, unsaved = 0.0, 0.0, 0
-        for fut in as_completed(futures):
-            rows.append(fut.result())
+        # Results come with their futures (gathered on the client's event loop): the loop
+        # waits on a condition, not in a ``sync`` call, where Ctrl-C would land in the middle
+        # of Dask's own machinery.
+        for _, row in as_completed(futures, with_results=True):
+            rows.append(row)
             unsaved += 1
             done += 1
             stats["run"] += 1
@@ -187,8 +220,8 @@ def run(study: Study, out: Path, scheduler: str | None = None, workers: int | No
     finally:
         if unsaved:  # the end, Ctrl-C or an error: every finished row is kept
             write_rows(out, sorted(rows, key=lambda r: r["variant"]), study)
-        for f in futures:
-            f.cancel()
+        if futures:
+            client.cancel(futures)
         client.close()
         if cluster is not None:
             cluster.close()
