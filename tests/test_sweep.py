@@ -318,6 +318,51 @@ def test_mesh_vertices_lie_on_the_true_boundary(res, sims):
     assert d["median_m"] < 0.15 * H
 
 
+def test_a_last_stage_fills_the_tail_and_the_forking_stage_waits_for_it(monkeypatch):
+    """The scheduler, on stand-in stages: a ``last`` stage starts only once at most one other
+    non-forking stage waits (here the report), beside the long stage still running, and the
+    forking stage after it. The long stage waits for the last one to start: were the last
+    one held back until the long one ended, the long one would time out."""
+    import threading
+
+    from wscli import pipeline
+    from wscli.pipeline import Contents, Stage
+
+    started: list[str] = []
+    warm_started, warm_done = threading.Event(), threading.Event()
+
+    def fn(name, body=lambda: None):
+        def run(settings, tell, **inputs):
+            started.append(name)
+            return body()
+        return run
+
+    def long_stage():
+        assert warm_started.wait(20.0), "the last stage did not start beside the long one"
+
+    def warm():
+        assert set(started) == {"head", "long", "short", "warm"}, started
+        warm_started.set()
+        warm_done.set()
+
+    def pictures():
+        assert warm_done.is_set()
+        return pipeline.Pictures({})
+
+    def s(name, f, needs=(), wants=(), **flags):
+        return Stage(name, name, f, tuple(needs), tuple(wants), lambda _: True, True, **flags)
+
+    stages = [s("head", fn("head")), s("long", fn("long", long_stage), ["head"]),
+              s("short", fn("short"), ["head"]),
+              s("report", fn("report", lambda: Contents({}, {})), ["long", "short"]),
+              s("warm", fn("warm", warm), last=True),
+              s("pictures", fn("pictures", pictures), ["report"], ["warm"], forks=True)]
+    monkeypatch.setattr(pipeline, "plan", lambda settings: stages)
+    monkeypatch.setattr(pipeline, "markdown", lambda report, pictures: "")
+    sweep(load_design(CONFIGS / "paper.yaml"), threads=2)
+    assert started == ["head", "long", "short", "warm", "report", "pictures"]
+
+
 def test_stages_side_by_side_change_no_number(swept):
     """Stages run two at a time as their inputs appear; run one after another, in
     registration order, the sweep writes the same report and files."""

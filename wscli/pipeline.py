@@ -13,7 +13,8 @@ The stages, in order: kinematics (home branches, memory check, assembled fractio
 motion envelope; the motions at home; reachable workspace and its mesh (method dense); the
 paper procedure (method paper); their comparison (both); extremes; sub-workspaces; symmetry;
 singularity maps; actuator loads (with a dynamics section); the orientation workspaces and
-capability; the constrained workspace (with a constraints section); the report; pictures.
+capability; the constrained workspace (with a constraints section); the report; the picture
+warm-up (beside the last long stage); pictures.
 The CLI then writes the result folder (:mod:`wscli.results`).
 
 To add a stage: write its function and result dataclass here, calling into the module that
@@ -96,7 +97,9 @@ class Stage:
     name); needs / wants : the results it requires / uses when present; shown : in the
     progress display and in timings_s; quiet : its details are not shown (it runs beside
     the stage the display follows); forks : it forks processes and runs alone;
-    first : started before the other ready stages (it heads a long chain)."""
+    first : started before the other ready stages (it heads a long chain); last : started
+    only once at most one other stage but the forking ones waits to start (the report): it
+    fills a thread that would otherwise idle in the run's tail."""
 
     name: str
     key: str
@@ -108,6 +111,7 @@ class Stage:
     quiet: bool = False
     forks: bool = False
     first: bool = False
+    last: bool = False
 
 
 STAGES: list[Stage] = []
@@ -118,14 +122,15 @@ def _always(_: Settings) -> bool:
 
 
 def stage(name: str, when: Callable[[Settings], bool] = _always, shown: bool = True,
-          quiet: bool = False, forks: bool = False, first: bool = False):
+          quiet: bool = False, forks: bool = False, first: bool = False, last: bool = False):
     """Register the decorated function as the next stage (see the module docstring).
 
     Every stage starts as soon as its inputs exist, two at a time (:data:`THREADS`), the
-    ``first`` ones, then the others in registration order; its numbers do not depend on what
-    runs beside it (it must not share mutable state). quiet : its progress details are not
-    shown. forks : it forks worker processes (:mod:`wscli.forked`) and runs alone, so
-    that no thread is inside a compiled parallel kernel when the process forks."""
+    ``first`` ones, then the others in registration order (a ``last`` one only in the run's tail,
+    once at most one other non-forking stage waits); its numbers do not depend on what runs beside
+    it (it must not share mutable state). quiet : its progress details are not shown.
+    forks : it forks worker processes (:mod:`wscli.forked`) and runs alone, so that no
+    thread is inside a compiled parallel kernel when the process forks."""
 
     def register(fn: Callable) -> Callable:
         params = list(inspect.signature(fn).parameters.values())[2:]
@@ -136,7 +141,7 @@ def stage(name: str, when: Callable[[Settings], bool] = _always, shown: bool = T
         if unknown:
             raise TypeError(f"stage {name!r} depends on {unknown}, which no earlier stage makes")
         STAGES.append(Stage(name, fn.__name__, fn, needs, wants, when, shown, quiet,
-                            forks, first))
+                            forks, first, last))
         return fn
 
     return register
@@ -214,6 +219,8 @@ def _sweep(design: Design, method: str, voxel: float | None, progress: Tell, ski
         else list(stages)
 
     def ready(s: Stage) -> bool:
+        if s.last and sum(not (w.last or w.forks) for w in waiting) > 1:
+            return False
         return all(k in done for k in s.needs) and all(
             k in done or k not in keys for k in s.wants)
 
@@ -714,10 +721,24 @@ class Pictures:
     files: dict[str, bytes]
 
 
+def _drawn(settings: Settings) -> bool:
+    return "pictures" not in settings.skip
+
+
+@stage("picture warm-up", when=_drawn, shown=False, quiet=True, last=True)
+def picture_warm_up(settings: Settings, tell: Tell) -> bool:
+    """matplotlib imported and its first figure drawn (:func:`wscli.render.warm_up`, 0.6 s)
+    beside the last stage, instead of before the pictures, where nothing else runs."""
+    from wscli import render  # matplotlib: imported when the pictures are near
+
+    render.warm_up()
+    return True
+
+
 @stage("pictures", forks=True)
 def pictures(settings: Settings, tell: Tell, report: Contents, dense_mesh: Mesh | None = None,
-             paper: Paper | None = None) -> Pictures:
-    from wscli import render  # matplotlib: imported when the pictures are near
+             paper: Paper | None = None, picture_warm_up: bool | None = None) -> Pictures:
+    from wscli import render
 
     meshes = {}
     if dense_mesh is not None:

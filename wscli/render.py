@@ -769,7 +769,7 @@ def pictures(report: dict, meshes: dict, grids: dict, maps: dict, views=VIEWS,
     """Every picture of one result, by file name, drawn by ``workers`` forked processes
     (:mod:`wscli.forked`; matplotlib holds the interpreter lock)."""
     jobs = _jobs(report, meshes, grids, maps, views, dpi)
-    _warm_up()
+    warm_up()
     # The most expensive first, so that the workers end together (the files keep the order
     # of _jobs).
     order = sorted(range(len(jobs)), key=lambda i: -_COST.get(jobs[i][1].__name__, 0.3))
@@ -792,10 +792,11 @@ _COST = {"loads_map": 0.8, "workspace_views": 0.6, "constrained_binding": 0.6,
          "envelope_chart": 0.1, "orientation_chart": 0.1, "degenerate_map": 0.1}
 
 
-def _warm_up() -> None:
+def warm_up() -> None:
     """One small figure of each kind drawn here, once: matplotlib's first figure in a process
-    loads fonts and builds caches (about 0.5 s), which forked workers then inherit instead
-    of each doing it again."""
+    loads fonts and builds caches (about 0.2 s), which forked workers then inherit instead
+    of each doing it again. Not thread-safe: one thread calls it (a sweep's warm-up stage,
+    beside its last stage), and the pictures after it."""
     if _WARM:
         return
     fig = plt.figure(figsize=(3.0, 2.0), layout="constrained")
