@@ -113,7 +113,7 @@ def write_rows(out: Path, rows: list[dict], study: Study) -> None:
 
 class _DropSyncCancelNameError:
     """A logging filter for ``tornado.application``: drops the traceback of one known defect
-    of ``distributed.utils.sync`` (2026.11 and earlier). When Ctrl-C lands in ``sync`` before
+    of ``distributed.utils.sync`` (seen in 2026.11). When Ctrl-C lands in ``sync`` before
     the coroutine it waits for has started, its ``cancel`` callback reads the still unassigned
     ``future`` and the event loop logs a ``NameError`` (harmless: there is nothing to cancel
     yet). Every other record passes."""
