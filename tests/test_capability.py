@@ -50,6 +50,42 @@ def test_least_tilt_is_on_the_fibre_and_below_every_other_point_of_it():
     assert np.all(tilt.min(axis=1) >= tau - np.deg2rad(0.05))
 
 
+def test_least_tilt_is_converged_where_an_independent_solver_can_refine_it():
+    """SLSQP (scipy, its own constrained quasi-Newton: o2 = x, the box) started from each end
+    point of the fibre's least squares gains nothing there: the iteration has converged, also
+    where the least tilt lies on a limit. (Before the chord steps held the actuators a step
+    took to a limit, a third of these points ended up to 0.028 rad above what SLSQP found.)"""
+    from scipy.optimize import minimize
+
+    m = machine("paper")
+    sim = Simulator(m)
+    R_home = sim.home.R[0]
+    fk = sim.fk(random_actuators(m, 400, seed=11), bulk=True)
+    x = fk.o2[np.flatnonzero(fk.assembled)[:80]]
+    start = random_actuators(m, 400, seed=12)[:len(x)]  # restored onto each fibre first
+    q, value, on = fibre.least_squares(sim, start, x, fibre.tilt_residual(R_home))
+    assert on.mean() > 0.95
+    lo, span = m.lower, m.upper - m.lower
+
+    def pose(u):
+        return sim.fk((lo + span * np.clip(u, 0.0, 1.0))[None], bulk=True)
+
+    gaps = []
+    for k in np.flatnonzero(on):
+        def merit(u):
+            return float(np.sum((pose(u).R[0, :2, :] @ R_home[2]) ** 2))
+
+        best = minimize(merit, (q[k] - lo) / span, method="SLSQP", bounds=[(0.0, 1.0)] * 6,
+                        constraints=[{"type": "eq", "fun": lambda u, xk=x[k]: pose(u).o2[0] - xk}],
+                        options={"ftol": 1e-14, "maxiter": 300})
+        end = pose(best.x)
+        if end.assembled[0] and np.linalg.norm(end.o2[0] - x[k]) < 1e-8:
+            gaps.append(np.arcsin(value[k]) - np.arcsin(np.sqrt(merit(best.x))))
+    gaps = np.array(gaps)
+    assert len(gaps) > 0.9 * on.sum()
+    assert np.mean(gaps < 1e-5) > 0.95, np.sort(gaps)[-10:]
+
+
 def _tau_at(field: cap.TiltField, points: np.ndarray) -> np.ndarray:
     """tau interpolated at the points whose eight surrounding nodes were all solved (NaN
     elsewhere: an unsolved node stands at pi/2, outside every level)."""

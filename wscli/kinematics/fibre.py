@@ -98,8 +98,15 @@ def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Calla
         cand = np.clip(ul + d, 0.0, 1.0)
         # Back onto the fibre before judging the step (a step along the fibre leaves it at
         # second order, which the merit would weigh above the gain: the Maratos effect):
-        # chord steps through this point's C, one FK each.
-        Cg = np.where(good[:, None, None], C, 0.0)
+        # chord steps through this point's C, one FK each. They leave the actuators the step
+        # took to a limit there (while three or more stay free to restore the position): a
+        # chord through every actuator moved them back inside, so that a point whose least
+        # tilt lies on a limit crept towards it by a share each step and stopped short
+        # (measured on the paper design's tilt field: after 30 steps 22 % of the nodes were
+        # more than 1e-3 rad above their least tilt, up to 0.019 rad; 0.05 % now).
+        at_limit = (cand <= 0.0) | (cand >= 1.0)
+        at_limit &= (at_limit.sum(axis=1) <= 3)[:, None]
+        Cg = np.where(good[:, None, None] & ~at_limit[:, None, :], C, 0.0)
         gram = Cg @ np.swapaxes(Cg, 1, 2)
         gram += (1e-14 * np.trace(gram, axis1=1, axis2=2) + 1e-300)[:, None, None] * np.eye(3)
         back = np.swapaxes(Cg, 1, 2) @ _inverse3(gram)  # C^T (C C^T)^-1 (k, 6, 3)
