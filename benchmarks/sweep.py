@@ -114,8 +114,8 @@ def vertex_distances(config: Path, mesh: Path, voxel: float) -> dict:
 def spin_s() -> float:
     """Seconds of a fixed pure-Python loop, the best of three: how fast this machine is right
     now (it varies from day to day and within a day here), so that figures of different
-    days can be compared: 0.70 to 0.74 s on 2026-12-22, a slow day, when the paper design's
-    warm sweep took 17 to 25 s."""
+    days can be compared: 0.69 to 0.79 s on 2026-12-22, a slow day, when the paper design's
+    warm sweep took 16 to 25 s."""
     best = float("inf")
     for _ in range(3):
         start = time.perf_counter()

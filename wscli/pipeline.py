@@ -738,6 +738,8 @@ def picture_warm_up(settings: Settings, tell: Tell) -> bool:
 @stage("pictures", forks=True)
 def pictures(settings: Settings, tell: Tell, report: Contents, dense_mesh: Mesh | None = None,
              paper: Paper | None = None, picture_warm_up: bool | None = None) -> Pictures:
+    # picture_warm_up is not read: wanting it keeps this stage (which forks) from starting
+    # while the warm-up still runs in its thread.
     from wscli import render
 
     meshes = {}
