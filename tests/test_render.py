@@ -130,6 +130,29 @@ def test_decimation_is_for_drawing_only(swept):
     assert swept["long-links"].report["mesh"]["faces"] == len(mesh.faces)
 
 
+
+def test_decimation_reaches_its_target_and_keeps_a_thin_plate_two_sheets():
+    # A cube turned 45 deg about z: its sides face between x and y, where (with the normals a
+    # mesh has, a little noisy) each vertex's own main axis alternates between neighbours.
+    # Clustering split by that axis kept 8 times the target; by the cell's axis about 1.5.
+    cube = trimesh.creation.box(extents=(1.0, 1.0, 1.0)).subdivide_to_size(0.01)
+    cube = trimesh.Trimesh(cube.vertices, cube.faces)
+    cube.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 4, [0, 0, 1]))
+    noisy = cube.vertex_normals + 1e-3 * np.random.default_rng(0).standard_normal((len(
+        cube.vertices), 3))
+    _, F = drawing.decimate(np.asarray(cube.vertices), np.asarray(cube.faces), 5000,
+                            normals=noisy)
+    assert len(F) < 2 * 5000
+    # A plate far thinner than a cell: with normals its top and bottom stay apart (without,
+    # they merge into the mid-plane).
+    plate = trimesh.creation.box(extents=(1.0, 1.0, 0.004)).subdivide_to_size(0.01)
+    plate = trimesh.Trimesh(plate.vertices, plate.faces)
+    for normals, apart in ((np.asarray(plate.vertex_normals), True), (None, False)):
+        V, _ = drawing.decimate(np.asarray(plate.vertices), np.asarray(plate.faces), 5000,
+                                normals=normals)
+        inner = np.all(np.abs(V[:, :2]) < 0.45, axis=1)
+        assert bool(np.abs(V[inner, 2]).min() > 0.0019) == apart
+
 # -- the analysis parts of report.json -----------------------------------------------------
 
 

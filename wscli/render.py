@@ -50,17 +50,24 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, target: int = DRAW_FACES,
              normals: np.ndarray | None = None):
     """Vertex clustering down to about ``target`` faces: vertices merge per cubic cell, faces
     that collapse are dropped. With vertex ``normals``, only vertices that face the same way
-    (the same dominant axis and sign) merge: the two sheets of a rim thinner than a cell stay
-    apart instead of folding into spikes. For drawing only. returns (V (n, 3), F (m, 3))."""
+    along the cell's main axis (the axis of the largest summed |normal| over its vertices)
+    merge: the two sheets of a rim thinner than a cell stay apart instead of folding into
+    spikes. The axis is the cell's, not each vertex's own: where a surface faces between two
+    axes its vertices' own main axes alternate, and splitting by them kept three and a half
+    times the target of the paper envelope's faces (and its picture took twice as long). For
+    drawing only. returns (V (n, 3), F (m, 3))."""
     if len(faces) <= target:
         return vertices, faces
     edge = np.mean(np.linalg.norm(vertices[faces[:, 0]] - vertices[faces[:, 1]], axis=1))
     cell = edge * np.sqrt(len(faces) / target)
     key = np.floor((vertices - vertices.min(axis=0)) / cell).astype(np.int64)
     if normals is not None:
-        axis = np.argmax(np.abs(normals), axis=1)
-        facing = 2 * axis + (normals[np.arange(len(normals)), axis] > 0)
-        key = np.column_stack([key, facing])
+        _, cells = np.unique(key, axis=0, return_inverse=True)
+        cells = cells.ravel()
+        spread = np.zeros((cells.max() + 1, 3))
+        np.add.at(spread, cells, np.abs(normals))
+        axis = np.argmax(spread, axis=1)[cells]
+        key = np.column_stack([cells, normals[np.arange(len(normals)), axis] > 0])
     _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
     inverse = inverse.ravel()
     V = np.zeros((len(counts), 3))
