@@ -265,6 +265,40 @@ def test_inner_sub_workspace_volume_within_its_error_of_the_exact_integral(sims)
     assert bw.volume.error_m3 < 0.1 * exact
 
 
+
+def test_the_fold_is_searched_once_and_shared(sims, monkeypatch):
+    """The dense workspace and the sub-workspaces search the outer box's fold on the same
+    lattice: through the simulator's memo the second caller gets the first one's points (the
+    same numbers as its own search), and the search runs once."""
+    from wscli.kinematics.simulator import Memo, Simulator
+    from wscli.sweep import samples
+
+    sim = Simulator(sims["long-links"].machine)
+    lo, hi = sim.machine.theta_limits
+    alone = reachable.box_workspace(sim.bulk_outer_fk, lo, hi)
+    searched = []
+    real = samples.fold_points
+    monkeypatch.setattr(samples, "fold_points", lambda *a: searched.append(1) or real(*a))
+    first = reachable.sample_mechanism(sim.bulk_outer_fk, lo, hi, 0.01, 0.0, False, 1, sim.memo)
+    shared = reachable.box_workspace(sim.bulk_outer_fk, lo, hi, memo=sim.memo)
+    assert first.n >= samples.FOLD_LATTICE and shared.samples.n >= samples.FOLD_LATTICE
+    assert len(searched) == 1 and first.on_fold.sum() > 100
+    assert np.array_equal(shared.samples.q, alone.samples.q)
+    assert shared.volume.value_m3 == alone.volume.value_m3
+    # Callers of one key being computed wait for it; it is computed once.
+    import threading
+    import time
+
+    memo, calls = Memo(), []
+    threads = [threading.Thread(target=memo.get, args=("k", lambda: calls.append(1) or
+                                                        time.sleep(0.05)))
+               for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert calls == [1]
+
 def test_the_two_methods_agree_where_the_paper_procedure_finds_the_boundary(swept):
     """Paper design: the paper envelope and the dense workspace are the same solid (the
     paper's surfaces bound it here), up to the chords of its coarse triangles: each has less

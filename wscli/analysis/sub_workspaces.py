@@ -17,7 +17,8 @@ def measure_sub_workspaces(sim: Simulator, seed: int) -> dict:
     out = {}
     for name, fk, (lo, hi) in (("outer_o1", sim.bulk_outer_fk, machine.theta_limits),
                                ("inner_o2_local", sim.bulk_inner_fk, machine.r_limits)):
-        bw = box_workspace(fk, lo, hi, seed=seed)
+        # The outer box's fold is the one the dense workspace searched (the same lattice).
+        bw = box_workspace(fk, lo, hi, seed=seed, memo=sim.memo)
         lo, hi = box_of(bw.samples.o)
         missed = bw.stats["interior_check"]["outside_shell"]
         out[name] = {"volume": bw.volume.as_dict(), "volume_m3": bw.volume.value_m3,

@@ -4,7 +4,8 @@ of the S-PM by superposition (Eq. 4a, 5b), and all assembly modes of one configu
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -24,6 +25,25 @@ from wscli.kinematics.mechanisms import (
 )
 from wscli.kinematics.triangle import all_modes, points
 from wscli.tolerances import TOL
+
+
+class Memo:
+    """Results of pure functions of one simulator, computed once and shared by the stages that
+    ask for them (key -> value). A second caller of a key being computed waits for it rather
+    than computing it again; different keys compute side by side."""
+
+    def __init__(self) -> None:
+        self._done: dict = {}
+        self._locks: dict = {}
+        self._lock = threading.Lock()
+
+    def get(self, key: Hashable, compute: Callable[[], object]):
+        with self._lock:
+            lock = self._locks.setdefault(key, threading.Lock())
+        with lock:
+            if key not in self._done:
+                self._done[key] = compute()
+            return self._done[key]
 
 
 @dataclass(frozen=True)
@@ -103,6 +123,9 @@ class Simulator:
 
     def __init__(self, machine: Machine):
         self.machine = m = machine
+        #: What the stages share (the fold of the outer actuator box: the dense workspace
+        #: and the sub-workspaces search the same lattice for it).
+        self.memo = Memo()
         self.outer_family = OuterFamily.of(m)
         self.inner_family = InnerFamily.of(m)
         try:

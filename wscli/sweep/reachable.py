@@ -129,11 +129,12 @@ def pilot_lipschitz(fk: Callable, lo: float, hi: float, lever: float, n: int = 9
 
 
 def sample_mechanism(fk: Callable, lo: float, hi: float, spacing: float, lever: float,
-                     keep_rotation: bool, edge_factor: int = 1) -> Mapping:
-    """Boundary samples of a box whose images are at most ``spacing`` apart [m]."""
+                     keep_rotation: bool, edge_factor: int = 1, memo=None) -> Mapping:
+    """Boundary samples of a box whose images are at most ``spacing`` apart [m]; ``memo``
+    (the simulator's, of which ``fk`` is a method) shares the fold search with other callers."""
     lip = pilot_lipschitz(fk, lo, hi, lever)
     n = lattice_size(float(np.max(np.asarray(hi) - np.asarray(lo))), spacing / max(lip, 1e-12))
-    b = boundary(_assembles(fk), lo, hi, n, edge_factor)
+    b = boundary(_assembles(fk), lo, hi, n, edge_factor, memo, fk)
     poses = fk(b.q)
     ok = poses.assembled  # fold points assemble by construction; a few may not, re-checked here
     # As a rule all do: views then, not copies of millions of rows through a mask.
@@ -335,7 +336,7 @@ def compute(sim: Simulator, h: float, density: Density = Density(), interior: in
     lever = float(np.linalg.norm(inner.o, axis=1).max())
     progress("outer samples")
     outer = sample_mechanism(sim.bulk_outer_fk, tlo, thi, density.pose_spacing * h, lever, True,
-                             density.pose_edge_factor)
+                             density.pose_edge_factor, sim.memo)
     inner_regular = regular(inner_fk, rlo, rhi)
     if not inner_regular:
         # r -> p folds inside the r box: its critical points can bound the workspace too, so
@@ -456,13 +457,14 @@ _SUB_VOXELS_MAX = 4e6
 
 
 def box_workspace(fk: Callable, lo: float, hi: float, interior: int = 20_000, seed: int = 0,
-                  edge_factor: int = 4) -> BoxWorkspace:
-    """The region the origin of one mechanism's platform reaches over its actuator box."""
+                  edge_factor: int = 4, memo=None) -> BoxWorkspace:
+    """The region the origin of one mechanism's platform reaches over its actuator box
+    (``memo``: as in :func:`sample_mechanism`)."""
     pilot = fk(lattice(lo, hi, 17))
     pts = pilot.o[pilot.assembled]
     extent = pts.max(axis=0) - pts.min(axis=0)
     h = float(max(extent.min() / _SUB_VOXELS_ACROSS, np.cbrt(np.prod(extent) / _SUB_VOXELS_MAX)))
-    samples = sample_mechanism(fk, lo, hi, 0.5 * h, 0.0, False, edge_factor)
+    samples = sample_mechanism(fk, lo, hi, 0.5 * h, 0.0, False, edge_factor, memo)
     is_regular = regular(fk, lo, hi)
     if not is_regular:
         samples = with_interior(fk, samples, lo, hi)

@@ -9,7 +9,7 @@ the home branch, bisection locates the last point that still assembles.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from itertools import product
 
@@ -135,17 +135,29 @@ def fold_points(assembles: Callable[[np.ndarray], np.ndarray], lo: float, hi: fl
 
 
 def boundary(assembles: Callable[[np.ndarray], np.ndarray], lo: float, hi: float, n: int,
-             edge_factor: int = 1) -> BoxSamples:
-    """The faces, edges and corners of the box that assemble, plus the fold (if any)."""
+             edge_factor: int = 1, memo=None, key: Hashable = None) -> BoxSamples:
+    """The faces, edges and corners of the box that assemble, plus the fold (if any).
+
+    memo, key : where given (a :class:`wscli.kinematics.simulator.Memo` and a key naming the
+    feasibility test), the fold is searched once per box and lattice and shared."""
     q, level = box_surface(lo, hi, n, edge_factor)
     ok = assembles(q)
     lost = int((~ok).sum())
     q, level, on_fold = q[ok], level[ok], np.zeros(int(ok.sum()), dtype=bool)
     if lost or _cut(assembles, lo, hi):
-        fq, flevel = fold_points(assembles, lo, hi, min(n, FOLD_LATTICE))
+        m = min(n, FOLD_LATTICE)
+        if memo is None:
+            fq, flevel = fold_points(assembles, lo, hi, m)
+        else:
+            fq, flevel = memo.get(("fold", key, _key(lo), _key(hi), m),
+                                  lambda: fold_points(assembles, lo, hi, m))
         q, level = np.concatenate([q, fq]), np.concatenate([level, flevel])
         on_fold = np.concatenate([on_fold, np.ones(len(fq), dtype=bool)])
     return BoxSamples(q, level, on_fold, n, lost)
+
+
+def _key(bound) -> tuple:
+    return tuple(float(x) for x in np.ravel(bound))
 
 
 def _cut(assembles, lo, hi, n: int = 17) -> bool:
