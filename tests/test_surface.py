@@ -180,3 +180,29 @@ def test_a_mirror_symmetric_solid_stays_symmetric_on_a_mirror_aligned_grid():
     assert mesh_iou(surf.mesh)["mirror_x"] > 0.999
     mirrored = surf.mesh.vertices * [-1, 1, 1]
     assert np.median(cKDTree(surf.mesh.vertices).query(mirrored)[0]) < 1e-6
+
+
+def test_least_eigenvector_in_closed_form_is_eighs():
+    rng = np.random.default_rng(3)
+    # Covariances of flat, line-like and round point clouds, turned at random, and exactly
+    # double or triple least eigenvalues (which go to eigh).
+    spread = rng.choice([1.0, 0.3, 1e-2, 1e-5], size=(20_000, 3))
+    pts = rng.standard_normal((20_000, 10, 3)) * spread[:, None, :]
+    turn = np.linalg.qr(rng.standard_normal((20_000, 3, 3)))[0]
+    off = pts @ turn
+    off -= off.mean(axis=1, keepdims=True)
+    cov = np.matmul(np.swapaxes(off, 1, 2), off)
+    cov[:3] = [np.eye(3), np.diag([2.0, 1.0, 1.0]), np.zeros((3, 3))]
+    w, v = np.linalg.eigh(cov)
+    got = S.least_eigenvector(cov)
+    assert np.allclose(np.linalg.norm(got, axis=1), 1.0, atol=1e-12)
+    # An eigenvector of the least eigenvalue: cov v = lambda v. Where the two least are
+    # close (a cloud along a line: 4e-10 and 1e-9 beside 7e-4) the cross products lose
+    # digits, to 2e-10 of cov's size at worst here: for a normal, nothing.
+    scale = np.abs(w).max(axis=1)
+    residual = np.linalg.norm(np.einsum("nij,nj->ni", cov, got) - w[:, :1] * got, axis=1)
+    assert np.all(residual <= 1e-9 * scale + 1e-300)
+    # Where the least eigenvalue is well apart, eigh's line to rounding.
+    apart = (w[:, 1] - w[:, 0]) > 1e-3 * scale
+    assert np.all(residual[apart] <= 1e-12 * scale[apart])
+    assert np.abs(np.abs(np.einsum("nd,nd->n", got, v[:, :, 0]))[apart] - 1).max() < 1e-9
