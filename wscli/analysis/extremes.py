@@ -45,14 +45,29 @@ def extreme_points(ws: Workspace, machine: Machine) -> dict:
     coarse = ws.inner.level == ws.inner.level.max()  # the coarsest nested lattice
     sub = np.flatnonzero(coarse)[ConvexHull(ws.inner.o[coarse]).vertices]
     slack = float(cKDTree(ws.inner.o[sub]).query(ws.inner.o[hull])[0].max())
+    # Along -u every value is the negation of the one along u, exactly (IEEE negation): one
+    # product per axis gives both directions' lower bounds (its row maxima and minima).
+    lower = {}
+    for name, u in EXTREME_DIRECTIONS.items():
+        if name in lower:
+            continue
+        u = np.asarray(u, dtype=float)
+        w = np.einsum("nji,j->ni", ws.outer.R, u)  # R1^T u per outer pose
+        hi_, lo_ = [], []
+        for s in range(0, len(w), 4096):
+            values = w[s:s + 4096] @ ws.inner.o[sub].T
+            hi_.append(values.max(axis=1))
+            lo_.append(values.min(axis=1))
+        base = ws.outer.o @ u
+        lower[name] = np.concatenate(hi_) + base
+        opposite = next(k for k, v in EXTREME_DIRECTIONS.items() if np.array_equal(v, -u))
+        lower[opposite] = -np.concatenate(lo_) - base
     out = {}
     for name, u in EXTREME_DIRECTIONS.items():
         u = np.asarray(u, dtype=float)
-        w = np.einsum("nji,j->ni", ws.outer.R, u)  # R1^T u per outer pose
+        w = np.einsum("nji,j->ni", ws.outer.R, u)
         base = ws.outer.o @ u
-        lower = np.concatenate([np.max(w[s:s + 4096] @ ws.inner.o[sub].T, axis=1)
-                                for s in range(0, len(w), 4096)]) + base
-        cand = np.flatnonzero(lower >= lower.max() - slack)
+        cand = np.flatnonzero(lower[name] >= lower[name].max() - slack)
         exact = np.concatenate([np.max(w[c] @ ws.inner.o[hull].T, axis=1)
                                 for c in np.array_split(cand, max(1, len(cand) // 512))])
         a = int(cand[np.argmax(exact + base[cand])])
