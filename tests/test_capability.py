@@ -150,6 +150,36 @@ def test_least_tilt_against_brute_force(solved):
     assert np.allclose(fibre.tilt(wfk.R, sim.home.R[0]), field.tau[tuple(idx.T)], atol=1e-9)
 
 
+
+@pytest.mark.slow
+def test_no_neighbours_witness_lowers_a_nodes_least_tilt(solved):
+    """Every solved node up to 1 deg above the highest level, solved again from each of its
+    six neighbours' witnesses (a neighbouring fibre's least-tilt actuators): fewer than 5 in
+    1000 come out lower by more than 0.1 deg. The least squares stop at the least tilt of the
+    basin they start in, or short of it; a node left higher than a restart from a neighbour
+    finds misplaces the levels there (long-links, at the sweep's spacing, before the
+    restarts from neighbours: 1.1 % of the nodes, up to 1.4 deg: a notch in the 20 deg
+    contour). At this spacing: long-links 1.2 % before, none after; decoupled 0.73 % and
+    0.32 %; paper 0.17 % and 0.08 %."""
+    _, sim, _, field, _ = solved
+    g = field.grid
+    shape = np.array(g.shape)
+    nodes = np.argwhere(field.found & (field.tau < TILTS.max() + np.deg2rad(1.0)))
+    assert len(nodes) > 500
+    least = field.tau[tuple(nodes.T)].copy()
+    for axis, side in ((a, s) for a in range(3) for s in (-1, 1)):
+        nb = nodes.copy()
+        nb[:, axis] += side
+        ok = np.all((nb >= 0) & (nb < shape), axis=1)
+        ok[ok] = field.found[tuple(nb[ok].T)]
+        q, value, on = fibre.least_squares(sim, field.q[tuple(nb[ok].T)],
+                                           g.centres(nodes[ok]),
+                                           fibre.tilt_residual(sim.home.R[0]), 30)
+        again = np.where(on, np.arcsin(np.clip(value, 0.0, 1.0)), np.inf)
+        least[ok] = np.minimum(least[ok], again)
+    lowered = field.tau[tuple(nodes.T)] - least
+    assert np.mean(lowered > np.deg2rad(0.1)) < 5e-3, np.rad2deg(np.sort(lowered)[-10:])
+
 @pytest.mark.slow
 def test_tilt_limited_volume_against_brute_force_voxels(solved):
     """The brute-force estimate: random actuator sets with tilt <= phi marked on voxels and

@@ -9,7 +9,8 @@ W_phi = {x in W : tau(x) <= phi}, so the workspaces nest by construction. tau is
 the nodes of a grid over the reachable workspace W: random actuator sets (random pairs of
 outer and inner ones, their poses superposed) give each node's cell its sample of least tilt
 (an upper bound on tau there, the brute-force estimate), and from it the fibre's least
-squares find tau at the node itself. Marching cubes of tau - phi on the nodes (linear along
+squares find tau at the node itself; a node left above its neighbours is solved again from
+their witnesses. Marching cubes of tau - phi on the nodes (linear along
 each edge: tau is smooth where it is below the limits' reach) gives {tau <= phi} to a
 fraction of a node spacing, and a manifold3d intersection with the reachable workspace's own
 sub-voxel mesh cuts it where W ends first. The volume's error comes from the same
@@ -121,6 +122,53 @@ def _cell_bests(sim: Simulator, grid: Grid, samples: int, seed: int
     return best, best_q
 
 
+#: A solved node whose tau exceeds the mean of its two neighbours along some axis by more
+#: than this is solved again from its lowest neighbours' witnesses [rad]. Measured on the
+#: sweeps' tilt fields (4 cm nodes) against a restart of every node from all six neighbours:
+#: long-links had 194 of 17,444 nodes that a restart lowered by more than 0.1 deg (up to
+#: 1.4 deg: a notch in the 20 deg contour), paper 27 of 10,049 (up to 0.58 deg). This flags
+#: 463 and 30 nodes, lowers every one, and leaves 9 and 4 (up to 1.2 and 0.16 deg); 0.01
+#: deg would flag more and leave as many above 0.1 deg.
+RESTART_EXCESS = np.deg2rad(0.03)
+#: From this many of its lowest neighbours' witnesses (from the lowest alone, a restart
+#: that fails to reach the fibre gains nothing where the second would).
+RESTARTS = 2
+
+
+def _above_neighbours(tau: np.ndarray, found: np.ndarray, shape: tuple, below: float
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """(nodes, neighbours): the found nodes with tau < ``below`` that stand above the mean
+    of their two neighbours along an axis by RESTART_EXCESS, each once per one of its
+    RESTARTS lowest found face neighbours (flat indices). A smooth tau has no such excess at
+    the node spacing; a node left in a higher basin than its neighbours', or short of its
+    least tilt, has; so has a ridge where two basins meet (there a restart gains nothing and
+    the node keeps its value)."""
+    t = np.where(found, tau, np.inf).reshape(shape)
+    pad = np.pad(t, 1, constant_values=np.inf)
+    inner = tuple(slice(1, -1) for _ in range(3))
+    excess = np.full(shape, -np.inf)
+    neighbours = []
+    for axis in range(3):
+        lo, hi = list(inner), list(inner)
+        lo[axis], hi[axis] = slice(0, -2), slice(2, None)
+        a, b = pad[tuple(lo)], pad[tuple(hi)]
+        neighbours += [a, b]
+        with np.errstate(invalid="ignore"):
+            both = np.isfinite(a) & np.isfinite(b)
+            excess = np.maximum(excess, np.where(both, t - 0.5 * (a + b), -np.inf))
+    nodes = np.flatnonzero((excess > RESTART_EXCESS).ravel() & (t.ravel() < below))
+    stack = np.stack([n.ravel()[nodes] for n in neighbours])  # (6, k)
+    order = np.argsort(stack, axis=0, kind="stable")[:RESTARTS]  # (RESTARTS, k)
+    offsets = np.array([[(1 if k % 2 else -1) if j == k // 2 else 0 for j in range(3)]
+                        for k in range(6)])  # the order of ``neighbours``
+    usable = np.isfinite(np.take_along_axis(stack, order, axis=0)).ravel()
+    at = np.column_stack(np.unravel_index(np.tile(nodes, len(order)), shape)) + \
+        offsets[order.ravel()]
+    at = np.clip(at, 0, np.array(shape) - 1)  # (a neighbour off the grid is not usable)
+    return np.tile(nodes, len(order))[usable], np.ravel_multi_index(tuple(at.T),
+                                                                    shape)[usable]
+
+
 def tilt_field(sim: Simulator, lo: np.ndarray, hi: np.ndarray, h: float, ceiling: float,
                samples: int, seed: int = 0, steps: int = 30,
                inside: Callable[[np.ndarray], np.ndarray] | None = None,
@@ -158,13 +206,26 @@ def tilt_field(sim: Simulator, lo: np.ndarray, hi: np.ndarray, h: float, ceiling
     nearest = np.ravel_multi_index(tuple(nearest), grid.shape).ravel()
     again = np.flatnonzero(within & ~np.isfinite(tau) | within & ~np.isfinite(best))
     again = again[~found[again] & (tau[nearest[again]] < ceiling + CEILING_MARGIN)]
-    if len(again):
-        progress(f"least tilt at {len(again)} more nodes")
-        q2, value2, on2 = fibre.least_squares(sim, witness[nearest[again]], centres[again],
+    # And the solved nodes that stand above their neighbours (the least squares stop at the
+    # least tilt of the basin they start in, or short of it), from the witnesses of their
+    # RESTARTS lowest neighbours, in the same call.
+    higher, lower = _above_neighbours(tau, found, grid.shape, ceiling + CEILING_MARGIN)
+    lowered = 0
+    if len(again) or len(higher):
+        progress(f"least tilt at {len(again) + len(higher)} more nodes")
+        start = np.concatenate([witness[nearest[again]], witness[lower]])
+        q2, value2, on2 = fibre.least_squares(sim, start, centres[np.concatenate([again,
+                                                                                  higher])],
                                               fibre.tilt_residual(R_home), steps)
-        tau[again[on2]] = np.arcsin(np.clip(value2[on2], 0.0, 1.0))
-        witness[again[on2]] = q2[on2]
-        found[again[on2]] = True
+        tau2 = np.where(on2, np.arcsin(np.clip(value2, 0.0, 1.0)), np.inf)
+        nodes = np.concatenate([again, higher])
+        # The least of each node's restarts, where below its own (the first of a tie).
+        order = np.lexsort((tau2, nodes))
+        first = order[np.r_[True, nodes[order][1:] != nodes[order][:-1]]]
+        keep = first[np.isfinite(tau2[first]) & (tau2[first] < np.where(
+            found[nodes[first]], tau[nodes[first]], np.inf))]
+        tau[nodes[keep]], witness[nodes[keep]], found[nodes[keep]] = tau2[keep], q2[keep], True
+        lowered = len(np.intersect1d(higher, nodes[keep]))
     # A node left without a witness inside the workspace is outside every level: no sample
     # says otherwise. Outside the workspace it takes its nearest witness's tau, so that the
     # workspace's own sub-voxel mesh, not the last node, cuts a level that reaches it.
@@ -177,6 +238,9 @@ def tilt_field(sim: Simulator, lo: np.ndarray, hi: np.ndarray, h: float, ceiling
     stats = {"node_spacing_m": h, "nodes": grid.voxels, "seed_samples": samples,
              "nodes_with_seed": int(np.isfinite(best).sum()),
              "nodes_solved": int(len(todo) + len(again)),
+             # Solved again from their lowest neighbours' witnesses, and lowered so.
+             "nodes_restarted": int(len(np.unique(higher))),
+             "nodes_lowered_by_restart": lowered,
              "nodes_with_witness": int(found.sum()),
              "nodes_inside_without_witness": unwitnessed}
     return TiltField(grid, tau, found.reshape(grid.shape), best.reshape(grid.shape),
