@@ -973,8 +973,13 @@ def loads_map(maps: dict, report: dict, dpi: int = DPI) -> bytes:
             ax.set_xlabel(f"{names[keep[0]]} [m]", fontsize=7)
             ax.set_ylabel(f"{names[keep[1]]} [m]", fontsize=7)
             ax.tick_params(labelsize=6)
+            # Four ticks an axis: twelve small panels, and ticks are most of their drawing.
+            ax.xaxis.set_major_locator(MaxNLocator(4))
+            ax.yaxis.set_major_locator(MaxNLocator(4))
             cb = fig.colorbar(im, ax=ax, fraction=0.046, pad=0.03)
             cb.ax.tick_params(labelsize=6)
+            cb.locator = MaxNLocator(5)
+            cb.update_ticks()
     e = ", ".join(f"{x:g}" for x in section["orientation_euler_xyx_deg"])
     pa = section["peak_acceleration"]
     fig.suptitle(f"{report['name']}: actuator efforts over the constant-orientation workspace "
