@@ -150,7 +150,6 @@ def test_least_tilt_against_brute_force(solved):
     assert np.allclose(fibre.tilt(wfk.R, sim.home.R[0]), field.tau[tuple(idx.T)], atol=1e-9)
 
 
-
 @pytest.mark.slow
 def test_no_neighbours_witness_lowers_a_nodes_least_tilt(solved):
     """Every solved node up to 1 deg above the highest level, solved again from each of its
@@ -179,6 +178,7 @@ def test_no_neighbours_witness_lowers_a_nodes_least_tilt(solved):
         least[ok] = np.minimum(least[ok], again)
     lowered = field.tau[tuple(nodes.T)] - least
     assert np.mean(lowered > np.deg2rad(0.1)) < 5e-3, np.rad2deg(np.sort(lowered)[-10:])
+
 
 @pytest.mark.slow
 def test_tilt_limited_volume_against_brute_force_voxels(solved):

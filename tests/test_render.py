@@ -130,7 +130,6 @@ def test_decimation_is_for_drawing_only(swept):
     assert swept["long-links"].report["mesh"]["faces"] == len(mesh.faces)
 
 
-
 def test_decimation_reaches_its_target_and_keeps_a_thin_plate_two_sheets():
     # A cube turned 45 deg about z: its sides face between x and y, where (with the normals a
     # mesh has, a little noisy) each vertex's own main axis alternates between neighbours.
@@ -152,6 +151,7 @@ def test_decimation_reaches_its_target_and_keeps_a_thin_plate_two_sheets():
                                 normals=normals)
         inner = np.all(np.abs(V[:, :2]) < 0.45, axis=1)
         assert bool(np.abs(V[inner, 2]).min() > 0.0019) == apart
+
 
 # -- the analysis parts of report.json -----------------------------------------------------
 

@@ -265,7 +265,6 @@ def test_inner_sub_workspace_volume_within_its_error_of_the_exact_integral(sims)
     assert bw.volume.error_m3 < 0.1 * exact
 
 
-
 def test_the_fold_is_searched_once_and_shared(sims, monkeypatch):
     """The dense workspace and the sub-workspaces search the outer box's fold on the same
     lattice: through the simulator's memo the second caller gets the first one's points (the
@@ -298,6 +297,7 @@ def test_the_fold_is_searched_once_and_shared(sims, monkeypatch):
     for t in threads:
         t.join()
     assert calls == [1]
+
 
 def test_the_two_methods_agree_where_the_paper_procedure_finds_the_boundary(swept):
     """Paper design: the paper envelope and the dense workspace are the same solid (the

@@ -54,8 +54,8 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, target: int = DRAW_FACES,
     merge: the two sheets of a rim thinner than a cell stay apart instead of folding into
     spikes. The axis is the cell's, not each vertex's own: where a surface faces between two
     axes its vertices' own main axes alternate, and splitting by them kept three and a half
-    times the target of the paper envelope's faces (and its picture took twice as long). For
-    drawing only. returns (V (n, 3), F (m, 3))."""
+    times the target of faces of long-links' paper envelope (its picture took twice as
+    long). For drawing only. returns (V (n, 3), F (m, 3))."""
     if len(faces) <= target:
         return vertices, faces
     edge = np.mean(np.linalg.norm(vertices[faces[:, 0]] - vertices[faces[:, 1]], axis=1))

@@ -134,7 +134,9 @@ def sample_mechanism(fk: Callable, lo: float, hi: float, spacing: float, lever: 
     (the simulator's, of which ``fk`` is a method) shares the fold search with other callers."""
     lip = pilot_lipschitz(fk, lo, hi, lever)
     n = lattice_size(float(np.max(np.asarray(hi) - np.asarray(lo))), spacing / max(lip, 1e-12))
-    b = boundary(_assembles(fk), lo, hi, n, edge_factor, memo, fk)
+    # Keyed by the method's function, not the bound method: the memo is the simulator's
+    # own, and a key holding the simulator would tie it to itself in a cycle.
+    b = boundary(_assembles(fk), lo, hi, n, edge_factor, memo, getattr(fk, "__func__", fk))
     poses = fk(b.q)
     ok = poses.assembled  # fold points assemble by construction; a few may not, re-checked here
     # As a rule all do: views then, not copies of millions of rows through a mask.
