@@ -223,6 +223,42 @@ def test_ctrl_c_inside_a_dask_call_prints_no_traceback():
         assert "NameError" in bare and "'future'" in bare, bare
 
 
+#: A worker of the study's local cluster logs what its heartbeat logs when the scheduler has
+#: closed the connection (CommClosedError), and the same message for a slow scheduler.
+_HEARTBEAT_IN_WORKER = """
+from wscli.study import runner
+
+def emit():
+    import logging
+    from distributed.comm.core import CommClosedError
+    log = logging.getLogger("distributed.worker")
+    for exc in (CommClosedError("in <TCP (closed)>: Stream is closed"), TimeoutError("slow")):
+        try:
+            raise exc
+        except OSError:
+            log.exception("Failed to communicate with scheduler during heartbeat.")
+    return True
+
+if __name__ == "__main__":
+    client, cluster = runner.start_client(None, 1)
+    assert all(client.run(emit).values())
+    client.close()
+    cluster.close()
+"""
+
+
+def test_a_workers_heartbeat_to_a_closed_scheduler_prints_no_traceback(tmp_path):
+    """At the end of a study and after Ctrl-C the local scheduler closes before its workers;
+    a worker whose heartbeat falls in between logged a traceback (seen once in CI, after
+    Ctrl-C). The workers drop exactly that record: the same message for a scheduler that
+    is only slow still shows."""
+    script = tmp_path / "heartbeat.py"
+    script.write_text(_HEARTBEAT_IN_WORKER)
+    err = subprocess.run([sys.executable, str(script)], text=True, capture_output=True,
+                         timeout=120, cwd=tmp_path).stderr
+    assert "CommClosedError" not in err, err
+    assert err.count("Failed to communicate with scheduler") == 1 and "TimeoutError: slow" in err
+
 @pytest.mark.parametrize("change,field", [
     ({"parameters": {"geometry.nope": {"min": 0.5, "max": 0.8}}}, "parameters.geometry.nope"),
     ({"parameters": {"geometry.d1": {"min": 0.8, "max": 0.5}}}, "parameters.geometry.d1"),

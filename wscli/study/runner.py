@@ -130,6 +130,33 @@ class _DropSyncCancelNameError:
                     and code.co_filename.endswith(os.path.join("distributed", "utils.py")))
 
 
+class _DropHeartbeatToClosedScheduler:
+    """A logging filter for ``distributed.worker``: drops the traceback a worker logs when its
+    heartbeat finds the scheduler's connection closed (``CommClosedError``). A local cluster's
+    scheduler closes before its workers at the end of a study and after Ctrl-C; a worker whose
+    heartbeat falls in between logged "Failed to communicate with scheduler during
+    heartbeat." with a traceback (seen once in CI, after Ctrl-C), which tells the user
+    nothing. A lost scheduler during a run still reaches the user as the client's error, and
+    every other record passes."""
+
+    def filter(self, record) -> bool:
+        from distributed.comm.core import CommClosedError
+
+        exc = record.exc_info[1] if record.exc_info else None
+        return not (isinstance(exc, CommClosedError)
+                    and record.getMessage().startswith("Failed to communicate with scheduler"))
+
+
+def dask_setup(worker) -> None:
+    """Run by each worker of a local cluster as it starts (the cluster's ``preload`` names
+    this module): installs :class:`_DropHeartbeatToClosedScheduler`."""
+    import logging
+
+    log = logging.getLogger("distributed.worker")
+    if not any(isinstance(f, _DropHeartbeatToClosedScheduler) for f in log.filters):
+        log.addFilter(_DropHeartbeatToClosedScheduler())
+
+
 def quiet_sync_cancel() -> None:
     """Install :class:`_DropSyncCancelNameError` once."""
     import logging
@@ -171,7 +198,8 @@ def start_client(scheduler: str | None, workers: int | None):
         previous = None
     try:
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR, env=env)
+                               dashboard_address=None, silence_logs=logging.ERROR, env=env,
+                               preload=[__name__])  # each worker runs dask_setup below
     finally:
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
