@@ -178,6 +178,11 @@ def test_no_neighbours_witness_lowers_a_nodes_least_tilt(solved):
         least[ok] = np.minimum(least[ok], again)
     lowered = field.tau[tuple(nodes.T)] - least
     assert np.mean(lowered > np.deg2rad(0.1)) < 5e-3, np.rad2deg(np.sort(lowered)[-10:])
+    # The counts the report gives: a node is lowered only if restarted, and only a node
+    # below the ceiling that kept its witness counts.
+    st = field.stats
+    assert 0 <= st["nodes_lowered_by_restart"] <= st["nodes_restarted"] <= \
+        st["nodes_with_witness"]
 
 
 @pytest.mark.slow

@@ -102,10 +102,10 @@ def orientation_points(sim: Simulator, R0: np.ndarray, seed: int = 0,
     dq = pinv(J^-1 [omega rows]) log(R0 R^T), kept if they converge inside the box.
 
     R0 is rounded to 1e-12 first, and the result kept in ``sim.memo`` (read-only) for that
-    R0 and the same arguments: the maps and the capability stage ask for the same orientation
-    by default, built by different products that differ by 1e-16, and stages run side by
-    side, so the points must not depend on which asks first. A point pulled onto R0 to
-    :data:`ON_ORIENTATION` does not tell the two apart."""
+    R0 and the same arguments: the maps, the loads and the orientations stage ask for the
+    same orientation by default, built by different products that differ by 1e-16, and
+    stages run side by side, so the points must not depend on which asks first. A point
+    pulled onto R0 to :data:`ON_ORIENTATION` does not tell the two apart."""
     R0 = np.round(np.asarray(R0, float), 12) + 0.0
 
     def compute() -> np.ndarray:

@@ -125,7 +125,7 @@ class Simulator:
         self.machine = m = machine
         #: What the stages share: the fold of the outer actuator box (the dense workspace
         #: and the sub-workspaces search the same lattice for it), the points of a constant-
-        #: orientation workspace (the maps and the capability stage ask for the same one).
+        #: orientation workspace (the maps, the loads and the orientations ask for one).
         self.memo = Memo()
         self.outer_family = OuterFamily.of(m)
         self.inner_family = InnerFamily.of(m)
