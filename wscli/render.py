@@ -20,7 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
-from matplotlib.colors import ListedColormap  # noqa: E402
+from matplotlib.colors import ListedColormap, LogNorm  # noqa: E402
 from matplotlib.patches import Patch, PathPatch  # noqa: E402
 from matplotlib.path import Path as MplPath  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
@@ -942,6 +942,11 @@ def motion_figures(columns: dict, summary: dict, name: str, dpi: int = DPI) -> d
     return out
 
 
+#: A loads panel whose largest effort is more than this many times its median is coloured on
+#: a log scale.
+LOADS_LOG = 5.0
+
+
 def loads_map(maps: dict, report: dict, dpi: int = DPI) -> bytes:
     """Per actuator, the static effort and the peak effort of the acceleration spec, each the
     largest |value| along the constant-orientation set's thinnest axis (a projection)."""
@@ -968,8 +973,15 @@ def loads_map(maps: dict, report: dict, dpi: int = DPI) -> bytes:
             ax = axes[row, j]
             values = proj[key][..., j]
             _status_image(ax, u, v, np.where(np.isfinite(values), 3, 0))
-            im = _image(ax, u, v, values, cmap="magma")
-            ax.set_title(f"{what} |{names_of[j]}| [{unit}]", fontsize=8)
+            # Efforts grow without bound towards a singularity: where they span more than
+            # LOADS_LOG times their median, a linear scale shows the cells next to one and
+            # leaves the rest black, so the colours go by the logarithm.
+            positive = values[np.isfinite(values) & (values > 0)]
+            log = positive.size > 1 and positive.max() > LOADS_LOG * np.median(positive)
+            im = _image(ax, u, v, values, cmap="magma",
+                        norm=LogNorm(positive.min(), positive.max()) if log else None)
+            ax.set_title(f"{what} |{names_of[j]}| [{unit}]" + (", log" if log else ""),
+                         fontsize=8)
             ax.set_xlabel(f"{names[keep[0]]} [m]", fontsize=7)
             ax.set_ylabel(f"{names[keep[1]]} [m]", fontsize=7)
             ax.tick_params(labelsize=6)
@@ -978,8 +990,9 @@ def loads_map(maps: dict, report: dict, dpi: int = DPI) -> bytes:
             ax.yaxis.set_major_locator(MaxNLocator(4))
             cb = fig.colorbar(im, ax=ax, fraction=0.046, pad=0.03)
             cb.ax.tick_params(labelsize=6)
-            cb.locator = MaxNLocator(5)
-            cb.update_ticks()
+            if not log:  # (a log scale keeps its own decades)
+                cb.locator = MaxNLocator(5)
+                cb.update_ticks()
     e = ", ".join(f"{x:g}" for x in section["orientation_euler_xyx_deg"])
     pa = section["peak_acceleration"]
     fig.suptitle(f"{report['name']}: actuator efforts over the constant-orientation workspace "
