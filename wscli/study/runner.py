@@ -147,23 +147,24 @@ class _DropHeartbeatToClosedScheduler:
                     and record.getMessage().startswith("Failed to communicate with scheduler"))
 
 
+def _filter_once(logger: str, kind: type) -> None:
+    """A ``kind`` filter on the named logger, unless it has one."""
+    import logging
+
+    log = logging.getLogger(logger)
+    if not any(isinstance(f, kind) for f in log.filters):
+        log.addFilter(kind())
+
+
 def dask_setup(worker) -> None:
     """Run by each worker of a local cluster as it starts (the cluster's ``preload`` names
     this module): installs :class:`_DropHeartbeatToClosedScheduler`."""
-    import logging
-
-    log = logging.getLogger("distributed.worker")
-    if not any(isinstance(f, _DropHeartbeatToClosedScheduler) for f in log.filters):
-        log.addFilter(_DropHeartbeatToClosedScheduler())
+    _filter_once("distributed.worker", _DropHeartbeatToClosedScheduler)
 
 
 def quiet_sync_cancel() -> None:
     """Install :class:`_DropSyncCancelNameError` once."""
-    import logging
-
-    log = logging.getLogger("tornado.application")
-    if not any(isinstance(f, _DropSyncCancelNameError) for f in log.filters):
-        log.addFilter(_DropSyncCancelNameError())
+    _filter_once("tornado.application", _DropSyncCancelNameError)
 
 
 def start_client(scheduler: str | None, workers: int | None):
