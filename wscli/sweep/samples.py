@@ -150,10 +150,17 @@ def boundary(assembles: Callable[[np.ndarray], np.ndarray], lo: float, hi: float
             fq, flevel = fold_points(assembles, lo, hi, m)
         else:
             fq, flevel = memo.get(("fold", key, _key(lo), _key(hi), m),
-                                  lambda: fold_points(assembles, lo, hi, m))
+                                  lambda: _read_only(fold_points(assembles, lo, hi, m)))
         q, level = np.concatenate([q, fq]), np.concatenate([level, flevel])
         on_fold = np.concatenate([on_fold, np.ones(len(fq), dtype=bool)])
     return BoxSamples(q, level, on_fold, n, lost)
+
+
+def _read_only(arrays: tuple) -> tuple:
+    """The arrays, no longer writable: the memo hands the same ones to every caller."""
+    for a in arrays:
+        a.setflags(write=False)
+    return arrays
 
 
 def _key(bound) -> tuple:
