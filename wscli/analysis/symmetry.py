@@ -46,15 +46,26 @@ TRANSFORMS = {
 POINTS_PER_VOXEL = 4
 
 
-#: Edges manifold3d may collapse before the booleans [m]: it merges coplanar triangles and
-#: moves the surface by at most this much, far below float32 vertex precision at a metre. The
-#: volume before and after is compared. On the voxel-face meshes of before it cut the faces
-#: 2.6 to 3.5 times; the sub-voxel meshes have few coplanar faces (85,272 -> 85,168 for the
-#: paper workspace), and the merge's 0.1 s is about what the boolean gains from it.
-MERGE_TOLERANCE_M = 1e-7
+#: How far manifold3d may move the surface [m] when it collapses edges before a boolean
+#: (``simplify``: the result keeps a subset of the vertices, and every surface moves by less
+#: than this). A tenth of a millimetre: below the sub-voxel mesh's own median distance from
+#: the boundary (0.1-0.2 mm) and a twentieth of its 2 mm target. It takes out the faces that
+#: are nearly coplanar with their neighbours (85,272 -> 61,580 for the paper workspace) and a
+#: quarter of the time of a boolean with a turned copy, or with another workspace. Measured
+#: on both bundled designs: volumes move by 7e-6 of themselves at most, the 120-deg IoUs by
+#: 3e-6, the paper design's missed fraction by 1.4e-4 of itself.
+SIMPLIFY_TOLERANCE_M = 1e-4
+#: The same for the mirror's boolean: coplanar faces only, far below float32 precision at a
+#: metre. A mirror-symmetric design's grid is mirror symmetric (issue 15), so its mesh nearly
+#: is, and its mirror IoU misses 1 by 3e-4 only; a simplification, which is not symmetric,
+#: would add a twentieth to that (1.6e-5), and the half boolean would gain nothing from it.
+EXACT_TOLERANCE_M = 1e-7
 
 
-def manifold(vertices: np.ndarray, faces: np.ndarray, what: str) -> mf.Manifold:
+def manifold(vertices: np.ndarray, faces: np.ndarray, what: str,
+             tolerance: float = SIMPLIFY_TOLERANCE_M) -> mf.Manifold:
+    """A checked manifold3d solid of a closed mesh, simplified to ``tolerance`` [m]; its
+    volume is held to the bound that the tolerance gives (area x tolerance)."""
     mesh = mf.Mesh(vert_properties=np.ascontiguousarray(vertices, dtype=np.float32),
                    tri_verts=np.ascontiguousarray(faces, dtype=np.uint32))
     try:
@@ -62,32 +73,35 @@ def manifold(vertices: np.ndarray, faces: np.ndarray, what: str) -> mf.Manifold:
     except getattr(mf, "ManifoldError", ()) as exc:  # manifold3d >= 4 raises, older reports
         raise BooleanError(f"{what}: manifold3d reports {exc}") from None
     whole = checked(built, what)
-    merged = checked(whole.simplify(MERGE_TOLERANCE_M), f"{what} (coplanar faces merged)")
-    if abs(merged.volume() - whole.volume()) > 1e-6 * whole.volume():
-        raise BooleanError(f"{what}: merging coplanar faces changed the volume from "
-                           f"{whole.volume():.9g} to {merged.volume():.9g} m^3")
+    merged = checked(whole.simplify(tolerance), f"{what} (simplified to {tolerance:g} m)")
+    if abs(merged.volume() - whole.volume()) > tolerance * whole.surface_area():
+        raise BooleanError(f"{what}: simplifying to {tolerance:g} m changed the volume from "
+                           f"{whole.volume():.9g} to {merged.volume():.9g} m^3, more than "
+                           "its area times the tolerance")
     return merged
 
 
-#: The solids built of meshes, by the mesh's id: (a weak reference to the mesh, its solid).
-_SOLIDS: dict[int, tuple[weakref.ref, mf.Manifold]] = {}
+#: The solids built of meshes, by the mesh's id and the tolerance: (a weak reference to the
+#: mesh, its solid).
+_SOLIDS: dict[tuple[int, float], tuple[weakref.ref, mf.Manifold]] = {}
 _SOLIDS_LOCK = threading.Lock()
 # Freed before the interpreter's teardown, which would report them as leaked.
 atexit.register(_SOLIDS.clear)
 
 
-def solid_of(mesh: trimesh.Trimesh, what: str) -> mf.Manifold:
-    """:func:`manifold` of a mesh, built once while the mesh lives: the dense workspace's is
-    cut by the symmetry booleans, the comparison and every tilt-limited and constrained
-    level (0.2 s each time), the paper envelope's by the first two. A sweep's meshes are not
-    changed once built. Solids are not changed by booleans, so stages side by side share
-    them."""
-    key = id(mesh)
+def solid_of(mesh: trimesh.Trimesh, what: str, tolerance: float = SIMPLIFY_TOLERANCE_M
+             ) -> mf.Manifold:
+    """:func:`manifold` of a mesh, built once for each tolerance while the mesh lives: the
+    dense workspace's is cut by the symmetry booleans, the comparison and every tilt-limited
+    and constrained level (0.2 s each time), the paper envelope's by the first two. A sweep's
+    meshes are not changed once built. Solids are not changed by booleans, so stages side by
+    side share them."""
+    key = (id(mesh), tolerance)
     with _SOLIDS_LOCK:
         known = _SOLIDS.get(key)
         if known is not None and known[0]() is mesh:
             return known[1]
-        solid = manifold(mesh.vertices, mesh.faces, what)
+        solid = manifold(mesh.vertices, mesh.faces, what, tolerance)
         _SOLIDS[key] = (weakref.ref(mesh, lambda _, k=key: _SOLIDS.pop(k, None)), solid)
         return solid
 
@@ -115,8 +129,8 @@ def _intersection(mesh: trimesh.Trimesh, name: str, what: str) -> tuple[float, f
     2 |A+ n M A-| with A+, A- the parts of A at x >= 0 and x <= 0 (M A- lies at x >= 0).
     That boolean has half the faces of the whole one and takes half its time; a plane cut is
     cheap. This holds for every A, symmetric or not (a test checks it against the whole
-    boolean)."""
-    a = solid_of(mesh, what)
+    boolean). The mirror's solid is not simplified (EXACT_TOLERANCE_M)."""
+    a = solid_of(mesh, what, EXACT_TOLERANCE_M if name == "mirror_x" else SIMPLIFY_TOLERANCE_M)
     if name == "mirror_x":
         pos, neg = (checked(p, f"{what} (half at x {side} 0)", True)
                     for p, side in zip(a.split_by_plane((1.0, 0.0, 0.0), 0.0), (">=", "<="),
