@@ -377,7 +377,7 @@ def built(ideal):
 
 @pytest.mark.slow
 def test_constrained_lies_within_the_ideal_workspace(ideal, built):
-    from wscli.analysis.symmetry import checked, manifold
+    from wscli.analysis.symmetry import EXACT_TOLERANCE_M, checked, manifold
 
     _, ws, _ = ideal
     hw, field, solids = built
@@ -385,8 +385,9 @@ def test_constrained_lies_within_the_ideal_workspace(ideal, built):
         assert s.volume.value_m3 <= ws.volume.value_m3 * (1 + 1e-9), g
         if s.mesh is None:
             continue
-        a = manifold(s.mesh.vertices, s.mesh.faces, g)
-        b = manifold(ws.surface.mesh.vertices, ws.surface.mesh.faces, "ideal")
+        a = manifold(s.mesh.vertices, s.mesh.faces, g, EXACT_TOLERANCE_M)
+        b = manifold(ws.surface.mesh.vertices, ws.surface.mesh.faces, "ideal",
+                     EXACT_TOLERANCE_M)
         rest = checked(a - b, "outside", may_be_empty=True)
         assert rest.is_empty() or rest.volume() < 1e-6 * a.volume(), g
     # Together no larger than any one alone, within the errors.

@@ -52,8 +52,10 @@ POINTS_PER_VOXEL = 4
 #: the boundary (0.1-0.2 mm) and a twentieth of its 2 mm target. It takes out the faces that
 #: are nearly coplanar with their neighbours (85,272 -> 61,580 for the paper workspace) and a
 #: quarter of the time of a boolean with a turned copy, or with another workspace. Measured
-#: on both bundled designs: volumes move by 7e-6 of themselves at most, the 120-deg IoUs by
-#: 3e-6, the paper design's missed fraction by 1.4e-4 of itself.
+#: on both bundled designs: the 120-deg IoUs move by 3e-6, the paper design's missed
+#: fraction by 1.4e-4 of itself. For the booleans whose volume alone is kept; a solid cut by
+#: the workspace into a file of its own (a tilt level, the constrained workspace) is cut by
+#: the exact workspace, so that its faces there are the workspace's.
 SIMPLIFY_TOLERANCE_M = 1e-4
 #: The same for the mirror's boolean: coplanar faces only, far below float32 precision at a
 #: metre. A mirror-symmetric design's grid is mirror symmetric (issue 15), so its mesh nearly

@@ -290,9 +290,10 @@ def intersect(a: trimesh.Trimesh, b, what: str) -> trimesh.Trimesh | None:
 def tilt_limited(field: TiltField, workspace: trimesh.Trimesh, workspace_volume: Volume,
                  tilts: list[float]) -> list[TiltSolid]:
     """The tilt-limited workspace of every phi in ``tilts`` [rad]."""
-    from wscli.analysis.symmetry import solid_of
+    from wscli.analysis.symmetry import EXACT_TOLERANCE_M, solid_of
 
-    solid = solid_of(workspace, "reachable workspace")
+    # Not simplified: where the workspace bounds a level, the level's mesh has its faces.
+    solid = solid_of(workspace, "reachable workspace", EXACT_TOLERANCE_M)
     out = []
     for phi in tilts:
         levels, meshes, cut = [], [], False

@@ -305,9 +305,10 @@ def _intersect_tracked(a: trimesh.Trimesh, mb, what: str
 def solids(field: MarginField, workspace: trimesh.Trimesh, workspace_volume: Volume
            ) -> dict[str, ConstrainedSolid]:
     """Every group's solid, W n {mu >= 0}, with its volume and error."""
-    from wscli.analysis.symmetry import solid_of
+    from wscli.analysis.symmetry import EXACT_TOLERANCE_M, solid_of
 
-    solid = solid_of(workspace, "reachable workspace").as_original()
+    # Not simplified: where W bounds the solid, the solid's mesh has W's faces.
+    solid = solid_of(workspace, "reachable workspace", EXACT_TOLERANCE_M).as_original()
     out = {}
     for g, mu in field.mu.items():
         what = "constrained workspace" if g == ALL else f"workspace with {C.LABELS[g]} alone"
