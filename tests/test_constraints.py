@@ -456,6 +456,46 @@ def test_constrained_volume_against_brute_force(ideal, built):
 
 
 @pytest.mark.slow
+def test_no_neighbours_witness_brings_a_node_inside_the_level(ideal, built):
+    """Every node inside W but outside the level (mu < 0, or no witness) next to a node
+    inside it, solved again from each of its six neighbours' witnesses: fewer than 12 % come
+    inside, fewer than 1.5 % by more than a twentieth of the target margin. The least squares
+    stop at the best margin of the basin they start in, or short of it; such a node is a
+    piece of the constrained workspace missed (paper-built at the sweep's spacing: the
+    restarts from neighbours raised its volume by 3 %, 1.4 times its stated error). At this
+    spacing, of 315 and 310 such nodes: 18.4 % and 1.6 % before the restarts, 8.1 % and
+    0.97 % after."""
+    from wscli.sweep import constrained as K
+
+    sim, _, inside = ideal
+    hw, field, _ = built
+    g = field.grid
+    shape = np.array(g.shape)
+    mu = field.mu["all"]
+    w = field.witness
+    have = np.isfinite(w[..., 0])
+    centres = g.centres(np.argwhere(np.ones(g.shape, dtype=bool))).reshape(g.shape + (3,))
+    within = inside(centres.reshape(-1, 3)).reshape(g.shape)
+    near_inside = ndimage.binary_dilation(have & (mu >= 0))
+    nodes = np.argwhere(within & near_inside & ~(have & (mu >= 0)))
+    assert len(nodes) > 200
+    target = K.TARGET_SPACINGS * g.h
+    best = np.full(len(nodes), -np.inf)
+    for axis, side in ((a, s) for a in range(3) for s in (-1, 1)):
+        nb = nodes.copy()
+        nb[:, axis] += side
+        ok = np.all((nb >= 0) & (nb < shape), axis=1)
+        ok[ok] = have[tuple(nb[ok].T)]
+        _, value = K._solve(sim, hw, w[tuple(nb[ok].T)], centres[tuple(nodes[ok].T)],
+                            hw.kinds, target, K.STEPS)
+        best[ok] = np.maximum(best[ok], value)
+    assert np.mean(best >= 0.0) < 0.12, (len(nodes), np.sort(best)[-10:])
+    assert np.mean(best > 0.05 * target) < 0.015, (len(nodes), np.sort(best)[-10:])
+    st = field.stats
+    assert 0 <= st["nodes_raised_by_restart"]["all"] <= st["nodes_restarted"]["all"]
+
+
+@pytest.mark.slow
 def test_points_of_the_constrained_solid_have_feasible_witnesses(ideal, built):
     """The other direction: random points inside the constrained mesh are reached by an
     actuator set that clears every constraint (least squares on each point's fibre from the

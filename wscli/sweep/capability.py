@@ -147,26 +147,34 @@ def _above_neighbours(tau: np.ndarray, found: np.ndarray, shape: tuple, below: f
     pad = np.pad(t, 1, constant_values=np.inf)
     inner = tuple(slice(1, -1) for _ in range(3))
     excess = np.full(shape, -np.inf)
-    neighbours = []
     for axis in range(3):
         lo, hi = list(inner), list(inner)
         lo[axis], hi[axis] = slice(0, -2), slice(2, None)
         a, b = pad[tuple(lo)], pad[tuple(hi)]
-        neighbours += [a, b]
         with np.errstate(invalid="ignore"):
             both = np.isfinite(a) & np.isfinite(b)
             excess = np.maximum(excess, np.where(both, t - 0.5 * (a + b), -np.inf))
     nodes = np.flatnonzero((excess > RESTART_EXCESS).ravel() & (t.ravel() < below))
-    stack = np.stack([n.ravel()[nodes] for n in neighbours])  # (6, k)
-    order = np.argsort(stack, axis=0, kind="stable")[:RESTARTS]  # (RESTARTS, k)
-    offsets = np.array([[(1 if k % 2 else -1) if j == k // 2 else 0 for j in range(3)]
-                        for k in range(6)])  # the order of ``neighbours``
+    return lowest_neighbours(t, shape, nodes, RESTARTS)
+
+
+#: The six face neighbours of a node, in the order -x, +x, -y, +y, -z, +z.
+_FACES = np.array([[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]])
+
+
+def lowest_neighbours(values: np.ndarray, shape: tuple, nodes: np.ndarray, count: int
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """(nodes, neighbours): each of ``nodes`` (flat indices into ``shape``) once per one of
+    its ``count`` lowest face neighbours by ``values`` (N,), of those with a finite value (a
+    tie to the first in :data:`_FACES`'s order); flat indices."""
+    pad = np.pad(np.asarray(values, float).reshape(shape), 1, constant_values=np.inf)
+    at = np.column_stack(np.unravel_index(nodes, shape))  # (k, 3)
+    near = at[None, :, :] + _FACES[:, None, :]  # (6, k, 3)
+    stack = pad[tuple(np.moveaxis(near + 1, -1, 0))]  # (6, k)
+    order = np.argsort(stack, axis=0, kind="stable")[:count]  # (count, k)
     usable = np.isfinite(np.take_along_axis(stack, order, axis=0)).ravel()
-    at = np.column_stack(np.unravel_index(np.tile(nodes, len(order)), shape)) + \
-        offsets[order.ravel()]
-    at = np.clip(at, 0, np.array(shape) - 1)  # (a neighbour off the grid is not usable)
-    return np.tile(nodes, len(order))[usable], np.ravel_multi_index(tuple(at.T),
-                                                                    shape)[usable]
+    chosen = np.take_along_axis(near, order[..., None], axis=0).reshape(-1, 3)[usable]
+    return np.tile(nodes, len(order))[usable], np.ravel_multi_index(tuple(chosen.T), shape)
 
 
 def tilt_field(sim: Simulator, lo: np.ndarray, hi: np.ndarray, h: float, ceiling: float,

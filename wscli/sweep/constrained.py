@@ -42,7 +42,7 @@ from wscli.kinematics import constraints as C
 from wscli.kinematics import fibre
 from wscli.kinematics.simulator import Simulator
 from wscli.mesh import MeshError, from_field
-from wscli.sweep.capability import SEED_CHUNK, node_grid
+from wscli.sweep.capability import SEED_CHUNK, lowest_neighbours, node_grid
 from wscli.sweep.marking import cell_least
 
 #: The group of every constraint together.
@@ -57,6 +57,15 @@ HOPELESS_SPACINGS = 2.0
 #: Value given to nodes inside the ideal workspace that no witness reached [m]: outside
 #: every constrained solid.
 NO_WITNESS = -1.0
+#: A node outside the level next to a node inside it is solved again from the witnesses of
+#: this many of its highest neighbours (one may fail to reach the fibre where the other
+#: would not), in up to RESTART_ROUNDS rounds: each round those next to a node the last one
+#: brought inside. The least squares stop at the best margin of the basin they start in, or
+#: short of it. Measured on paper-built (8 cm nodes) against a restart of every node below
+#: the target from all six neighbours: 334 of the 12,853 solved nodes outside the level and
+#: 187 of those without a witness came inside, 7.7 % more nodes inside than the 6,751.
+RESTARTS = 2
+RESTART_ROUNDS = 3
 
 NOTE = (
     "The constrained workspace is W n {mu >= 0}: mu(x) the best least margin over the "
@@ -197,8 +206,11 @@ def margin_field(sim: Simulator, hw: C.Hardware, lo: np.ndarray, hi: np.ndarray,
     # nearest witness (its actuators are on a neighbouring fibre).
     v, witness, again = _from_nearest(sim, hw, grid, v, witness, within, centres, hw.kinds,
                                       target, steps)
+    v, witness, restarts, up = _from_higher_neighbours(sim, hw, grid, v, witness, within,
+                                                       centres, hw.kinds, target, steps)
     mu[ALL] = v
     solved = {ALL: int(len(todo) + again)}
+    restarted, raised = {ALL: restarts}, {ALL: up}
     # Each kind alone: a witness of ALL holds it already; elsewhere its own least squares.
     have = np.isfinite(witness[:, 0])
     at_witness = np.full((grid.voxels, len(hw.kinds)), -np.inf)
@@ -220,8 +232,10 @@ def margin_field(sim: Simulator, hw: C.Hardware, lo: np.ndarray, hi: np.ndarray,
         wk = np.full((grid.voxels, 6), np.nan)
         wk[have] = witness[have]
         wk[need[np.isfinite(valk)]] = qk[np.isfinite(valk)]
-        vk, _, again = _from_nearest(sim, hw, grid, vk, wk, within & sub, centres, [kind],
-                                     target, steps)
+        vk, wk, again = _from_nearest(sim, hw, grid, vk, wk, within & sub, centres, [kind],
+                                      target, steps)
+        vk, _, restarted[kind], raised[kind] = _from_higher_neighbours(
+            sim, hw, grid, vk, wk, within & sub, centres, [kind], target, steps)
         mu[kind] = vk
         solved[kind] = int(len(need) + again)
     # Fill: a node inside W left without a witness is outside; beyond W it takes its nearest
@@ -242,8 +256,40 @@ def margin_field(sim: Simulator, hw: C.Hardware, lo: np.ndarray, hi: np.ndarray,
     stats = {"node_spacing_m": h, "nodes": grid.voxels, "seed_samples": samples,
              "seeds_assembled": assembled, "seeds_clearing_every_constraint": len(feasible),
              "target_margin_m": target, "nodes_solved": solved,
+             "nodes_restarted": restarted, "nodes_raised_by_restart": raised,
              "nodes_inside_without_witness": int((within & ~np.isfinite(mu[ALL])).sum())}
     return MarginField(grid, out, grids, witness.reshape(grid.shape + (6,)), feasible, stats)
+
+
+def _from_higher_neighbours(sim, hw, grid, v, witness, among, centres, kinds, target, steps):
+    """Nodes of ``among`` outside the level (v < 0, or no witness) next to a node inside it,
+    solved again from the witnesses of their RESTARTS highest neighbours, in rounds (see
+    RESTARTS); each keeps the best of its values (every one is a lower bound on mu).
+    Returns (v, witness, restarts, nodes raised)."""
+    v, witness = v.copy(), witness.copy()
+    fresh = v >= 0
+    restarts = raised = 0
+    for _ in range(RESTART_ROUNDS):
+        near = ndimage.binary_dilation(fresh.reshape(grid.shape)).ravel()
+        nodes = np.flatnonzero(among & near & ~(v >= 0))
+        have = np.isfinite(witness[:, 0])
+        nodes, start = lowest_neighbours(np.where(have, -v, np.inf), grid.shape, nodes,
+                                         RESTARTS)
+        if not len(nodes):
+            break
+        q, value = _solve(sim, hw, witness[start], centres[nodes], kinds, target, steps)
+        restarts += len(nodes)
+        # The best of each node's restarts, where above its own (the first of a tie).
+        order = np.lexsort((-value, nodes))
+        first = order[np.r_[True, nodes[order][1:] != nodes[order][:-1]]]
+        keep = first[value[first] > v[nodes[first]]]
+        v[nodes[keep]], witness[nodes[keep]] = value[keep], q[keep]
+        raised += len(keep)
+        fresh = np.zeros(grid.voxels, dtype=bool)
+        fresh[nodes[keep][value[keep] >= 0]] = True
+        if not fresh.any():
+            break
+    return v, witness, restarts, raised
 
 
 def _from_nearest(sim, hw, grid, v, witness, among, centres, kinds, target, steps):
