@@ -259,6 +259,31 @@ def test_a_workers_heartbeat_to_a_closed_scheduler_prints_no_traceback(tmp_path)
     assert "CommClosedError" not in err, err
     assert err.count("Failed to communicate with scheduler") == 1 and "TimeoutError: slow" in err
 
+
+@pytest.mark.slow
+def test_ctrl_c_while_the_workers_start_stops_the_study(tmp_path):
+    """Ctrl-C as the local cluster's first process appears (its workers then take a second
+    or two to start): the study stops with the interrupt's exit code and no traceback, and
+    leaves no worker behind. The workers start with Ctrl-C held, not ignored, in this
+    process: ignored, it was lost and the study ran on."""
+    import psutil
+
+    proc = subprocess.Popen(_cmd(_write(tmp_path), tmp_path / "out"), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    me = psutil.Process(proc.pid)
+    deadline = time.time() + 60
+    while time.time() < deadline and proc.poll() is None and not me.children():
+        time.sleep(0.005)
+    workers = me.children(recursive=True)
+    assert workers, "the study started no process"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err, err
+    gone, alive = psutil.wait_procs(workers, timeout=10)
+    assert not [p for p in alive if "resource_tracker" not in " ".join(p.cmdline())], alive
+
+
 @pytest.mark.parametrize("change,field", [
     ({"parameters": {"geometry.nope": {"min": 0.5, "max": 0.8}}}, "parameters.geometry.nope"),
     ({"parameters": {"geometry.d1": {"min": 0.8, "max": 0.5}}}, "parameters.geometry.d1"),

@@ -21,8 +21,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -190,21 +192,47 @@ def start_client(scheduler: str | None, workers: int | None):
     threads = os.environ.get("WSCLI_WORKER_THREADS") or str(max(1, cores // n))
     env = {"NUMBA_NUM_THREADS": threads, "OMP_NUM_THREADS": threads,
            "OPENBLAS_NUM_THREADS": threads, "MKL_NUM_THREADS": threads}
-    # The workers leave Ctrl-C to this process, which stops the study and closes them: they
-    # start with SIGINT ignored (a disposition a new Python process keeps), so that none
-    # prints a KeyboardInterrupt of its own.
+    cluster = None
     try:
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    except ValueError:  # not the main thread
-        previous = None
+        with _ctrl_c_held() as held:
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR,
+                                   env=env, preload=[__name__])  # each runs dask_setup below
+        if held:  # a Ctrl-C while the cluster started: now it stops the study
+            raise KeyboardInterrupt
+        return Client(cluster), cluster
+    except BaseException:
+        if cluster is not None:
+            cluster.close()
+        raise
+
+
+@contextlib.contextmanager
+def _ctrl_c_held():
+    """Ctrl-C held while the worker processes start, and told afterwards (the list it yields
+    is not empty if one came).
+
+    The workers leave Ctrl-C to this process, which stops the study and closes them: they
+    start with SIGINT blocked (a signal mask is inherited by every thread and process started
+    from this thread, and Python does not unblock it), so that none prints a KeyboardInterrupt
+    of its own. Blocked, not ignored (as before), so that a Ctrl-C in those first seconds is
+    not lost; a handler that only notes it takes one that lands on a thread started earlier
+    (where the mask is not set), so that no KeyboardInterrupt is raised inside Dask's start.
+    """
+    seen: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield seen  # signals go to the main thread's handlers only: nothing to hold
+        return
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: seen.append(signum))
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR, env=env,
-                               preload=[__name__])  # each worker runs dask_setup below
+        yield seen
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
-    return Client(cluster), cluster
+        if signal.SIGINT in signal.sigpending():  # one held: taken here, not delivered
+            signal.sigwait({signal.SIGINT})
+            seen.append(signal.SIGINT)
+        signal.signal(signal.SIGINT, previous)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 def run(study: Study, out: Path, scheduler: str | None = None, workers: int | None = None,
