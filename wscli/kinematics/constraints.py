@@ -389,17 +389,19 @@ def _fused(theta, o1, R1, o2, R, geo, Q, t, radial, axes, rrs_socket, spr_socket
     revolute lo, hi, min clearance, floor z); box = (centre, half) (6,) or empty. For the
     configurations lo .. hi."""
     E1, e1, E2, e2 = geo[0], geo[1], geo[2], geo[3]
+    # Scratch, every entry written for each configuration before it is read (allocated per
+    # configuration, these ten arrays took a fifth of the kernel's time).
+    S = np.empty((1, 15, 3))
+    E = np.empty((1, 15, 3))
+    C1 = np.empty((3, 3))
+    B1 = np.empty((3, 3))
+    A2 = np.empty((3, 3))
+    B2 = np.empty((3, 3))
+    d = np.empty((3, 3))
+    Rb = np.empty((3, 3))
+    v = np.empty(3)
+    w = np.empty(3)
     for n in range(lo, hi):
-        S = np.empty((1, 15, 3))
-        E = np.empty((1, 15, 3))
-        C1 = np.empty((3, 3))
-        B1 = np.empty((3, 3))
-        A2 = np.empty((3, 3))
-        B2 = np.empty((3, 3))
-        d = np.empty((3, 3))
-        Rb = np.empty((3, 3))
-        v = np.empty(3)
-        w = np.empty(3)
         for i in range(3):
             for k in range(3):
                 Rb[i, k] = R1[n, i, 0] * Q[0, k] + R1[n, i, 1] * Q[1, k] + R1[n, i, 2] * Q[2, k]
