@@ -98,11 +98,18 @@ def _columns(hw: C.Hardware, group: str) -> list[str]:
 def hinge_residual(hw: C.Hardware, sim: Simulator, kinds: list[str], target: float
                    ) -> Callable:
     """max(0, target - g_i) over every constraint column of ``kinds``: zero where each
-    margin reaches target."""
+    margin reaches target.
+
+    The clearances are capped where the hinge is zero anyway: a clearance column is the core
+    distance capped at ``cap``, less the least clearance, so past target + the least
+    clearance it adds nothing (the values are the same as with the default cap). The
+    bounding-sphere test then skips more pairs: a quarter of the margins' time, which is
+    most of the constrained workspace's."""
     m = sim.machine
+    cap = min(C.CLEARANCE_CAP, target + hw.min_clearance)
 
     def residual(fk, params=None) -> np.ndarray:
-        g = C.fast_margins(hw, m, fk.q, fk, kinds).values
+        g = C.fast_margins(hw, m, fk.q, fk, kinds, cap).values
         return np.maximum(target - np.nan_to_num(g, nan=-1.0), 0.0)
 
     return residual
