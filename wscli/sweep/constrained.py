@@ -61,9 +61,10 @@ NO_WITNESS = -1.0
 #: this many of its highest neighbours (one may fail to reach the fibre where the other
 #: would not), in up to RESTART_ROUNDS rounds: each round those next to a node the last one
 #: brought inside. The least squares stop at the best margin of the basin they start in, or
-#: short of it. Measured on paper-built (8 cm nodes) against a restart of every node below
-#: the target from all six neighbours: 334 of the 12,853 solved nodes outside the level and
-#: 187 of those without a witness came inside, 7.7 % more nodes inside than the 6,751.
+#: short of it. Measured on paper-built (the sweep's 4 cm nodes) against a restart of every
+#: node below the target from all six neighbours: before, 334 of the 12,853 solved nodes
+#: outside the level and 187 of those without a witness came inside (7.7 % more nodes inside
+#: than the 6,751; the volume rose 3 %); after, 133 came inside, by a median 1.3 mm.
 RESTARTS = 2
 RESTART_ROUNDS = 3
 
@@ -272,7 +273,7 @@ def _from_higher_neighbours(sim, hw, grid, v, witness, among, centres, kinds, ta
     """Nodes of ``among`` outside the level (v < 0, or no witness) next to a node inside it,
     solved again from the witnesses of their RESTARTS highest neighbours, in rounds (see
     RESTARTS); each keeps the best of its values (every one is a lower bound on mu).
-    Returns (v, witness, restarts, nodes raised)."""
+    Returns (v, witness, nodes restarted (once a round), nodes raised)."""
     v, witness = v.copy(), witness.copy()
     fresh = v >= 0
     restarts = raised = 0
@@ -285,7 +286,7 @@ def _from_higher_neighbours(sim, hw, grid, v, witness, among, centres, kinds, ta
         if not len(nodes):
             break
         q, value = _solve(sim, hw, witness[start], centres[nodes], kinds, target, steps)
-        restarts += len(nodes)
+        restarts += len(np.unique(nodes))
         # The best of each node's restarts, where above its own (the first of a tie).
         order = np.lexsort((-value, nodes))
         first = order[np.r_[True, nodes[order][1:] != nodes[order][:-1]]]
