@@ -230,8 +230,10 @@ def symmetry(mesh: trimesh.Trimesh, solid: np.ndarray, grid: Grid, what: str,
 NOTE = ("The design maps onto itself under these transforms (legs at -30, 90, 210 deg, the same "
         "limits on every leg), so the true workspace has IoU exactly 1 with each copy; what the "
         "values miss of 1 is the method's own error (voxel size, boundary sampling, marching "
-        "cubes). Mesh IoU by manifold3d intersection (union by |A| + |B| - |A n B|); voxel IoU "
-        "by moving random points of the solid and looking them up in the unmoved grid.")
+        "cubes). Mesh IoU by manifold3d intersection (union by |A| + |B| - |A n B|; for the "
+        "turns the solid is first simplified to 0.1 mm, which moves the IoU by about 3e-6); "
+        "voxel IoU by moving random points of the solid and looking them up in the unmoved "
+        "grid.")
 NOTE_ASYMMETRIC = (
     "The design maps onto itself only under the transforms marked symmetric (the turns need "
     "three equal legs, the mirror equal legs 1 and 3 and an untwisted inner base); for those "
@@ -239,8 +241,9 @@ NOTE_ASYMMETRIC = (
     "workspace need not map onto itself: the volume that does not is measured on the voxel "
     "solid at h and 2h and extrapolated (the method's own part grows with the voxel, the "
     "design's does not), with the change from h to 2h as the method's error. Mesh IoU by "
-    "manifold3d intersection (union by |A| + |B| - |A n B|); voxel IoU by moving random "
-    "points of the solid and looking them up in the unmoved grid.")
+    "manifold3d intersection (union by |A| + |B| - |A n B|; for the turns the solid is "
+    "first simplified to 0.1 mm, which moves the IoU by about 3e-6); voxel IoU by moving "
+    "random points of the solid and looking them up in the unmoved grid.")
 
 
 def design_symmetries(machine) -> dict[str, bool]:
