@@ -177,6 +177,13 @@ def lowest_neighbours(values: np.ndarray, shape: tuple, nodes: np.ndarray, count
     return np.tile(nodes, len(order))[usable], np.ravel_multi_index(tuple(chosen.T), shape)
 
 
+def least_per_node(nodes: np.ndarray, score: np.ndarray) -> np.ndarray:
+    """Indices into ``nodes`` (k,) of each node's least ``score`` (k,), once per node (the
+    first of a tie), in the order of the nodes."""
+    order = np.lexsort((score, nodes))
+    return order[np.r_[True, nodes[order][1:] != nodes[order][:-1]]]
+
+
 def tilt_field(sim: Simulator, lo: np.ndarray, hi: np.ndarray, h: float, ceiling: float,
                samples: int, seed: int = 0, steps: int = 30,
                inside: Callable[[np.ndarray], np.ndarray] | None = None,
@@ -228,8 +235,7 @@ def tilt_field(sim: Simulator, lo: np.ndarray, hi: np.ndarray, h: float, ceiling
         tau2 = np.where(on2, np.arcsin(np.clip(value2, 0.0, 1.0)), np.inf)
         nodes = np.concatenate([again, higher])
         # The least of each node's restarts, where below its own (the first of a tie).
-        order = np.lexsort((tau2, nodes))
-        first = order[np.r_[True, nodes[order][1:] != nodes[order][:-1]]]
+        first = least_per_node(nodes, tau2)
         keep = first[np.isfinite(tau2[first]) & (tau2[first] < np.where(
             found[nodes[first]], tau[nodes[first]], np.inf))]
         tau[nodes[keep]], witness[nodes[keep]], found[nodes[keep]] = tau2[keep], q2[keep], True

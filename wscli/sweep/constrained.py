@@ -42,7 +42,7 @@ from wscli.kinematics import constraints as C
 from wscli.kinematics import fibre
 from wscli.kinematics.simulator import Simulator
 from wscli.mesh import MeshError, from_field
-from wscli.sweep.capability import SEED_CHUNK, lowest_neighbours, node_grid
+from wscli.sweep.capability import SEED_CHUNK, least_per_node, lowest_neighbours, node_grid
 from wscli.sweep.marking import cell_least
 
 #: The group of every constraint together.
@@ -288,8 +288,7 @@ def _from_higher_neighbours(sim, hw, grid, v, witness, among, centres, kinds, ta
         q, value = _solve(sim, hw, witness[start], centres[nodes], kinds, target, steps)
         restarts += len(np.unique(nodes))
         # The best of each node's restarts, where above its own (the first of a tie).
-        order = np.lexsort((-value, nodes))
-        first = order[np.r_[True, nodes[order][1:] != nodes[order][:-1]]]
+        first = least_per_node(nodes, -value)
         keep = first[value[first] > v[nodes[first]]]
         v[nodes[keep]], witness[nodes[keep]] = value[keep], q[keep]
         raised += len(keep)
