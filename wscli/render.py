@@ -94,8 +94,9 @@ def _ortho(ax, V, F, view: str, bounds, base=_BASE) -> None:
     order = np.flatnonzero(front)[np.argsort(depth[front])]
     poly = np.stack([V[F[order]] @ right, V[F[order]] @ up], axis=-1)
     # Edges in the face colour close the hairline seams antialiasing leaves between faces.
+    # The limits are set below: no data limits from the polygons (a pass over all of them).
     ax.add_collection(PolyCollection(poly, facecolors=colours[order], edgecolors=colours[order],
-                                     linewidths=0.25))
+                                     linewidths=0.25), autolim=False)
     lo, hi = bounds
     ia, ib = "xyz".index(a), "xyz".index(b)
     pad = 0.05 * np.max(hi - lo)
@@ -112,7 +113,7 @@ def _ortho(ax, V, F, view: str, bounds, base=_BASE) -> None:
 def _iso(ax, V, F, bounds, base=_BASE) -> None:
     _, colours = _shade(V, F, base=base)
     ax.add_collection3d(Poly3DCollection(V[F], facecolors=colours, edgecolors=colours,
-                                         linewidths=0.25))
+                                         linewidths=0.25), autolim=False)
     lo, hi = bounds
     for setter, k in ((ax.set_xlim, 0), (ax.set_ylim, 1), (ax.set_zlim, 2)):
         setter(lo[k], hi[k])
