@@ -63,8 +63,9 @@ NO_WITNESS = -1.0
 #: brought inside. The least squares stop at the best margin of the basin they start in, or
 #: short of it. Measured on paper-built (the sweep's 4 cm nodes) against a restart of every
 #: node below the target from all six neighbours: before, 334 of the 12,853 solved nodes
-#: outside the level and 187 of those without a witness came inside (7.7 % more nodes inside
-#: than the 6,751; the volume rose 3 %); after, 133 came inside, by a median 1.3 mm.
+#: outside the level came inside (and 187 without a witness); after, 133, by a median 1.3 mm
+#: of margin (and 188 without a witness, which these restarts do not reach). The volume rose
+#: 3 %.
 RESTARTS = 2
 RESTART_ROUNDS = 3
 
