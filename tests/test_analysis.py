@@ -238,6 +238,8 @@ def test_the_solid_for_the_booleans_stays_within_its_tolerance_of_the_mesh():
     """The booleans cut solids simplified to SIMPLIFY_TOLERANCE_M: fewer faces, every point of
     the simplified surface within the tolerance of the mesh, the volume within area x
     tolerance. A finely tessellated ball stands in for a workspace (faces 1.1 cm across)."""
+    from wscli.analysis.comparison import distance_to_triangles
+
     ball = trimesh.creation.icosphere(subdivisions=6, radius=0.5)
     tol = SY.SIMPLIFY_TOLERANCE_M
     solid = SY.manifold(ball.vertices, ball.faces, "ball")
@@ -246,8 +248,6 @@ def test_the_solid_for_the_booleans_stays_within_its_tolerance_of_the_mesh():
     simple = trimesh.Trimesh(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts))
     assert len(simple.faces) < 0.9 * len(ball.faces)
     assert exact.num_tri() == len(ball.faces)  # no face of a ball is coplanar with another
-    from wscli.analysis.comparison import distance_to_triangles
-
     distance = distance_to_triangles(simple.triangles_center, ball.triangles)
     assert distance.max() <= tol + 1e-6  # float32 vertices
     assert abs(solid.volume() - ball.volume) <= tol * ball.area

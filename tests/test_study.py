@@ -280,7 +280,7 @@ def test_ctrl_c_while_the_workers_start_stops_the_study(tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err, err
-    gone, alive = psutil.wait_procs(workers, timeout=10)
+    _, alive = psutil.wait_procs(workers, timeout=10)
     assert not [p for p in alive if "resource_tracker" not in " ".join(p.cmdline())], alive
 
 
