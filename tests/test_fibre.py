@@ -84,10 +84,12 @@ def _general_simulator():
     return Simulator(Machine.from_design(parse_design(data, "test")))
 
 
+@pytest.mark.parametrize("rows", [6, 12])
 @pytest.mark.parametrize("name", ["paper", "long-links", "general"])
-def test_fk_of_one_actuator_moves_equals_fk_bit_for_bit(name, sims):
-    """Simulator.fk_moves solves each mechanism only where it moves; every pose, flag and
-    residual equals plain FK of the same rows, including rows that do not assemble."""
+def test_fk_of_one_actuator_moves_equals_fk_bit_for_bit(name, rows, sims):
+    """Simulator.fk_moves solves each mechanism only where it moves, for forward (6 rows a
+    set) and central (12) quotients; every pose, flag and residual equals plain FK of the
+    same rows, including rows that do not assemble."""
     sim = _general_simulator() if name == "general" else sims[name]
     m = sim.machine
     rng = np.random.default_rng(5)
@@ -95,7 +97,7 @@ def test_fk_of_one_actuator_moves_equals_fk_bit_for_bit(name, sims):
     u[:20], u[20:40] = 1.0, 0.0  # at a limit: one-sided moves
     eye = np.eye(6)
     moves = np.concatenate([np.minimum(u[:, None] + 1e-3 * eye, 1.0),
-                            np.maximum(u[:, None] - 1e-3 * eye, 0.0)], axis=1)
+                            np.maximum(u[:, None] - 1e-3 * eye, 0.0)], axis=1)[:, :rows]
     q = m.lower + (m.upper - m.lower) * moves
     got, ref = sim.fk_moves(q), sim.fk(q.reshape(-1, 6), bulk=True)
     if name == "long-links":

@@ -230,25 +230,28 @@ class Simulator:
         return TerminalPoses(o2, R, outer, inner, outer.assembled & inner.assembled, q)
 
     def fk_moves(self, q: np.ndarray) -> TerminalPoses:
-        """:meth:`fk` (bulk) of ``q`` (k, 12, 6), one-actuator moves of k actuator sets: row j
-        and row j + 6 of each set move actuator j alone (difference quotients). A move of a
-        theta leaves the inner mechanism where the set has it, and a move of an r the outer,
-        so each mechanism is solved at 7 of the 12 rows (its set's own values, once, and its
-        6 moves): 14 solutions of 24. FK is per sample, so the poses equal :meth:`fk`'s bit
-        for bit; returns them as (12 k) rows, set-major."""
+        """:meth:`fk` (bulk) of ``q`` (k, 6 m, 6), one-actuator moves of k actuator sets:
+        row j + 6 i of each set moves actuator j alone (m = 1: forward difference quotients;
+        m = 2: central ones). A move of a theta leaves the inner mechanism where the set has
+        it, and a move of an r the outer, so each mechanism is solved at 3 m + 1 of the 6 m
+        rows (its set's own values, once, and its moves): 14 solutions of 24 for central
+        quotients, 8 of 12 for forward ones. FK is per sample, so the poses equal
+        :meth:`fk`'s bit for bit; returns them as (6 m k) rows, set-major."""
         q = np.asarray(q, dtype=float)
-        k = len(q)
-        outer_moves, inner_moves = np.array([0, 1, 2, 6, 7, 8]), np.array([3, 4, 5, 9, 10, 11])
+        k, rows = q.shape[:2]
+        j = np.arange(rows)
+        outer_moves, inner_moves = j[j % 6 < 3], j[j % 6 >= 3]
+        moved = len(outer_moves)
         # Row 0 moves theta_1 only, so its r are the set's own; row 3 moves r_1 only.
         outer = self.outer_fk(np.concatenate(
             [q[:, 3, :3], q[:, outer_moves, :3].reshape(-1, 3)]), bulk=True)
         inner = self.inner_fk(np.concatenate([q[:, 0, 3:], q[:, inner_moves, 3:].reshape(-1, 3)]),
                               bulk=True)
         carried = self.on_platform(inner, bulk=True)
-        pick_outer = np.repeat(np.arange(k)[:, None], 12, axis=1)
+        pick_outer = np.repeat(np.arange(k)[:, None], rows, axis=1)
         pick_inner = pick_outer.copy()
-        pick_outer[:, outer_moves] = k + 6 * np.arange(k)[:, None] + np.arange(6)
-        pick_inner[:, inner_moves] = k + 6 * np.arange(k)[:, None] + np.arange(6)
+        pick_outer[:, outer_moves] = k + moved * np.arange(k)[:, None] + np.arange(moved)
+        pick_inner[:, inner_moves] = k + moved * np.arange(k)[:, None] + np.arange(moved)
         a, b = _take(outer, pick_outer.ravel()), _take(inner, pick_inner.ravel())
         c = b if carried is inner else _take(carried, pick_inner.ravel())
         o2, R = batch.compose(a.o, a.R, c.o, c.R)
