@@ -113,9 +113,9 @@ def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Calla
         gram = Cg @ np.swapaxes(Cg, 1, 2)
         gram += (1e-14 * np.trace(gram, axis1=1, axis2=2) + 1e-300)[:, None, None] * np.eye(3)
         back = np.swapaxes(Cg, 1, 2) @ _inverse3(gram)  # C^T (C C^T)^-1 (k, 6, 3)
-        for _ in range(_CHORD_STEPS):
+        for _ in range(_CHORD_STEPS):  # (the position only: the residual is not needed)
             tf = sim.fk(lo + span * cand, bulk=True)
-            rn, cn = _residuals(tf, x[live], residual, P[live])
+            cn = _position_error(tf, x[live])
             fix = np.einsum("kij,kj->ki", back, np.nan_to_num(cn))
             cand = np.clip(cand - fix, 0.0, 1.0)
         tf = sim.fk(lo + span * cand, bulk=True)
@@ -191,13 +191,12 @@ def restore(sim: Simulator, q: np.ndarray, x: np.ndarray, steps: int = 6,
     m = sim.machine
     lo, span = m.lower, m.upper - m.lower
     u = np.clip((np.asarray(q, float) - lo) / span, 0.0, 1.0)
-    none = lambda fk, _: np.zeros((len(fk.o2), 0))  # noqa: E731 - no objective
     fixed = np.zeros(6, dtype=bool)
     if hold:
         fixed[list(hold)] = True
     for _ in range(steps):
         fk = sim.fk(lo + span * u, bulk=True)
-        _, c = _residuals(fk, x, none, None)
+        c = _position_error(fk, x)
         todo = np.flatnonzero(np.isfinite(c).all(axis=1) & (np.abs(c).max(axis=1) > 1e-13))
         if not len(todo):
             break
@@ -215,12 +214,13 @@ def restore(sim: Simulator, q: np.ndarray, x: np.ndarray, steps: int = 6,
 
 def _residuals(fk, x, residual, params) -> tuple[np.ndarray, np.ndarray]:
     """(residual (N, nr), position error o2 - x (N, 3)); NaN where FK did not assemble."""
-    r = residual(fk, params)
-    c = fk.o2 - x
-    bad = ~fk.assembled
-    r = np.where(bad[:, None], np.nan, r)
-    c = np.where(bad[:, None], np.nan, c)
-    return r, c
+    r = np.where(fk.assembled[:, None], residual(fk, params), np.nan)
+    return r, _position_error(fk, x)
+
+
+def _position_error(fk, x) -> np.ndarray:
+    """(N, 3) o2 - x, NaN where FK did not assemble."""
+    return np.where(fk.assembled[:, None], fk.o2 - x, np.nan)
 
 
 def _merit(r: np.ndarray, c: np.ndarray) -> np.ndarray:
