@@ -585,7 +585,7 @@ def capability(settings: Settings, tell: Tell, kinematics: Kinematics,
 @stage("constrained workspace", when=lambda s: s.dense and s.design.constraints is not None,
        quiet=True, first=True)
 def constrained(settings: Settings, tell: Tell, kinematics: Kinematics,
-                reachable: Reachable, dense_mesh: Mesh, paper: Paper | None = None):
+                reachable: Reachable, dense_mesh: Mesh):
     """The real machine's workspace: joint limits, interference and the floor."""
     from scipy import ndimage
 
@@ -595,8 +595,17 @@ def constrained(settings: Settings, tell: Tell, kinematics: Kinematics,
     deep = ndimage.binary_erosion(ws.solid, np.ones((3, 3, 3), bool))
     return constrained_method.of_design(
         kinematics.sim, kinematics.hardware, settings.design, dense_mesh.mesh, ws.volume,
-        settings.voxel, lambda p: ws.grid.contains(deep, p),
-        None if paper is None else paper.mesh.mesh, tell)
+        settings.voxel, lambda p: ws.grid.contains(deep, p), tell)
+
+
+@stage("constrained vs paper", when=lambda s: s.dense and s.paper
+       and s.design.constraints is not None, quiet=True)
+def constrained_missed(settings: Settings, tell: Tell, constrained, paper: Paper
+                       ) -> float | None:
+    """The share of the constrained workspace outside the paper envelope."""
+    from wscli.analysis import constrained as constrained_method
+
+    return constrained_method.paper_missed(constrained.mesh, paper.mesh.mesh)
 
 
 @dataclass
@@ -614,7 +623,8 @@ def report(settings: Settings, tell: Tell, kinematics: Kinematics, assembly: dic
            dense_mesh: Mesh | None = None, paper: Paper | None = None,
            comparison: Comparison | None = None, extremes: dict | None = None,
            loads: ActuatorLoads | None = None, motion_envelope: dict | None = None,
-           capability=None, constrained=None) -> Contents:
+           capability=None, constrained=None, constrained_missed: float | None = None
+           ) -> Contents:
     """The report in the order of :data:`results.TOP_KEYS`, then the details."""
     rep: dict = dict.fromkeys(results.TOP_KEYS)
     rep["name"] = settings.design.name
@@ -673,7 +683,7 @@ def report(settings: Settings, tell: Tell, kinematics: Kinematics, assembly: dic
                              "note": capability.section["note"]}
         files.update(capability.files)
     if constrained is not None:
-        rep["constrained"] = constrained.section
+        rep["constrained"] = dict(constrained.section, paper_missed_fraction=constrained_missed)
         files.update(constrained.files)
     rep["home"] = home_motions
     rep["sub_workspaces"] = sub_workspaces

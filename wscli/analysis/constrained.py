@@ -68,6 +68,7 @@ class Constrained:
     section: dict
     files: dict[str, bytes] = field(default_factory=dict)
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    mesh: trimesh.Trimesh | None = None
 
 
 def _bounds(mesh) -> dict:
@@ -77,8 +78,11 @@ def _bounds(mesh) -> dict:
     return {"bbox_min": [float(v) for v in lo], "bbox_max": [float(v) for v in hi]}
 
 
-def _missed(constrained: trimesh.Trimesh | None, paper: trimesh.Trimesh | None) -> float | None:
-    """Share of the constrained workspace outside the paper method's envelope."""
+def paper_missed(constrained: trimesh.Trimesh | None, paper: trimesh.Trimesh | None
+                 ) -> float | None:
+    """Share of the constrained workspace outside the paper method's envelope (the section's
+    ``paper_missed_fraction``; a stage of its own, so that the constrained workspace need not
+    wait for the paper procedure)."""
     if constrained is None or paper is None:
         return None
     from wscli.analysis.symmetry import BooleanError, checked, manifold, solid_of
@@ -130,9 +134,10 @@ def actuator_maps(hw: C.Hardware, sim: Simulator, points: int = MAP_POINTS
 
 
 def of_design(sim: Simulator, hw: C.Hardware, design, workspace: trimesh.Trimesh,
-              workspace_volume: Volume, voxel: float, inside=None, paper=None,
+              workspace_volume: Volume, voxel: float, inside=None,
               tell=lambda _: None) -> Constrained:
-    """The constrained section, its mesh file and its picture arrays."""
+    """The constrained section, its mesh file and its picture arrays (``paper_missed_fraction``
+    None: :func:`paper_missed` tells it)."""
     lo, hi = workspace.bounds
     spacing = 2.0 * voxel
     samples = int(np.clip(SEEDS_AT_4CM * (0.04 / spacing) ** 3, MIN_SEEDS, SEEDS_AT_4CM))
@@ -156,7 +161,7 @@ def of_design(sim: Simulator, hw: C.Hardware, design, workspace: trimesh.Trimesh
                         "node_spacing_m": field.grid.h}
     bind = K.binding(field, whole, hw.kinds)
     first = max(hw.kinds, key=lambda k: shrinkage[k]["volume_lost_m3"]) if hw.kinds else None
-    out = Constrained({})
+    out = Constrained({}, mesh=whole.mesh)
     if whole.mesh is not None:
         out.files[MESH] = encode(whole.mesh, "stl")
         out.arrays["face_kind"] = bind["face_kind"]
@@ -180,7 +185,7 @@ def of_design(sim: Simulator, hw: C.Hardware, design, workspace: trimesh.Trimesh
         "shrinkage": shrinkage,
         "binds_first": first,
         "binding": bind["shares"],
-        "paper_missed_fraction": _missed(whole.mesh, paper),
+        "paper_missed_fraction": None,
         "interior_check": K.interior_check(field, whole),
         "home_least_margin": {C.KINDS[k]: float(home.values[0, home.kind == k].min())
                               for k in np.unique(home.kind)},
