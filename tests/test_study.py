@@ -331,3 +331,19 @@ def test_pareto_front_against_brute_force():
     for i in range(200):
         dominated = np.any((a >= a[i]) & (b >= b[i]) & ((a > a[i]) | (b > b[i])))
         assert (i in front) == (not dominated)
+
+
+@pytest.mark.parametrize("names", [["volume"], ["constrained_volume", "gci"],
+                                   ["tilt_limited_10deg", "peak_force", "tilt_max"]])
+def test_a_study_plans_the_sweep_of_a_constrained_design(names):
+    """The stages a study leaves out leave no stage that runs without its inputs, on a design
+    with a constraints section (its optional constrained workspace feeds another stage)."""
+    from wscli import pipeline
+    from wscli.config import load_design
+    from wscli.study.metrics import skipped
+
+    design = load_design(CONFIGS / "paper-built.yaml")
+    keys = [s.key for s in pipeline.plan(pipeline.Settings(design, "both", None,
+                                                           skipped(names)))]
+    assert ("constrained" in keys) == ("constrained_volume" in names)
+    assert "constrained_missed" not in keys and "pictures" not in keys

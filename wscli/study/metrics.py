@@ -127,8 +127,10 @@ def metric_names(design: dict) -> list[str]:
     return [*METRICS, *tilts]
 
 
-#: The optional stages a study leaves out unless a metric reads them; the pictures always.
-OPTIONAL = ("motion_envelope", "capability", "constrained", "loads", "pictures")
+#: The optional stages a study leaves out unless a metric reads them; the pictures and the
+#: constrained workspace's share outside the paper envelope always (no metric reads it).
+OPTIONAL = ("motion_envelope", "capability", "constrained", "constrained_missed", "loads",
+            "pictures")
 
 
 def skipped(names: list[str]) -> frozenset:
