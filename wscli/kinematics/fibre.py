@@ -11,8 +11,8 @@ set). Derivatives are forward differences of the forward kinematics from the poi
 FK, already known: six FK per point and step, cheaper than the analytic S-PM Jacobian (Eq.
 32) at these batch sizes and exact to about 1e-7. Against central ones (twelve FK, exact
 to 1e-9) on the bundled sweeps' tilt fields: 99.9 % of the 28,257 nodes within 5e-8 rad of
-their least tilt, 9 further off (8 higher, by up to 8e-4 rad), 9 above every level no
-longer on their fibre; every volume within 1 % of its error.
+their least tilt, 9 further off (8 higher, by up to 8e-4 rad), and 9, above every level,
+that no longer reach their fibre; every volume within 1 % of its error.
 
 For the tilt (the angle between the chair's z axis and the base z axis, DESIGN.md s.7) the
 residual is the horizontal part (z1, z2) of the chair's z axis R_rel e3: its norm is
