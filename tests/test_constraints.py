@@ -564,3 +564,19 @@ def test_sweep_of_the_built_design_reports_both_workspaces(tmp_path):
     r = runner.invoke(app, ["render", str(out)])
     assert r.exit_code == 0, r.output
     assert (out / "constrained_binding.png").read_bytes() == before
+
+
+@pytest.mark.parametrize("kind", [[0, 0, 0, 1, 1, 4, 4, 4, 6], [4, 0, 4, 1, 0], [5]])
+def test_least_margin_of_each_kind_is_the_least_of_its_columns(kind):
+    """Margins.of_kind against the least of each kind's columns, one by one: kinds in one
+    run each (as the kernel lays them out), kinds apart, one column, and no rows."""
+    kind = np.array(kind)
+    for n in (7, 0):
+        values = np.random.default_rng(len(kind)).normal(size=(n, len(kind)))
+        values[:2, -1] = np.nan  # (a NaN margin: the least is NaN, as min's)
+        got = C.Margins(values, kind, [""] * len(kind)).of_kind()
+        assert set(got) == {C.KINDS[k] for k in kind}
+        for k in set(kind.tolist()):
+            want = np.array([min(row[kind == k], default=np.inf) if not np.isnan(
+                row[kind == k]).any() else np.nan for row in values])
+            assert np.array_equal(got[C.KINDS[k]], want, equal_nan=True)

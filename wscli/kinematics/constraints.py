@@ -585,8 +585,15 @@ class Margins:
 
     def of_kind(self) -> dict[str, np.ndarray]:
         """(N,) least margin per kind the design checks."""
-        return {KINDS[k]: self.values[:, self.kind == k].min(axis=1)
-                for k in np.unique(self.kind)}
+        starts = np.flatnonzero(np.r_[True, self.kind[1:] != self.kind[:-1]])
+        if len(starts) != len(np.unique(self.kind)):  # a kind's columns apart: not in one run
+            return {KINDS[k]: self.values[:, self.kind == k].min(axis=1)
+                    for k in np.unique(self.kind)}
+        # One run per kind (KINDS order): one pass, no copy of the columns (a fifth of the
+        # time on a million seeds).
+        least = np.minimum.reduceat(self.values, starts, axis=1)
+        return {KINDS[k]: least[:, i] for i, k in sorted(enumerate(self.kind[starts]),
+                                                          key=lambda x: x[1])}
 
     @property
     def least(self) -> np.ndarray:
