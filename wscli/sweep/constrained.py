@@ -158,8 +158,12 @@ def _seeds(sim: Simulator, hw: C.Hardware, grid: Grid, groups: list[str], sample
 
 
 def _subset(fk, keep: np.ndarray):
-    """The forward kinematics of the samples ``keep`` (a mask) only."""
+    """The forward kinematics of the samples ``keep`` (a mask) only (``fk`` itself where the
+    mask keeps all: the seeds of a machine whose whole box assembles are not copied)."""
     from wscli.kinematics.simulator import Poses, TerminalPoses
+
+    if keep.all():
+        return fk
 
     def poses(p):
         return Poses(p.o[keep], p.R[keep], p.assembled[keep], p.residual[keep])
