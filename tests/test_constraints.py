@@ -547,6 +547,14 @@ def test_sweep_of_the_built_design_reports_both_workspaces(tmp_path):
         assert abs(x["volume_lost_m3"] - (rep["volume_m3"] - x["volume_m3"])) < 1e-12
     assert abs(sum(c["binding"].values()) - 1.0) < 1e-9
     assert c["binds_first"] in c["kinds"]
+    # The share outside the paper envelope (a stage of its own, filled into the section),
+    # from the two mesh files the sweep wrote.
+    from wscli.analysis.symmetry import manifold
+
+    a, b = (load(out / f) for f in (c["mesh"], "paper_envelope.stl"))
+    ma, mb = (manifold(m.vertices, m.faces, "mesh") for m in (a, b))
+    assert 0.0 <= c["paper_missed_fraction"] < 0.05
+    assert abs(c["paper_missed_fraction"] - (ma - mb).volume() / ma.volume()) < 1e-6
     for png in ("constrained_binding.png", "constrained_actuator_map.png"):
         assert (out / png).stat().st_size > 10_000
     # The tightest at home: the chair box against a leg-1 or leg-3 cylinder, 2 mm to spare,
