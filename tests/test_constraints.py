@@ -585,6 +585,5 @@ def test_least_margin_of_each_kind_is_the_least_of_its_columns(kind):
         got = C.Margins(values, kind, [""] * len(kind)).of_kind()
         assert set(got) == {C.KINDS[k] for k in kind}
         for k in set(kind.tolist()):
-            want = np.array([min(row[kind == k], default=np.inf) if not np.isnan(
-                row[kind == k]).any() else np.nan for row in values])
+            want = np.array([row[kind == k].min() for row in values])  # NaN if one is
             assert np.array_equal(got[C.KINDS[k]], want, equal_nan=True)
