@@ -200,16 +200,16 @@ def restore(sim: Simulator, q: np.ndarray, x: np.ndarray, steps: int = 6,
         todo = np.flatnonzero(np.isfinite(c).all(axis=1) & (np.abs(c).max(axis=1) > 1e-13))
         if not len(todo):
             break
-        ul = u[todo]
-        trial, width = _moves(ul)
-        moved = sim.fk_moves(lo + span * trial)
-        ct = (moved.o2 - np.repeat(x[todo], 6, axis=0)).reshape(len(todo), 6, 3)
-        C = np.swapaxes((ct - c[todo][:, None, :]) / width[..., None], 1, 2)
-        good = np.isfinite(C).all(axis=(1, 2))
-        d = step(np.zeros((len(todo), 0, 6)), C, np.zeros((len(todo), 0)), c[todo],
-                  np.zeros(len(todo)), ul, good, fixed)
+        ul, none = u[todo], np.zeros((len(todo), 0))
+        A, C, good = _quotients(sim, ul, x[todo], _no_objective, none, none, c[todo])
+        d = step(A, C, none, c[todo], np.zeros(len(todo)), ul, good, fixed)
         u[todo[good]] = np.clip(ul[good] + d[good], 0.0, 1.0)
     return lo + span * u
+
+
+def _no_objective(fk, params) -> np.ndarray:
+    """The residual of :func:`restore`: none (the position alone)."""
+    return np.zeros((len(fk.o2), 0))
 
 
 def _residuals(fk, x, residual, params) -> tuple[np.ndarray, np.ndarray]:
