@@ -60,18 +60,18 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, target: int = DRAW_FACES,
         return vertices, faces
     edge = np.mean(np.linalg.norm(vertices[faces[:, 0]] - vertices[faces[:, 1]], axis=1))
     cell = edge * np.sqrt(len(faces) / target)
-    key = np.floor((vertices - vertices.min(axis=0)) / cell).astype(np.int64)
+    ijk = np.floor((vertices - vertices.min(axis=0)) / cell).astype(np.int64)
+    # One integer a cell (in the cells' lexicographic order): np.unique of rows sorts them as
+    # structured records, six times slower for the same result.
+    key = np.ravel_multi_index(tuple(ijk.T), tuple(ijk.max(axis=0) + 1))
     if normals is not None:
-        _, cells = np.unique(key, axis=0, return_inverse=True)
-        cells = cells.ravel()
-        spread = np.zeros((cells.max() + 1, 3))
-        np.add.at(spread, cells, np.abs(normals))
+        _, cells = np.unique(key, return_inverse=True)
+        spread = np.column_stack([np.bincount(cells, np.abs(normals[:, k]), cells.max() + 1)
+                                  for k in range(3)])
         axis = np.argmax(spread, axis=1)[cells]
-        key = np.column_stack([cells, normals[np.arange(len(normals)), axis] > 0])
-    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    inverse = inverse.ravel()
-    V = np.zeros((len(counts), 3))
-    np.add.at(V, inverse, vertices)
+        key = 2 * cells + (normals[np.arange(len(normals)), axis] > 0)
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    V = np.column_stack([np.bincount(inverse, vertices[:, k], len(counts)) for k in range(3)])
     V /= counts[:, None]
     F = inverse[faces]
     keep = (F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 2] != F[:, 0])
