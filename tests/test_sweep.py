@@ -397,6 +397,45 @@ def test_a_last_stage_fills_the_tail_and_the_forking_stage_waits_for_it(monkeypa
     assert started == ["head", "long", "short", "warm", "report", "pictures"]
 
 
+def test_a_sweep_keeps_what_lived_before_it_from_the_collector_and_gives_it_back(monkeypatch):
+    """On stand-in stages: while a sweep runs, what lived before it is frozen out of the
+    cyclic collector's reach (gc.freeze), a forking stage's own freeze and unfreeze
+    (wscli.forked) do not undo that, and the sweep unfreezes everything when it ends. Out of
+    a sweep, forked.run leaves nothing frozen."""
+    import gc
+
+    from wscli import forked, pipeline
+    from wscli.pipeline import Contents, Stage
+
+    seen = {}
+
+    def probe(settings, tell):
+        seen["during"] = gc.get_freeze_count()
+
+    def report(settings, tell, probe):
+        return Contents({}, {})
+
+    def pictures(settings, tell, report):
+        assert forked.run([(len, ([1],)), (len, ([1, 2],))], 2) == [1, 2]
+        seen["after_fork"] = gc.get_freeze_count()
+        return pipeline.Pictures({})
+
+    def s(name, f, needs=(), **flags):
+        return Stage(name, name, f, tuple(needs), (), lambda _: True, True, **flags)
+
+    stages = [s("probe", probe), s("report", report, ["probe"]),
+              s("pictures", pictures, ["report"], forks=True)]
+    monkeypatch.setattr(pipeline, "plan", lambda settings: stages)
+    monkeypatch.setattr(pipeline, "markdown", lambda report, pictures: "")
+    gc.unfreeze()
+    sweep(load_design(CONFIGS / "paper.yaml"), threads=2)
+    assert seen["during"] > 1000  # the imported modules at least
+    assert seen["after_fork"] >= seen["during"]
+    assert gc.get_freeze_count() == 0
+    assert forked.run([(len, ([1],)), (len, ([1, 2],))], 2) == [1, 2]
+    assert gc.get_freeze_count() == 0
+
+
 def test_stages_side_by_side_change_no_number(swept):
     """Stages run two at a time as their inputs appear; run one after another, in
     registration order, the sweep writes the same report and files."""

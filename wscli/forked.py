@@ -53,10 +53,14 @@ def run(calls: list[tuple[Callable, tuple]], workers: int | None = None) -> list
     # The parent's objects out of the collector's reach while the workers live: a worker's
     # collection would otherwise touch every one of them and so copy each page they are on
     # (a sweep's parent holds about a gigabyte).
+    # A sweep may have frozen what lived before it (wscli.pipeline.sweep): then it unfreezes
+    # them all when it ends, these with them.
+    frozen = gc.get_freeze_count() > 0
     gc.freeze()
     try:
         with mp.get_context("fork").Pool(min(n, len(calls)), initializer=_quiet_worker) as pool:
             return pool.map(_call, range(len(calls)), chunksize=1)
     finally:
-        gc.unfreeze()
+        if not frozen:
+            gc.unfreeze()
         _PENDING = []

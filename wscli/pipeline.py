@@ -25,6 +25,7 @@ workspace), register it at its place in the order, and add its section in
 
 from __future__ import annotations
 
+import gc
 import inspect
 import threading
 import time
@@ -199,11 +200,19 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
     (``threads=1``: one after another, in registration order; the same numbers)."""
     with _RUNNING_LOCK:
         _RUNNING[0] += 1
+        if _RUNNING[0] == 1:
+            # What lives before the sweep (the imported modules: about 130,000 objects) out of
+            # the cyclic collector's reach while it runs: its full collections scanned them
+            # each time, 0.2 to 0.5 s of a paper sweep holding the interpreter lock (0.02 to
+            # 0.05 s so). Nothing alive now becomes garbage in a cycle the sweep needs freed.
+            gc.freeze()
     try:
         return _sweep(design, method, voxel, progress, skip, threads)
     finally:
         with _RUNNING_LOCK:
             _RUNNING[0] -= 1
+            if _RUNNING[0] == 0:
+                gc.unfreeze()
 
 
 def _sweep(design: Design, method: str, voxel: float | None, progress: Tell, skip: frozenset,
