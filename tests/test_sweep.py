@@ -265,6 +265,43 @@ def test_inner_sub_workspace_volume_within_its_error_of_the_exact_integral(sims)
     assert bw.volume.error_m3 < 0.1 * exact
 
 
+def test_a_boundary_sample_takes_one_forward_kinematics_and_keeps_its_own_image(sims,
+                                                                               monkeypatch):
+    """sample_mechanism on long-links' outer box (cut by a fold): the box surface's lattice
+    goes through the forward kinematics once, and the fold search (samples.boundary) does not
+    see it again; after the search only the fold's samples are new. Every sample's image and
+    rotation are its own (the FK of its actuators)."""
+    from wscli.kinematics.simulator import Simulator
+    from wscli.sweep import samples
+
+    sim = Simulator(sims["long-links"].machine)
+    lo, hi = sim.machine.theta_limits
+    calls, inside = [], []
+    real = reachable.boundary
+    monkeypatch.setattr(reachable, "boundary",
+                        lambda *a: inside.append(1) or (real(*a), inside.clear())[0])
+
+    def fk(q):
+        calls.append((bool(inside), np.array(q)))
+        return sim.bulk_outer_fk(q)
+
+    m = reachable.sample_mechanism(fk, lo, hi, 0.02, 0.5, True, 2)
+    surface, _ = samples.box_surface(lo, hi, m.n, 2)
+    assert m.on_fold.sum() > 100 and m.lost > 0
+    pilot = 4  # pilot_lipschitz: the lattice and its three moved copies
+    outside = [q for within, q in calls[pilot:] if not within]
+    # The surface, then the fold's points (of which the few that do not assemble are dropped).
+    assert len(outside) == 2 and np.array_equal(outside[0], surface)
+    fold = m.q[m.on_fold]
+    assert len(fold) <= len(outside[1]) < 1.01 * len(fold)
+    assert {tuple(r) for r in fold} <= {tuple(r) for r in outside[1]}
+    assert not any(len(q) == len(surface) and np.array_equal(q, surface)
+                   for within, q in calls if within)
+    again = sim.bulk_outer_fk(m.q)
+    assert again.assembled.all()
+    assert np.array_equal(again.o, m.o) and np.array_equal(again.R, m.R)
+
+
 def test_the_fold_is_searched_once_and_shared(sims, monkeypatch):
     """The dense workspace and the sub-workspaces search the outer box's fold on the same
     lattice: through the simulator's memo the second caller gets the first one's points (the

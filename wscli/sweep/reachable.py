@@ -134,15 +134,28 @@ def sample_mechanism(fk: Callable, lo: float, hi: float, spacing: float, lever: 
     (the simulator's, of which ``fk`` is a method) shares the fold search with other callers."""
     lip = pilot_lipschitz(fk, lo, hi, lever)
     n = lattice_size(float(np.max(np.asarray(hi) - np.asarray(lo))), spacing / max(lip, 1e-12))
+    # The surface's forward kinematics tell which of its points assemble and are their
+    # images: computed once (the fold's points, after them, are the only new ones).
+    q, level = box_surface(lo, hi, n, edge_factor)
+    surface = fk(q)
+    on = surface.assembled
     # Keyed by the method's function, not the bound method: the memo is the simulator's
     # own, and a key holding the simulator would tie it to itself in a cycle.
-    b = boundary(_assembles(fk), lo, hi, n, edge_factor, memo, getattr(fk, "__func__", fk))
-    poses = fk(b.q)
-    ok = poses.assembled  # fold points assemble by construction; a few may not, re-checked here
-    # As a rule all do: views then, not copies of millions of rows through a mask.
+    b = boundary(_assembles(fk), lo, hi, n, edge_factor, memo, getattr(fk, "__func__", fk),
+                 (q, level, on))
+    o, R = surface.o, surface.R if keep_rotation else None
+    if not on.all():  # as a rule all do: views then, not copies of millions of rows
+        o, R = o[on], None if R is None else R[on]
+    ok = np.ones(len(o), dtype=bool)
+    if b.on_fold.any():
+        fold = fk(b.q[b.on_fold])
+        o = np.concatenate([o, fold.o])
+        R = None if R is None else np.concatenate([R, fold.R])
+        # Fold points assemble by construction; a few may not, re-checked here.
+        ok = np.concatenate([ok, fold.assembled])
     keep = slice(None) if ok.all() else ok
-    return Mapping(b.q[keep], b.level[keep], b.on_fold[keep], poses.o[keep],
-                   poses.R[keep] if keep_rotation else None, n, b.lost, lip)
+    return Mapping(b.q[keep], b.level[keep], b.on_fold[keep], o[keep],
+                   None if R is None else R[keep], n, b.lost, lip)
 
 
 #: Interior lattice points per axis at most, where a map has interior critical points.
