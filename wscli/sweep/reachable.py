@@ -141,8 +141,7 @@ def sample_mechanism(fk: Callable, lo: float, hi: float, spacing: float, lever: 
     on = surface.assembled
     # Keyed by the method's function, not the bound method: the memo is the simulator's
     # own, and a key holding the simulator would tie it to itself in a cycle.
-    b = boundary(_assembles(fk), lo, hi, n, edge_factor, memo, getattr(fk, "__func__", fk),
-                 (q, level, on))
+    b = boundary(_assembles(fk), lo, hi, n, (q, level, on), memo, getattr(fk, "__func__", fk))
     o, R = surface.o, surface.R if keep_rotation else None
     if not on.all():  # as a rule all do: views then, not copies of millions of rows
         o, R = o[on], None if R is None else R[on]

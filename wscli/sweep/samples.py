@@ -135,19 +135,16 @@ def fold_points(assembles: Callable[[np.ndarray], np.ndarray], lo: float, hi: fl
 
 
 def boundary(assembles: Callable[[np.ndarray], np.ndarray], lo: float, hi: float, n: int,
-             edge_factor: int = 1, memo=None, key: Hashable = None,
-             surface: tuple | None = None) -> BoxSamples:
+             surface: tuple[np.ndarray, np.ndarray, np.ndarray], memo=None,
+             key: Hashable = None) -> BoxSamples:
     """The faces, edges and corners of the box that assemble, plus the fold (if any): the
-    surface's points first, in :func:`box_surface`'s order, then the fold's.
+    surface's points first, in their order, then the fold's.
 
-    memo, key : where given (a :class:`wscli.kinematics.simulator.Memo` and a key naming the
-    feasibility test), the fold is searched once per box and lattice and shared. surface :
-    (q, level, assembles(q)) of ``box_surface(lo, hi, n, edge_factor)``, where the caller has
-    them (it has the surface's forward kinematics, which tell whether it assembles)."""
-    q, level, ok = ((*box_surface(lo, hi, n, edge_factor), None) if surface is None
-                    else surface)
-    if ok is None:
-        ok = assembles(q)
+    surface : (q, level) of :func:`box_surface` on the box's n-point lattice and whether each
+    point assembles (the caller has their forward kinematics, which tell it). memo, key :
+    where given (a :class:`wscli.kinematics.simulator.Memo` and a key naming the feasibility
+    test), the fold is searched once per box and lattice and shared."""
+    q, level, ok = surface
     lost = int((~ok).sum())
     q, level, on_fold = q[ok], level[ok], np.zeros(int(ok.sum()), dtype=bool)
     if lost or _cut(assembles, lo, hi):
