@@ -52,9 +52,8 @@ def run(calls: list[tuple[Callable, tuple]], workers: int | None = None) -> list
     _PENDING = calls
     # The parent's objects out of the collector's reach while the workers live: a worker's
     # collection would otherwise touch every one of them and so copy each page they are on
-    # (a sweep's parent holds about a gigabyte).
-    # A sweep may have frozen what lived before it (wscli.pipeline.sweep): then it unfreezes
-    # them all when it ends, these with them.
+    # (a sweep's parent holds about a gigabyte). Inside a sweep, which has frozen what lived
+    # before it (wscli.pipeline.sweep), they stay frozen until the sweep unfreezes them all.
     frozen = gc.get_freeze_count() > 0
     gc.freeze()
     try:

@@ -204,7 +204,8 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
             # What lives before the sweep (the imported modules: about 130,000 objects) out of
             # the cyclic collector's reach while it runs: its full collections scanned them
             # each time, 0.2 to 0.5 s of a paper sweep holding the interpreter lock (0.02 to
-            # 0.05 s so). Nothing alive now becomes garbage in a cycle the sweep needs freed.
+            # 0.05 s so). The sweep's own objects stay collectable; a frozen one that becomes
+            # part of a garbage cycle meanwhile is freed after the sweep.
             gc.freeze()
     try:
         return _sweep(design, method, voxel, progress, skip, threads)
