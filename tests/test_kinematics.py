@@ -5,6 +5,8 @@ import pytest
 from helpers import random_actuators
 
 from wscli.geometry import RADIAL, box_of, lengths, turned_rows
+from wscli.kinematics import branch
+from wscli.kinematics.branch import BranchAtlas
 from wscli.kinematics.mechanisms import (
     inner_constraint_residuals,
     outer_constraint_residuals,
@@ -212,3 +214,58 @@ def test_no_jump_across_the_fold(sims, corner):
     # The determinant falls towards zero as the walk nears the fold: this is a fold, not a
     # limit of the method.
     assert abs(det[-1]) < 0.05 * abs(det[0])
+
+
+class _EveryPair(BranchAtlas):
+    """The atlas's flood as it was first written: every (reached node, new neighbour) pair of a
+    wavefront tracked, each new node keeping the first pair, in the flood's order, that
+    tracked to it."""
+
+    tracked = 0
+
+    def _reach(self, fs, fd):
+        c, s, ok = track(self.family, self.q[:, fs], (self.c[:, fs], self.s[:, fs]),
+                         self.q[:, fd], self.sign, steps=2, curvature=self.curvature)
+        type(self).tracked += fs.size
+        nodes, first = np.unique(fd[ok], return_index=True)
+        pairs = np.flatnonzero(ok)[first]
+        self.c[:, nodes], self.s[:, nodes] = c[:, pairs], s[:, pairs]
+        self.ok[nodes] = True
+        return pairs
+
+
+@pytest.mark.parametrize("name", ["paper", "long-links"])
+def test_the_atlas_flood_tracks_each_node_once_and_keeps_what_every_pair_gives(name, sims,
+                                                                             monkeypatch):
+    """The flood tracks a node from its first neighbour in the wavefront, and from the next
+    only where that fails; the atlas is the one that tracking every pair gives, bit for bit.
+    Long-links' outer box has a fold, so there pairs fail and are tried again."""
+    sim = sims[name]
+    m = sim.machine
+    tracked = []
+
+    def counted(*args, **kw):
+        out = track(*args, **kw)
+        if kw.get("steps") == 2:
+            tracked.append((args[3].shape[1], int(out[2].sum())))
+        return out
+
+    monkeypatch.setattr(branch, "track", counted)
+    atlas = BranchAtlas(sim.outer_family, *m.theta_limits, m.home_theta, upper_mode=True)
+    monkeypatch.undo()
+    pairs, reached = np.sum(tracked, axis=0)
+    floods = 1 if atlas.curvature == 0.0 and atlas.ok.all() else 2
+    # Every node but the one next to home (tracked from home itself) was reached by exactly
+    # one successful pair, in each flood run.
+    assert reached <= floods * (atlas.n**3 - 1)
+    assert reached >= atlas.ok.sum() - 1
+    _EveryPair.tracked = 0
+    every = _EveryPair(sim.outer_family, *m.theta_limits, m.home_theta, upper_mode=True)
+    # Measured: paper 104,544 pairs against 35,936; long-links 132,720 against 52,174.
+    assert _EveryPair.tracked > 2.5 * pairs
+    assert every.curvature == atlas.curvature
+    np.testing.assert_array_equal(every.ok, atlas.ok)
+    np.testing.assert_array_equal(every.c, atlas.c)
+    np.testing.assert_array_equal(every.s, atlas.s)
+    if name == "long-links":
+        assert not atlas.ok.all() and pairs > reached
