@@ -3,6 +3,7 @@ import numpy as np
 from wscli.rotations import (
     euler_xyx_from_matrix,
     matrix_from_euler_xyx,
+    rotation_angle,
     rotation_vector,
     skew,
     vee,
@@ -61,3 +62,22 @@ def test_rotation_vector_inverts_the_exponential():
     K = skew(v / a[..., 0])
     R = np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
     np.testing.assert_allclose(rotation_vector(R), v, atol=1e-12)
+
+
+def test_rotation_angle_is_the_rotation_vector_length_at_every_angle():
+    """Rodrigues' rotations of known angles, from 1e-9 rad to within 1e-9 of pi: the angle
+    comes back to rounding (the trace's arccos alone would lose 8 digits at 1e-9 rad), and
+    equals the rotation vector's norm."""
+    rng = np.random.default_rng(14)
+    angles = np.concatenate([np.geomspace(1e-9, 1.0, 40), rng.uniform(0.0, np.pi, 40),
+                             np.pi - np.geomspace(1e-9, 1e-2, 20), [0.0, np.pi]])
+    axis = rng.normal(size=(len(angles), 3))
+    axis /= np.linalg.norm(axis, axis=1)[:, None]
+    a = angles[:, None, None]
+    K = skew(axis)
+    R = np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
+    got = rotation_angle(R)
+    np.testing.assert_allclose(got, angles, rtol=1e-12, atol=1e-15)
+    inside = angles < np.pi - 1e-6  # the rotation vector's own precision falls off at pi
+    np.testing.assert_allclose(got[inside], np.linalg.norm(rotation_vector(R[inside]), axis=1),
+                               rtol=1e-12, atol=1e-15)

@@ -53,7 +53,7 @@ from wscli.kinematics.jacobians import (
 )
 from wscli.kinematics.mechanisms import elbow_points
 from wscli.kinematics.simulator import Simulator
-from wscli.rotations import matrix_from_euler_xyx, rotation_vector
+from wscli.rotations import matrix_from_euler_xyx, rotation_angle, rotation_vector
 
 #: Random actuator sets drawn to find the constant-orientation workspace, and how many of the
 #: nearest in orientation are pulled onto it.
@@ -124,7 +124,7 @@ def _orientation_points(sim: Simulator, R0: np.ndarray, seed: int, samples: int,
     q = m.lower + rng.random((samples, 6)) * (m.upper - m.lower)
     fk = sim.fk(q, bulk=True)
     angle = np.full(samples, np.inf)
-    angle[fk.assembled] = np.linalg.norm(rotation_vector(R0.T @ fk.R[fk.assembled]), axis=1)
+    angle[fk.assembled] = rotation_angle(R0.T @ fk.R[fk.assembled])
     q = q[np.argsort(angle)[:min(keep, int(np.isfinite(angle).sum()))]]
     for _ in range(_NEWTON_STEPS):
         fk = sim.fk(q, bulk=True)
