@@ -323,6 +323,64 @@ def test_forked_calls_return_what_the_calls_return_in_order():
     assert forked._PENDING == []  # nothing left behind for the next call
 
 
+_AHEAD_SCRIPT = """
+import os, sys, time
+import numpy as np
+from wscli import forked
+from wscli.config import load_design
+from wscli.geometry import Machine
+from wscli.kinematics.simulator import home_atlases
+
+def fails():
+    raise RuntimeError("no")
+
+def waits():
+    time.sleep(60)
+
+m = Machine.from_design(load_design(sys.argv[1]))
+ahead = forked.ahead(home_atlases, m)
+assert ahead is not None, "no child in a process without other threads"
+pid = ahead._pid
+got = ahead.result()
+assert ahead.result() is got  # taken once
+try:
+    os.waitpid(pid, os.WNOHANG)
+    raise AssertionError("child not reaped")
+except ChildProcessError:
+    pass
+for a, b in zip(got, home_atlases(m), strict=True):
+    assert a.curvature == b.curvature and a.sign == b.sign
+    for k in ("q", "c", "s", "ok", "_rows", "_cell_ok"):
+        assert np.array_equal(getattr(a, k), getattr(b, k), equal_nan=True), k
+assert forked.ahead(fails).result() is None  # the caller then calls it and raises
+slow = forked.ahead(waits)
+t = time.perf_counter()
+slow.close()  # not wanted: stopped, not waited for
+assert time.perf_counter() - t < 5.0
+import threading
+threading.Thread(target=time.sleep, args=(1.0,)).start()
+assert forked.ahead(home_atlases, m) is None  # another thread runs: no fork
+print("ok")
+"""
+
+
+@pytest.mark.parametrize("name", ["paper", "long-links"])
+def test_atlases_built_ahead_in_a_child_are_the_atlases_bit_for_bit(name):
+    """``wscli sweep`` builds the home-branch atlases in a forked child while it imports the
+    rest (:func:`wscli.forked.ahead`). In a fresh process (no other threads, as at the
+    command's start): the child's atlases equal those built here, every array bit for bit;
+    a child whose call raises gives None (the caller then builds them, and raises); a child
+    not wanted is stopped at once; with another thread running, no child is started."""
+    import subprocess
+    import sys
+
+    from helpers import CONFIGS
+
+    proc = subprocess.run([sys.executable, "-c", _AHEAD_SCRIPT, str(CONFIGS / f"{name}.yaml")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
+
+
 def test_the_mirror_iou_from_half_the_solid_equals_the_whole_boolean():
     """The mirror's intersection is measured as 2 |A+ n M A-| (A+, A- the halves of A at
     x >= 0 and x <= 0). Checked against the boolean of the whole solid on a solid without

@@ -449,6 +449,37 @@ def sweep(
     as a closed mesh with its volume; report.json, STL/PLY meshes and point clouds.
     Example: wscli sweep configs/long-links.yaml --voxel 0.015 --out outputs/ll
     """
+    if voxel is not None and not (np.isfinite(voxel) and voxel > 0):
+        raise UsageError(f"--voxel: expected a positive length in metres, got {voxel:g}")
+    if memory_limit is not None and not (np.isfinite(memory_limit) and memory_limit > 0):
+        raise UsageError(f"--memory-limit: expected a positive number of GiB, got "
+                         f"{memory_limit:g}")
+    design = load_design(config)
+    atlases = _atlases_ahead(design)
+    try:
+        _sweep_command(config, design, method, voxel, out, quiet, memory_limit, atlases)
+    finally:
+        if atlases is not None:
+            atlases.close()
+
+
+def _atlases_ahead(design):
+    """The design's home-branch atlases (0.4 to 1 s), started in a forked process before the
+    sweep's modules are imported (0.8 s: trimesh, scipy.spatial), so that the two overlap
+    (:func:`wscli.forked.ahead`); None where the design does not give a machine (the sweep
+    then reports why) or the child cannot run."""
+    from wscli import forked
+    from wscli.geometry import Machine
+    from wscli.kinematics.simulator import home_atlases
+
+    try:
+        machine = Machine.from_design(design)
+    except Exception:  # noqa: BLE001 - the kinematics stage raises it, with its message
+        return None
+    return forked.ahead(home_atlases, machine)
+
+
+def _sweep_command(config, design, method, voxel, out, quiet, memory_limit, atlases) -> None:
     from wscli import memory, results
     from wscli.analysis.constrained import HomeViolates
     from wscli.kinematics.branch import HomeNotAssembled
@@ -459,19 +490,13 @@ def sweep(
 
     if method not in METHODS:
         raise UsageError(f"--method: expected one of {', '.join(METHODS)}, got {clip(method)}")
-    if voxel is not None and not (np.isfinite(voxel) and voxel > 0):
-        raise UsageError(f"--voxel: expected a positive length in metres, got {voxel:g}")
-    if memory_limit is not None and not (np.isfinite(memory_limit) and memory_limit > 0):
-        raise UsageError(f"--memory-limit: expected a positive number of GiB, got "
-                         f"{memory_limit:g}")
-    design = load_design(config)
     target = out if out is not None else Path("outputs") / design.name
     results.check_target(target)
     with _progress(quiet, stage_names(Settings(design, method, voxel))) as tell:
         source = _source(config)
         memory.set_limit(memory_limit)  # for this run only (the process may run others)
         try:
-            res = run_sweep(design, method, voxel, tell)
+            res = run_sweep(design, method, voxel, tell, atlases=atlases)
         except HomeNotAssembled as exc:
             raise ConfigError(source, "home", f"does not assemble: {exc}") from None
         except HomeViolates as exc:

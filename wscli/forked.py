@@ -8,6 +8,9 @@ must not enter a numba parallel loop (with numba's GNU OpenMP threading layer a 
 that does is killed); the kernels split over threads (``batch.in_parts``) are safe there.
 Where the platform cannot fork, or with one worker, or in a daemonic process, the calls run
 here; the results are the same either way.
+
+:func:`ahead` starts one call in a forked child and lets this process go on: ``wscli sweep``
+builds the home-branch atlases there while it imports the sweep's modules.
 """
 
 from __future__ import annotations
@@ -15,7 +18,9 @@ from __future__ import annotations
 import gc
 import multiprocessing as mp
 import os
+import pickle
 import signal
+import threading
 from collections.abc import Callable
 
 #: The calls of the running :func:`run`, for its workers.
@@ -63,3 +68,72 @@ def run(calls: list[tuple[Callable, tuple]], workers: int | None = None) -> list
         if not frozen:
             gc.unfreeze()
         _PENDING = []
+
+
+class Ahead:
+    """A call made ahead in a forked child while this process goes on (:func:`ahead`)."""
+
+    def __init__(self, pid: int, fd: int):
+        self._pid, self._fd = pid, fd
+        self._value, self._read = None, False
+
+    def result(self):
+        """The call's result, or None where the child raised or died: the caller then makes
+        the call itself, and so raises what it raises, as it would without the child."""
+        if not self._read:
+            chunks = []
+            try:
+                while chunk := os.read(self._fd, 1 << 20):
+                    chunks.append(chunk)
+            finally:
+                self._read = True
+                self.close()
+            data = b"".join(chunks)
+            try:
+                self._value = pickle.loads(data) if data else None
+            except Exception:  # noqa: BLE001 - cut short: the caller computes it
+                self._value = None
+        return self._value
+
+    def close(self) -> None:
+        """Stop the child if it still runs (its result not wanted), and reap it."""
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
+        if self._pid:
+            try:
+                os.kill(self._pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            os.waitpid(self._pid, 0)
+            self._pid = 0
+
+
+def ahead(fn: Callable, *args) -> Ahead | None:
+    """fn(*args) started in a forked child, to be taken with :meth:`Ahead.result` (pickled
+    back through a pipe); None where that is not safe or not worth it: no fork on this
+    platform, a daemonic process, one core, or other threads running (a lock one of them held
+    at the fork would stay held in the child for ever). The child ignores Ctrl-C: the parent,
+    interrupted, closes it."""
+    if "fork" not in mp.get_all_start_methods() or mp.current_process().daemon or \
+            (os.cpu_count() or 1) < 2 or threading.active_count() > 1:
+        return None
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: the result, or nothing, then out without cleaning up
+        code = 1
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            os.close(r)
+            try:
+                data = pickle.dumps(fn(*args), protocol=pickle.HIGHEST_PROTOCOL)
+            except BaseException:  # noqa: BLE001 - the parent makes the call and raises
+                data = b""
+            view = memoryview(data)
+            while view:
+                view = view[os.write(w, view):]
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(w)
+    return Ahead(pid, r)

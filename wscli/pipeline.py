@@ -68,6 +68,10 @@ class Settings:
     #: Stages (by key) left out: only those no running stage needs (a design study leaves out
     #: the pictures and the parts its metrics do not read; nothing else changes).
     skip: frozenset = frozenset()
+    #: The design's home-branch atlases being built ahead (a :class:`wscli.forked.Ahead` of
+    #: :func:`wscli.kinematics.simulator.home_atlases`), or None: built in the kinematics
+    #: stage. The same atlases either way, bit for bit.
+    atlases: object = None
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -195,9 +199,10 @@ _RUNNING_LOCK = threading.Lock()
 
 def sweep(design: Design, method: str = "both", voxel: float | None = None,
           progress: Tell = lambda _: None, skip: frozenset = frozenset(),
-          threads: int = THREADS) -> Result:
+          threads: int = THREADS, atlases=None) -> Result:
     """Run every stage of one sweep and return the report and the files to write
-    (``threads=1``: one after another, in registration order; the same numbers)."""
+    (``threads=1``: one after another, in registration order; the same numbers).
+    ``atlases``: as :attr:`Settings.atlases`."""
     with _RUNNING_LOCK:
         _RUNNING[0] += 1
         if _RUNNING[0] == 1:
@@ -208,7 +213,8 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
             # part of a garbage cycle meanwhile is freed after the sweep.
             gc.freeze()
     try:
-        return _sweep(design, method, voxel, progress, skip, threads)
+        return _sweep(Settings(design, method, voxel, frozenset(skip), atlases), progress,
+                      threads)
     finally:
         with _RUNNING_LOCK:
             _RUNNING[0] -= 1
@@ -216,9 +222,7 @@ def sweep(design: Design, method: str = "both", voxel: float | None = None,
                 gc.unfreeze()
 
 
-def _sweep(design: Design, method: str, voxel: float | None, progress: Tell, skip: frozenset,
-           threads: int) -> Result:
-    settings = Settings(design, method, voxel, frozenset(skip))
+def _sweep(settings: Settings, progress: Tell, threads: int) -> Result:
     stages = plan(settings)
     keys = {s.key for s in stages}
     done: dict[str, object] = {}
@@ -354,7 +358,8 @@ def check_sizes(settings: Settings, machine: Machine) -> None:
 def kinematics(settings: Settings, tell: Tell) -> Kinematics:
     machine = Machine.from_design(settings.design)
     check_sizes(settings, machine)  # before the simulator: a refusal comes at once
-    sim = Simulator(machine)
+    built = settings.atlases.result() if settings.atlases is not None else None
+    sim = Simulator(machine, built)
     hardware = None
     if settings.design.constraints is not None:
         from wscli.analysis.constrained import check_home

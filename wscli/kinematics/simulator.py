@@ -111,6 +111,23 @@ def _flag(o, R, residual, ok):
     return Poses(o, R, ok, np.where(ok, residual, np.nan))
 
 
+def home_atlases(m: Machine) -> tuple[BranchAtlas, BranchAtlas]:
+    """The home branches of the outer and the inner mechanism over their actuator boxes.
+
+    Raises HomeNotAssembled when the home actuator values do not assemble."""
+    try:
+        outer = BranchAtlas(OuterFamily.of(m), *m.theta_limits, m.home_theta, upper_mode=True)
+    except HomeNotAssembled as exc:
+        raise HomeNotAssembled(f"outer 3-RRS: {exc}") from None
+    try:
+        # In {n21} the base joints sit above the platform exactly when it hangs below.
+        inner = BranchAtlas(InnerFamily.of(m), *m.r_limits, m.home_r,
+                            upper_mode=(m.mounting == "below"))
+    except HomeNotAssembled as exc:
+        raise HomeNotAssembled(f"inner 3-SPR: {exc}") from None
+    return outer, inner
+
+
 class Simulator:
     """Kinematics of one design. Building it finds the home branch of both mechanisms.
 
@@ -121,25 +138,17 @@ class Simulator:
     #: attached them; None: the ideal machine.
     hardware = None
 
-    def __init__(self, machine: Machine):
+    def __init__(self, machine: Machine,
+                 atlases: tuple[BranchAtlas, BranchAtlas] | None = None):
+        """``atlases``: the :func:`home_atlases` of this machine, if already built (``wscli
+        sweep`` builds them in a forked process while it imports the rest)."""
         self.machine = m = machine
         #: What the stages share: the fold of the outer actuator box (the dense workspace
         #: and the sub-workspaces search the same lattice for it), the points of a constant-
         #: orientation workspace (the maps, the loads and the orientations ask for one).
         self.memo = Memo()
-        self.outer_family = OuterFamily.of(m)
-        self.inner_family = InnerFamily.of(m)
-        try:
-            self.outer_atlas = BranchAtlas(self.outer_family, *m.theta_limits, m.home_theta,
-                                           upper_mode=True)
-        except HomeNotAssembled as exc:
-            raise HomeNotAssembled(f"outer 3-RRS: {exc}") from None
-        try:
-            # In {n21} the base joints sit above the platform exactly when it hangs below.
-            self.inner_atlas = BranchAtlas(self.inner_family, *m.r_limits, m.home_r,
-                                           upper_mode=(m.mounting == "below"))
-        except HomeNotAssembled as exc:
-            raise HomeNotAssembled(f"inner 3-SPR: {exc}") from None
+        self.outer_atlas, self.inner_atlas = home_atlases(m) if atlases is None else atlases
+        self.outer_family, self.inner_family = self.outer_atlas.family, self.inner_atlas.family
         self._outer = _Mechanism(self.outer_atlas, batch.OUTER, (m.E1, m.d1, m.d2), m.e1,
                                  m.e1, m.d2, outer_pose, outer_constraint_residuals)
         self._inner = _Mechanism(self.inner_atlas, batch.INNER, (m.e2,), m.E2, m.e2, 0.0,
