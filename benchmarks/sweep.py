@@ -46,12 +46,17 @@ TARGETS = {"wall_s": {"paper": 12.0, "long-links": 25.0}, "first_run_s": 30.0,
 
 
 def child(config: str, out: str) -> None:
-    """Run the sweep in this process, then report this process's peak memory."""
-    from wscli.cli import app
+    """Run the sweep in this process as the ``wscli`` command does (its entry point, and so
+    its exit), then report this process's peak memory."""
+    from wscli.__main__ import main as wscli
 
     start = time.perf_counter()
+    sys.argv = ["wscli", "sweep", config, "--quiet", "--out", out]
     try:
-        app(["sweep", config, "--quiet", "--out", out], standalone_mode=False)
+        wscli()
+    except SystemExit as exc:
+        if exc.code:
+            raise
     finally:
         wall = time.perf_counter() - start
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB

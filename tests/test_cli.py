@@ -135,3 +135,24 @@ def test_home_that_does_not_assemble(tmp_path):
     assert r.exit_code == 2
     assert r.stderr.startswith(f"error: {bad}: home: does not assemble")
     assert r.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize(("args", "code"), [(["--version"], 0), (["check", "nowhere.yaml"], 2)])
+def test_the_command_leaves_its_objects_frozen_for_the_exit_and_keeps_its_code(
+        args, code, monkeypatch, capsys):
+    """The ``wscli`` entry point freezes what lives before the process ends, so that the
+    interpreter's teardown does not scan every object again in each of its collections (0.5
+    to 0.8 s after a sweep, 0.1 s so); the exit code is the command's, success or not."""
+    import gc
+
+    from wscli.__main__ import main
+
+    monkeypatch.setattr("sys.argv", ["wscli", *args])
+    assert gc.get_freeze_count() == 0
+    try:
+        with pytest.raises(SystemExit) as exit_:
+            main()
+        assert exit_.value.code == code
+        assert gc.get_freeze_count() > 0
+    finally:
+        gc.unfreeze()

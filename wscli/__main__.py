@@ -9,8 +9,14 @@ An interrupted run leaves by ``os._exit``: if the Ctrl-C landed while an extensi
 being initialised, CPython remembers it as unhandled and would end the process by SIGINT
 (exit -2) after any normal exit, even one with code 130. Nothing is left to clean up by then:
 the result folder is swapped atomically, or not at all.
+
+Every other exit leaves the process's objects frozen out of the cyclic collector's reach
+(:func:`_leave`): the interpreter's teardown collects while it clears the modules, each time
+over every object, and took 0.5 to 0.8 s after a sweep; frozen, they are freed by their
+reference counts alone, in about 0.1 s.
 """
 
+import gc
 import os
 import sys
 
@@ -21,6 +27,13 @@ def _exit_interrupted() -> None:
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(EXIT_INTERRUPTED)
+
+
+def _leave() -> None:
+    """The command is done and the process ends: what lives is frozen (see the module note).
+    An object in a reference cycle is then not collected at exit, which Python does not
+    promise anyway; files are closed, and the atexit handlers run, as before."""
+    gc.freeze()
 
 
 def main() -> None:
@@ -37,7 +50,9 @@ def main() -> None:
     except SystemExit as exc:
         if exc.code == EXIT_INTERRUPTED:
             _exit_interrupted()
+        _leave()
         raise
+    _leave()
 
 
 if __name__ == "__main__":
