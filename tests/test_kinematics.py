@@ -1,13 +1,17 @@
 """Forward kinematics and assembly modes: constraints, closed forms, branch, modes."""
 
+import dataclasses
+
 import numpy as np
 import pytest
-from helpers import random_actuators
+from helpers import machine, random_actuators
 
 from wscli.geometry import RADIAL, box_of, lengths, turned_rows
 from wscli.kinematics import branch
 from wscli.kinematics.branch import BranchAtlas
 from wscli.kinematics.mechanisms import (
+    InnerFamily,
+    OuterFamily,
     inner_constraint_residuals,
     outer_constraint_residuals,
 )
@@ -21,6 +25,7 @@ from wscli.kinematics.triangle import (
     track,
 )
 from wscli.rotations import euler_xyx_from_matrix
+from wscli.tolerances import TOL
 
 
 def test_turned_rows_turns_each_row_by_each_rotation():
@@ -223,9 +228,10 @@ class _EveryPair(BranchAtlas):
 
     tracked = 0
 
-    def _reach(self, fs, fd):
+    def _reach(self, fs, fd, rescued):
         c, s, ok = track(self.family, self.q[:, fs], (self.c[:, fs], self.s[:, fs]),
-                         self.q[:, fd], self.sign, steps=2, curvature=self.curvature)
+                         self.q[:, fd], self.sign, steps=2, curvature=self.curvature,
+                         rescued=rescued)
         type(self).tracked += fs.size
         nodes, first = np.unique(fd[ok], return_index=True)
         pairs = np.flatnonzero(ok)[first]
@@ -269,3 +275,36 @@ def test_the_atlas_flood_tracks_each_node_once_and_keeps_what_every_pair_gives(n
     np.testing.assert_array_equal(every.s, atlas.s)
     if name == "long-links":
         assert not atlas.ok.all() and pairs > reached
+
+
+class _BothFloods(BranchAtlas):
+    """The atlas as it was built before: the flood with the jump test's second-order
+    allowance run wherever the plain one left nodes unreached."""
+
+    floods = 0
+
+    def _flood(self):
+        type(self).floods += 1
+        super()._flood()
+        self._rescuable = True
+
+
+def test_the_allowance_flood_runs_only_where_it_could_take_a_step_the_plain_one_refused():
+    """Long-links' outer box is cut by its fold: the plain flood leaves 14,100 nodes
+    unreached, and every step it refused there the allowance refuses too, so the second
+    flood is not run; the atlas is the one that running it gives, bit for bit. Where the
+    inner legs stand nearly vertical at home (E2 close to e2) the allowance does take steps
+    the plain test refuses: there both floods run and the allowance is kept."""
+    m = machine("long-links")
+    _BothFloods.floods = 0
+    both = _BothFloods(OuterFamily.of(m), *m.theta_limits, m.home_theta, upper_mode=True)
+    assert _BothFloods.floods == 2
+    one = BranchAtlas(OuterFamily.of(m), *m.theta_limits, m.home_theta, upper_mode=True)
+    assert not one.ok.all() and not one._rescuable
+    assert both.curvature == one.curvature == 0.0
+    for k in ("ok", "c", "s", "_rows", "_cell_ok"):
+        np.testing.assert_array_equal(getattr(both, k), getattr(one, k))
+    near = dataclasses.replace(machine("paper"), name="E2-near-e2", E2=0.35)
+    inner = BranchAtlas(InnerFamily.of(near), *near.r_limits, near.home_r,
+                        upper_mode=(near.mounting == "below"))
+    assert inner.curvature == TOL.jump_curvature

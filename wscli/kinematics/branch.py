@@ -99,8 +99,11 @@ class BranchAtlas:
         except HomeNotAssembled:
             plain = None
         # The allowance is kept only where it reaches more nodes; where the plain test
-        # reached every node it cannot, and its flood (half the atlas's time) is not run.
-        if plain is None or not plain[2].all():
+        # reached every node it cannot, and its flood (half the atlas's time) is not run. Nor
+        # where no step of the plain flood was refused that the allowance would have taken
+        # (every refusal a fold, a failed Newton, a step behind): the second flood would
+        # take the same steps to the same nodes (long-links' outer box, cut by its fold).
+        if plain is None or not plain[2].all() and self._rescuable:
             self.curvature = TOL.jump_curvature
             self._flood()
             if plain is not None and self.ok.sum() <= plain[2].sum():
@@ -151,13 +154,14 @@ class BranchAtlas:
 
     def _flood(self) -> None:
         n = self.n
+        rescued: list[int] = []  # per refusing track: steps the allowance would have taken
         self.c = np.full(self.q.shape, np.nan)
         self.s = np.full(self.q.shape, np.nan)
         self.ok = np.zeros(self.q.shape[1], dtype=bool)
         start = np.clip(np.rint((self.home_q - self.lower) / self.h), 0, n - 1).astype(int)
         k = self._flat(start)
         c, s, ok = track(self.family, self.home_q, self.home_cs, self.q[:, k], self.sign,
-                         steps=16, curvature=self.curvature)
+                         steps=16, curvature=self.curvature, rescued=rescued)
         if not ok[0]:
             raise HomeNotAssembled("no grid node next to home is on the home branch")
         self.c[:, k], self.s[:, k], self.ok[k] = c, s, True
@@ -173,10 +177,11 @@ class BranchAtlas:
             src, dst, fs, fd = src[:, todo], dst[:, todo], fs[todo], fd[todo]
             if fd.size == 0:
                 break
-            reached = self._reach(fs, fd)
+            reached = self._reach(fs, fd, rescued)
             fresh = dst[:, reached]
+        self._rescuable = sum(rescued) > 0
 
-    def _reach(self, fs: np.ndarray, fd: np.ndarray) -> np.ndarray:
+    def _reach(self, fs: np.ndarray, fd: np.ndarray, rescued: list[int]) -> np.ndarray:
         """Track from nodes fs to their neighbours fd (pairs in the flood's order); a node
         reached from several neighbours keeps the solution from the first of them that
         tracks to it. Each node is tracked from its first neighbour, and only where that
@@ -195,7 +200,8 @@ class BranchAtlas:
             pick = np.flatnonzero(untried)[first]
             a, b = fs[pick], fd[pick]
             c, s, ok = track(self.family, self.q[:, a], (self.c[:, a], self.s[:, a]),
-                             self.q[:, b], self.sign, steps=2, curvature=self.curvature)
+                             self.q[:, b], self.sign, steps=2, curvature=self.curvature,
+                             rescued=rescued)
             self.c[:, b[ok]], self.s[:, b[ok]] = c[:, ok], s[:, ok]
             self.ok[b[ok]] = True
             chosen[pick[ok]] = True

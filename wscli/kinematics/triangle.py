@@ -194,6 +194,7 @@ def track(
     tangent0: np.ndarray | None = None,
     iterations: int = TOL.newton_iterations,
     curvature: float = 0.0,
+    rescued: list | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Continue solutions from (q0, cs0) along straight lines to q1, staying on one branch.
 
@@ -205,7 +206,9 @@ def track(
     q0, q1 : (3, N); cs0 : unit vectors (c, s), each (3, N); sign : sign of det F_psi on the
     branch; tangent0 : (3, 3, N) dpsi/dq at the start, if already known; curvature : the
     corrector may also land up to curvature |dq|^2 from the prediction (TOL.jump_curvature,
-    for branches where the prediction itself is near zero; 0: the plain test).
+    for branches where the prediction itself is near zero; 0: the plain test); rescued : a
+    list that gets, per refusing substep, how many samples the jump test alone refused that
+    TOL.jump_curvature would have let through (none: the allowance changes nothing here).
     returns (c, s, ok (N,) bool); c and s are NaN where not ok
     """
     N = q0.shape[1]
@@ -231,6 +234,10 @@ def track(
         allowed = np.maximum(TOL.jump_ratio * np.max(np.abs(dpsi), axis=0) + TOL.jump_floor_rad,
                              curvature * np.max(dq * dq, axis=0))
         keep = converged & (np.sign(det) == sign) & (miss <= allowed) & ahead
+        if rescued is not None and not keep.all():
+            lenient = np.maximum(allowed, TOL.jump_curvature * np.max(dq * dq, axis=0))
+            rescued.append(int(np.count_nonzero(
+                ~keep & converged & (np.sign(det) == sign) & (miss <= lenient) & ahead)))
         if not keep.all():
             live, c, s, q0, dq = live[keep], c[:, keep], s[:, keep], q0[:, keep], dq[:, keep]
         G = None
