@@ -7,6 +7,7 @@ import numpy as np
 from helpers import fold_pose, machine, random_actuators
 
 from wscli.kinematics.jacobians import (
+    condition_below,
     inverse_conditioning,
     outer_jacobians,
     singularity,
@@ -116,3 +117,23 @@ def test_direct_indicator_vanishes_at_the_fold(sims):
         outer_jacobians(m, m.home_theta[None], home.outer.o, home.outer.R).Phi_x, m.e1)[0]
     assert direct < 1e-4 * home_direct
     assert np.min(np.abs(jac.Phi_q) / (m.d1 * m.d2)) > 0.1
+
+
+def test_condition_below_gives_numpys_booleans_at_every_condition_number():
+    """condition_below(M, 1e12) against np.linalg.cond(M) < 1e12 on 6 x 6 matrices of known
+    condition numbers from 1 to 1e17 (random singular vectors), many within 1 % of the
+    limit, with an exactly singular one among them and without."""
+    rng = np.random.default_rng(21)
+    n = 4000
+    kappa = np.concatenate([np.geomspace(1.0, 1e17, n // 2),
+                            1e12 * rng.uniform(0.99, 1.01, n // 2)])
+    U = np.linalg.qr(rng.normal(size=(n, 6, 6)))[0]
+    V = np.linalg.qr(rng.normal(size=(n, 6, 6)))[0]
+    s = np.geomspace(np.ones(n), 1.0 / kappa, 6, axis=1) * rng.uniform(0.1, 10.0, (n, 1))
+    M = (U * s[:, None, :]) @ np.swapaxes(V, 1, 2)
+    expected = np.linalg.cond(M) < 1e12
+    assert 0.2 < expected.mean() < 0.8
+    np.testing.assert_array_equal(condition_below(M, 1e12), expected)
+    singular = np.concatenate([M, np.zeros((1, 6, 6))])
+    np.testing.assert_array_equal(condition_below(singular, 1e12),
+                                  np.linalg.cond(singular) < 1e12)

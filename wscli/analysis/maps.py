@@ -44,6 +44,7 @@ import numpy as np
 from wscli.geometry import AXES, RADIAL
 from wscli.kinematics import ik
 from wscli.kinematics.jacobians import (
+    condition_below,
     conditioning,
     inverse_conditioning,
     leg_indicator,
@@ -134,7 +135,7 @@ def _orientation_points(sim: Simulator, R0: np.ndarray, seed: int, samples: int,
             break
         jac = spm_jacobian(m, q, fk.outer.o[a], fk.outer.R[a], fk.inner.o[a], fk.inner.R[a])
         ok = np.isfinite(jac.J).all(axis=(1, 2))
-        ok[ok] = np.linalg.cond(jac.J[ok]) < 1e12
+        ok[ok] = condition_below(jac.J[ok], 1e12)
         q, fk_R, J = q[ok], fk.R[a][ok], jac.J[ok]
         err = rotation_vector(R0 @ np.swapaxes(fk_R, 1, 2))  # spatial angular error
         forward = np.linalg.inv(J)[:, 3:, :]  # omega = forward qdot
