@@ -96,9 +96,7 @@ def rotation_angle(R: np.ndarray) -> np.ndarray:
 
     R : (N, 3, 3) float; returns : (N,) float [rad] in [0, pi]
     """
-    s = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]],
-                 axis=1)
-    return np.arctan2(0.5 * np.linalg.norm(s, axis=1),
+    return np.arctan2(np.linalg.norm(vee(R), axis=1),
                       0.5 * (R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2] - 1.0))
 
 
