@@ -75,36 +75,34 @@ class Ahead:
 
     def __init__(self, pid: int, fd: int):
         self._pid, self._fd = pid, fd
-        self._value, self._read = None, False
+        self._sent = False  # the child sent all and left: reaped without a kill
+        self._value = None
 
     def result(self):
         """The call's result, or None where the child raised or died: the caller then makes
         the call itself, and so raises what it raises, as it would without the child."""
-        if not self._read:
+        if self._fd >= 0:
             chunks = []
             try:
                 while chunk := os.read(self._fd, 1 << 20):
                     chunks.append(chunk)
+                self._sent = True
             finally:
-                self._read = True
                 self.close()
-            data = b"".join(chunks)
             try:
-                self._value = pickle.loads(data) if data else None
+                self._value = pickle.loads(b"".join(chunks)) if chunks else None
             except Exception:  # noqa: BLE001 - cut short: the caller computes it
                 self._value = None
         return self._value
 
     def close(self) -> None:
-        """Stop the child if it still runs (its result not wanted), and reap it."""
+        """Reap the child; stop it first unless it has sent its result."""
         if self._fd >= 0:
             os.close(self._fd)
             self._fd = -1
         if self._pid:
-            try:
+            if not self._sent:
                 os.kill(self._pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
             os.waitpid(self._pid, 0)
             self._pid = 0
 
