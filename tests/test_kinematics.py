@@ -260,11 +260,10 @@ def test_the_atlas_flood_tracks_each_node_once_and_keeps_what_every_pair_gives(n
     atlas = BranchAtlas(sim.outer_family, *m.theta_limits, m.home_theta, upper_mode=True)
     monkeypatch.undo()
     pairs, reached = np.sum(tracked, axis=0)
-    floods = 1 if atlas.curvature == 0.0 and atlas.ok.all() else 2
-    # Every node but the one next to home (tracked from home itself) was reached by exactly
-    # one successful pair, in each flood run.
-    assert reached <= floods * (atlas.n**3 - 1)
-    assert reached >= atlas.ok.sum() - 1
+    # One flood on both designs (paper's reaches every node, long-links' fold leaves the
+    # allowance nothing to take): every node but the one next to home (tracked from home
+    # itself) was reached by exactly one successful pair.
+    assert reached == atlas.ok.sum() - 1
     _EveryPair.tracked = 0
     every = _EveryPair(sim.outer_family, *m.theta_limits, m.home_theta, upper_mode=True)
     # Measured: paper 104,544 pairs against 35,936; long-links 132,720 against 52,174.
