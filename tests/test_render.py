@@ -244,3 +244,20 @@ def test_the_singularity_maps_sharing_a_figure_draw_what_a_figure_of_their_own_d
         assert np.array_equal(_image(shared[key]), _image(alone[key])), name
         assert shared[key] == alone[key], name
     assert len({shared[results.singularity_map(n)] for n in names}) == len(names)
+
+
+def test_the_paper_envelope_title_says_where_its_surfaces_are_open():
+    """Where a fold cuts the actuator box, some of the paper's two-face points do not
+    assemble and its envelope has holes there: the title of its pictures says how many;
+    where every point assembles (the paper design), it is the one line it was."""
+    from wscli.render import paper_envelope_title
+
+    report = {"name": "d", "paper": {"volume_m3": 0.9593535, "volume_error_m3": 0.1288846,
+                                     "points": 19248, "not_assembled": 12924}}
+    title = paper_envelope_title(report)
+    assert title.splitlines() == [
+        "d: paper-method envelope, volume 0.9594 +- 0.1289 m^3",
+        "12,924 of its 19,248 two-face points do not assemble (a fold cuts the actuator box): "
+        "its surfaces are open there"]
+    report["paper"]["not_assembled"] = 0
+    assert "\n" not in paper_envelope_title(report)

@@ -137,10 +137,12 @@ def workspace_views(mesh, title: str, views=VIEWS, dpi: int = DPI) -> bytes:
     rows = int(np.ceil(len(views) / cols))
     width, height = 6.0 * cols, 5.2 * rows
     fig = plt.figure(figsize=(width, height))
-    # Fixed margins in inches (title above, axis labels below and left), not constrained
-    # layout: it lays the figure out in a whole extra drawing pass, a third of its time.
+    # Fixed margins in inches (title above, a quarter inch more for each further line of it,
+    # axis labels below and left), not constrained layout: it lays the figure out in a whole
+    # extra drawing pass, a third of its time.
+    top = 0.7 + 0.25 * title.count("\n")
     fig.subplots_adjust(left=0.8 / width, right=1.0 - 0.25 / width, bottom=0.5 / height,
-                        top=1.0 - 0.7 / height, wspace=0.2, hspace=0.2)
+                        top=1.0 - top / height, wspace=0.2, hspace=0.2)
     for k, view in enumerate(views):
         if view == "iso":
             _iso(fig.add_subplot(rows, cols, k + 1, projection="3d"), V, F, bounds)
@@ -725,6 +727,19 @@ def orientation_chart(report: dict, dpi: int = DPI) -> bytes:
     return _png(fig, dpi)
 
 
+def paper_envelope_title(report: dict) -> str:
+    """The paper envelope's title: its volume and, where some of the paper's two-face points
+    do not assemble (a fold cuts the actuator box), how many, since its surfaces are open
+    there and its pictures show the holes."""
+    p = report["paper"]
+    title = (f"{report['name']}: paper-method envelope, volume {p['volume_m3']:.4f} +- "
+             f"{p['volume_error_m3']:.4f} m^3")
+    if p.get("not_assembled"):
+        title += (f"\n{p['not_assembled']:,} of its {p['points']:,} two-face points do not "
+                  "assemble (a fold cuts the actuator box): its surfaces are open there")
+    return title
+
+
 def _jobs(report: dict, meshes: dict, grids: dict, maps: dict, views, dpi: int) -> list:
     """Every picture of one result as (file name, function, arguments); a function that draws
     several pictures has their file names as a list and returns their bytes by name."""
@@ -737,10 +752,8 @@ def _jobs(report: dict, meshes: dict, grids: dict, maps: dict, views, dpi: int) 
         jobs.append((results.WORKSPACE_VIEWS, workspace_views,
                      (meshes["workspace"], title, views, dpi)))
     if "paper_envelope" in meshes and report.get("paper"):
-        p = report["paper"]
-        jobs.append((results.PAPER_ENVELOPE_VIEWS, workspace_views, (
-            meshes["paper_envelope"], f"{report['name']}: paper-method envelope, volume "
-            f"{p['volume_m3']:.4f} +- {p['volume_error_m3']:.4f} m^3", views, dpi)))
+        jobs.append((results.PAPER_ENVELOPE_VIEWS, workspace_views,
+                     (meshes["paper_envelope"], paper_envelope_title(report), views, dpi)))
     if grids:
         jobs.append((results.SECTIONS, sections, (grids, report, dpi, meshes)))
     if maps:
