@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import textwrap
 import time
 from pathlib import Path
 
@@ -447,3 +448,41 @@ def test_ctrl_c_while_starting_is_an_interrupt_not_a_traceback():
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "Traceback" not in err and err.startswith("error: interrupted")
+
+
+def test_ctrl_c_while_a_library_loads_is_the_interrupt_even_if_the_library_catches_it(tmp_path):
+    """A Ctrl-C that lands while a library builds itself, in a library that catches the
+    KeyboardInterrupt and raises its own error instead (as pydantic's Rust core does, with a
+    SchemaError), still ends as 'error: interrupted', exit 130: the process ends in the signal
+    handler, before the library can see the interrupt. The library here stands in for
+    ``wscli.cli``'s imports and is interrupted at a known point, not after a guessed delay."""
+    script = tmp_path / "run.py"
+    script.write_text(textwrap.dedent("""
+        import importlib.abc, importlib.util, os, signal, sys, time
+
+        class Library(importlib.abc.Loader):
+            def create_module(self, spec):
+                return None
+
+            def exec_module(self, module):
+                try:
+                    os.kill(os.getpid(), signal.SIGINT)
+                    time.sleep(2)
+                except KeyboardInterrupt as exc:
+                    raise RuntimeError("Error building validator: KeyboardInterrupt") from exc
+                raise AssertionError("the interrupt was not delivered")
+
+        class Finder(importlib.abc.MetaPathFinder):
+            def find_spec(self, name, path, target=None):
+                if name == "wscli.cli":
+                    return importlib.util.spec_from_loader(name, Library())
+                return None
+
+        sys.meta_path.insert(0, Finder())
+        from wscli.__main__ import main
+        main()
+    """))
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr == "error: interrupted (while starting; nothing was written)\n"

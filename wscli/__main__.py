@@ -3,7 +3,10 @@
 The command line's own guard turns a Ctrl-C into "error: interrupted" and exit 130, but it only
 exists once ``wscli.cli`` and the libraries behind it are loaded and typer has built the
 commands from their signatures (a second or two). A Ctrl-C before that ends the same way here,
-instead of as a traceback.
+instead of as a traceback. While the libraries load, it ends the process from the signal handler,
+before any library sees it: raised there as KeyboardInterrupt, it can be caught and turned into
+that library's own error (pydantic, building its validators in Rust, reports it as a
+SchemaError).
 
 An interrupted run leaves by ``os._exit``: if the Ctrl-C landed while an extension module was
 being initialised, CPython remembers it as unhandled and would end the process by SIGINT
@@ -18,6 +21,7 @@ reference counts alone, in about 0.1 s.
 
 import gc
 import os
+import signal
 import sys
 
 from wscli.errors import EXIT_INTERRUPTED
@@ -36,12 +40,19 @@ def _leave() -> None:
     gc.freeze()
 
 
+def _interrupted_while_starting(*_) -> None:
+    sys.stderr.write("error: interrupted (while starting; nothing was written)\n")
+    _exit_interrupted()
+
+
 def main() -> None:
-    try:
-        from wscli.cli import main as cli_main
-    except KeyboardInterrupt:
-        sys.stderr.write("error: interrupted (while starting; nothing was written)\n")
-        _exit_interrupted()
+    # A Ctrl-C while the libraries load ends the process from the handler (see the module note).
+    # A Ctrl-C that the process was started to ignore (a background job) stays ignored.
+    before = signal.getsignal(signal.SIGINT)
+    if before is signal.default_int_handler:
+        signal.signal(signal.SIGINT, _interrupted_while_starting)
+    from wscli.cli import main as cli_main
+    signal.signal(signal.SIGINT, before)
     try:
         cli_main()
     except KeyboardInterrupt:  # before a command's guard: typer still building the commands
