@@ -9,7 +9,6 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
-
 def __getattr__(name: str) -> str:
     """``__version__``, read from the installed package's metadata when first asked for: loading
     ``importlib.metadata`` takes 35 ms, which ``python -m wscli`` would otherwise spend before

@@ -56,8 +56,7 @@ def main() -> None:
     try:
         cli_main()
     except KeyboardInterrupt:  # before a command's guard: typer still building the commands
-        sys.stderr.write("error: interrupted (while starting; nothing was written)\n")
-        _exit_interrupted()
+        _interrupted_while_starting()
     except SystemExit as exc:
         if exc.code == EXIT_INTERRUPTED:
             _exit_interrupted()
