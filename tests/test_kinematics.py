@@ -285,7 +285,17 @@ class _BothFloods(BranchAtlas):
     def _flood(self):
         type(self).floods += 1
         super()._flood()
-        self._rescuable = True
+        return True
+
+
+class _CountedFloods(BranchAtlas):
+    """The atlas as it is built now, counting its floods."""
+
+    floods = 0
+
+    def _flood(self):
+        type(self).floods += 1
+        return super()._flood()
 
 
 def test_the_allowance_flood_runs_only_where_it_could_take_a_step_the_plain_one_refused():
@@ -298,8 +308,9 @@ def test_the_allowance_flood_runs_only_where_it_could_take_a_step_the_plain_one_
     _BothFloods.floods = 0
     both = _BothFloods(OuterFamily.of(m), *m.theta_limits, m.home_theta, upper_mode=True)
     assert _BothFloods.floods == 2
-    one = BranchAtlas(OuterFamily.of(m), *m.theta_limits, m.home_theta, upper_mode=True)
-    assert not one.ok.all() and not one._rescuable
+    _CountedFloods.floods = 0
+    one = _CountedFloods(OuterFamily.of(m), *m.theta_limits, m.home_theta, upper_mode=True)
+    assert not one.ok.all() and _CountedFloods.floods == 1
     assert both.curvature == one.curvature == 0.0
     for k in ("ok", "c", "s", "_rows", "_cell_ok"):
         np.testing.assert_array_equal(getattr(both, k), getattr(one, k))

@@ -94,7 +94,7 @@ class BranchAtlas:
         # the atlas and every query use the allowance.
         self.curvature = 0.0
         try:
-            self._flood()
+            rescuable = self._flood()
             plain = (self.c, self.s, self.ok)
         except HomeNotAssembled:
             plain = None
@@ -103,7 +103,7 @@ class BranchAtlas:
         # where no step of the plain flood was refused that the allowance would have taken
         # (every refusal a fold, a failed Newton, a step behind): the second flood would
         # take the same steps to the same nodes (long-links' outer box, cut by its fold).
-        if plain is None or not plain[2].all() and self._rescuable:
+        if plain is None or not plain[2].all() and rescuable:
             self.curvature = TOL.jump_curvature
             self._flood()
             if plain is not None and self.ok.sum() <= plain[2].sum():
@@ -152,7 +152,9 @@ class BranchAtlas:
         """Flat node numbers of grid indices idx : (3, M)."""
         return (idx[0] * self.n + idx[1]) * self.n + idx[2]
 
-    def _flood(self) -> None:
+    def _flood(self) -> bool:
+        """Track the branch from home over the grid, node to neighbouring node. Returns whether
+        the jump test's allowance would have let through some step this flood refused."""
         n = self.n
         rescued: list[int] = []  # per refusing track: steps the allowance would have taken
         self.c = np.full(self.q.shape, np.nan)
@@ -179,7 +181,7 @@ class BranchAtlas:
                 break
             reached = self._reach(fs, fd, rescued)
             fresh = dst[:, reached]
-        self._rescuable = sum(rescued) > 0
+        return sum(rescued) > 0
 
     def _reach(self, fs: np.ndarray, fd: np.ndarray, rescued: list[int]) -> np.ndarray:
         """Track from nodes fs to their neighbours fd (pairs in the flood's order); a node
