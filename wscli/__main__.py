@@ -51,8 +51,10 @@ def main() -> None:
     before = signal.getsignal(signal.SIGINT)
     if before is signal.default_int_handler:
         signal.signal(signal.SIGINT, _interrupted_while_starting)
-    from wscli.cli import main as cli_main
-    signal.signal(signal.SIGINT, before)
+    try:
+        from wscli.cli import main as cli_main
+    finally:  # (an import that fails is reported with Ctrl-C back as it was)
+        signal.signal(signal.SIGINT, before)
     try:
         cli_main()
     except KeyboardInterrupt:  # before a command's guard: typer still building the commands
