@@ -103,63 +103,6 @@ def cell_least(flat: np.ndarray, score: np.ndarray, q: np.ndarray, best: np.ndar
 
 
 @_njit
-def _interior(T, Tn, dT, status, L, Lmax, dL, slack):
-    """Whether moving the outer pose inside its feasible cone carries the inner surface point
-    into the moved copy of the inner workspace (the image is then interior), for every pair of
-    a pose group and a point group.
-
-    g_k = <T_k, L> is the outward speed of the image per unit theta_k, with T_k = (w, Omega)
-    the body twist of the outer pose along +theta_k (Tn_k = |T_k|) and L = (n, p x n) an
-    outward normal line of the inner surface at p. On a face both rows of L are that face's
-    line; on an edge of the r box (a crease) they are the two faces' lines, and the point is
-    carried inside only if both speeds are positive. A free axis can move either way; an axis
-    at its lower limit can only increase, one at its upper only decrease. Bounds:
-    |g - g_centre| <= dT Lmax + |T| dL.
-    """
-    for k in range(3):
-        st = status[k]
-        if st < 0:
-            continue
-        g0 = 0.0
-        g1 = 0.0
-        for d in range(6):
-            g0 += T[k, d] * L[0, d]
-            g1 += T[k, d] * L[1, d]
-        eps = slack * (dT[k] * Lmax + Tn[k] * dL)
-        up = g0 > eps and g1 > eps
-        down = g0 < -eps and g1 < -eps
-        if (st == 0 and (up or down)) or (st == 1 and up) or (st == 2 and down):
-            return True
-    return False
-
-
-@_njit
-def _skip(o1, R1, p, ca, cb, a_spread, a_turn, b_spread, a_T, a_Tn, a_dT, a_status, b_L,
-          b_Lmax, b_dL, slack, depth, origin, h, margin):
-    """Whether the pair (pose group with centre ca, point group with centre cb) can be skipped:
-    all its images are interior by :func:`_interior`, or fall inside the known solid."""
-    if b_Lmax > 0.0 and _interior(a_T, a_Tn, a_dT, a_status, b_L, b_Lmax, b_dL, slack):
-        return True
-    if depth.shape[0] == 0:
-        return False
-    A = R1[ca]
-    q = p[cb]
-    i = int(np.floor((o1[ca, 0] + A[0, 0] * q[0] + A[0, 1] * q[1] + A[0, 2] * q[2]
-                      - origin[0]) / h))
-    j = int(np.floor((o1[ca, 1] + A[1, 0] * q[0] + A[1, 1] * q[1] + A[1, 2] * q[2]
-                      - origin[1]) / h))
-    k = int(np.floor((o1[ca, 2] + A[2, 0] * q[0] + A[2, 1] * q[1] + A[2, 2] * q[2]
-                      - origin[2]) / h))
-    nx, ny, nz = depth.shape
-    if not (0 <= i < nx and 0 <= j < ny and 0 <= k < nz):
-        return False
-    # |x_ab - x_centre| <= |do| + |dR| |p_b| + |p_b - p_centre|
-    norm = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
-    radius = b_spread + a_spread + a_turn * (norm + b_spread)
-    return depth[i, j, k] > radius + margin
-
-
-@_njit
 def _before(x, y, z, at) -> bool:
     """(x, y, z) before the point ``at`` (3,) lexicographically: of two images equally far
     out, the record keeps the first in this order, whichever thread met it first."""
@@ -190,57 +133,112 @@ def _mark_pairs(o1, R1, p, a_coarse, a_fine, b_coarse, b_fine, a_centre, a_sprea
     entry; ties go to the point first in :func:`_before`'s order, so the merged record does
     not depend on which thread met which pair. This call does the coarse groups
     start .. stop (:func:`wscli.kinematics.batch.in_parts`).
+
+    A group pair (pose group a, point group b, by their centres) is skipped when all its
+    images are interior, or fall inside the known solid:
+    - interior: moving the outer pose inside its feasible cone carries the inner surface point
+      into the moved copy of the inner workspace. g_k = <T_k, L> is the outward speed of the
+      image per unit theta_k, with T_k = (w, Omega) the body twist of the outer pose along
+      +theta_k (a_Tn = |T_k|) and L = (n, p x n) an outward normal line of the inner surface
+      at p. On a face both rows of L are that face's line; on an edge of the r box (a crease)
+      they are the two faces' lines, and the point is carried inside only if both speeds are
+      positive. A free axis can move either way; an axis at its lower limit can only
+      increase, one at its upper only decrease. Bounds over the pair: |g - g_centre| <=
+      a_dT Lmax + |T| b_dL, times ``slack``.
+    - inside the known solid: the centre image's voxel is deeper in ``depth`` (empty: no
+      solid) than the pair's spread plus ``margin``, |x_ab - x_centre| <= |do| + |dR| |p_b| +
+      |p_b - p_centre|.
     """
     nx, ny, nz = code.shape
     fx, fy, fz = float(nx), float(ny), float(nz)
+    dx, dy, dz = depth.shape
     code_flat = code.reshape(-1)  # a view
     inv = 1.0 / h
     na, nb = a_coarse.shape[0] - 1, b_coarse.shape[0] - 1
     marked = outside = 0
     for ga in range(start, stop):
+        fa0, nfa = na + a_coarse[ga], a_coarse[ga + 1] - a_coarse[ga]
         for gb in range(nb):
-            if _skip(o1, R1, p, a_centre[ga], b_centre[gb], a_spread[ga], a_turn[ga],
-                     b_spread[gb], a_T[ga], a_Tn[ga], a_dT[ga], a_status[ga], b_L[gb],
-                     b_Lmax[gb], b_dL[gb], slack, depth, origin, h, margin):
-                continue
-            for fa in range(na + a_coarse[ga], na + a_coarse[ga + 1]):
-                for fb in range(nb + b_coarse[gb], nb + b_coarse[gb + 1]):
-                    if _skip(o1, R1, p, a_centre[fa], b_centre[fb], a_spread[fa], a_turn[fa],
-                             b_spread[fb], a_T[fa], a_Tn[fa], a_dT[fa], a_status[fa], b_L[fb],
-                             b_Lmax[fb], b_dL[fb], slack, depth, origin, h, margin):
-                        continue
-                    sa, ea = a_fine[fa - na], a_fine[fa - na + 1]
-                    sb, eb = b_fine[fb - nb], b_fine[fb - nb + 1]
-                    for a in range(sa, ea):
-                        # The pose in voxel units: 9 multiply-adds and 3 casts per point.
-                        ox = (o1[a, 0] - origin[0]) * inv
-                        oy = (o1[a, 1] - origin[1]) * inv
-                        oz = (o1[a, 2] - origin[2]) * inv
-                        b00, b01, b02 = R1[a, 0, 0] * inv, R1[a, 0, 1] * inv, R1[a, 0, 2] * inv
-                        b10, b11, b12 = R1[a, 1, 0] * inv, R1[a, 1, 1] * inv, R1[a, 1, 2] * inv
-                        b20, b21, b22 = R1[a, 2, 0] * inv, R1[a, 2, 1] * inv, R1[a, 2, 2] * inv
-                        for b in range(sb, eb):
-                            q0, q1, q2 = p[b, 0], p[b, 1], p[b, 2]
-                            x = ox + b00 * q0 + b01 * q1 + b02 * q2
-                            y = oy + b10 * q0 + b11 * q1 + b12 * q2
-                            z = oz + b20 * q0 + b21 * q1 + b22 * q2
-                            if 0.0 <= x < fx and 0.0 <= y < fy and 0.0 <= z < fz:
-                                # One flat index, not three: a sixth less time per image.
-                                idx = (int(x) * ny + int(y)) * nz + int(z)
-                                s = code_flat[idx]
-                                if s >= 0:
-                                    t = normal[s, 0] * x + normal[s, 1] * y + normal[s, 2] * z
-                                    if t > best[s] or t == best[s] and _before(x, y, z,
-                                                                               best_at[s]):
-                                        best[s] = t
-                                        best_at[s, 0] = x
-                                        best_at[s, 1] = y
-                                        best_at[s, 2] = z
-                                elif s == _NOT_HIT:
-                                    code_flat[idx] = _HIT  # both threads write the same
-                            else:
-                                outside += 1
-                    marked += (ea - sa) * (eb - sb)
+            fb0, nfb = nb + b_coarse[gb], b_coarse[gb + 1] - b_coarse[gb]
+            # The coarse pair (m = -1), then its fine pairs. The skip test is written once,
+            # here, not in a function: a call that passes the arrays counts a reference to
+            # each of them (two atomic operations apiece), three quarters of its time.
+            for m in range(-1, nfa * nfb):
+                if m < 0:
+                    ia, ib = ga, gb
+                else:
+                    ia, ib = fa0 + m // nfb, fb0 + m % nfb
+                skip = False  # interior? (the docstring)
+                Lmax = b_Lmax[ib]
+                if Lmax > 0.0:
+                    dL = b_dL[ib]
+                    for k in range(3):
+                        st = a_status[ia, k]
+                        if st < 0:
+                            continue
+                        g0 = 0.0
+                        g1 = 0.0
+                        for d in range(6):
+                            g0 += a_T[ia, k, d] * b_L[ib, 0, d]
+                            g1 += a_T[ia, k, d] * b_L[ib, 1, d]
+                        eps = slack * (a_dT[ia, k] * Lmax + a_Tn[ia, k] * dL)
+                        up = g0 > eps and g1 > eps
+                        down = g0 < -eps and g1 < -eps
+                        if (st == 0 and (up or down)) or (st == 1 and up) or (st == 2 and down):
+                            skip = True
+                            break
+                if not skip and dx > 0:  # inside the known solid?
+                    ca, cb = a_centre[ia], b_centre[ib]
+                    q0, q1, q2 = p[cb, 0], p[cb, 1], p[cb, 2]
+                    i = int(np.floor((o1[ca, 0] + R1[ca, 0, 0] * q0 + R1[ca, 0, 1] * q1
+                                      + R1[ca, 0, 2] * q2 - origin[0]) / h))
+                    j = int(np.floor((o1[ca, 1] + R1[ca, 1, 0] * q0 + R1[ca, 1, 1] * q1
+                                      + R1[ca, 1, 2] * q2 - origin[1]) / h))
+                    k = int(np.floor((o1[ca, 2] + R1[ca, 2, 0] * q0 + R1[ca, 2, 1] * q1
+                                      + R1[ca, 2, 2] * q2 - origin[2]) / h))
+                    if 0 <= i < dx and 0 <= j < dy and 0 <= k < dz:
+                        norm = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+                        radius = b_spread[ib] + a_spread[ia] + a_turn[ia] * (norm
+                                                                            + b_spread[ib])
+                        skip = depth[i, j, k] > radius + margin
+                if skip:
+                    if m < 0:
+                        break  # none of its fine pairs
+                    continue
+                if m < 0:
+                    continue
+                sa, ea = a_fine[ia - na], a_fine[ia - na + 1]
+                sb, eb = b_fine[ib - nb], b_fine[ib - nb + 1]
+                for a in range(sa, ea):
+                    # The pose in voxel units: 9 multiply-adds and 3 casts per point.
+                    ox = (o1[a, 0] - origin[0]) * inv
+                    oy = (o1[a, 1] - origin[1]) * inv
+                    oz = (o1[a, 2] - origin[2]) * inv
+                    b00, b01, b02 = R1[a, 0, 0] * inv, R1[a, 0, 1] * inv, R1[a, 0, 2] * inv
+                    b10, b11, b12 = R1[a, 1, 0] * inv, R1[a, 1, 1] * inv, R1[a, 1, 2] * inv
+                    b20, b21, b22 = R1[a, 2, 0] * inv, R1[a, 2, 1] * inv, R1[a, 2, 2] * inv
+                    for b in range(sb, eb):
+                        q0, q1, q2 = p[b, 0], p[b, 1], p[b, 2]
+                        x = ox + b00 * q0 + b01 * q1 + b02 * q2
+                        y = oy + b10 * q0 + b11 * q1 + b12 * q2
+                        z = oz + b20 * q0 + b21 * q1 + b22 * q2
+                        if 0.0 <= x < fx and 0.0 <= y < fy and 0.0 <= z < fz:
+                            # One flat index, not three: a sixth less time per image.
+                            idx = (int(x) * ny + int(y)) * nz + int(z)
+                            s = code_flat[idx]
+                            if s >= 0:
+                                t = normal[s, 0] * x + normal[s, 1] * y + normal[s, 2] * z
+                                if t > best[s] or t == best[s] and _before(x, y, z,
+                                                                           best_at[s]):
+                                    best[s] = t
+                                    best_at[s, 0] = x
+                                    best_at[s, 1] = y
+                                    best_at[s, 2] = z
+                            elif s == _NOT_HIT:
+                                code_flat[idx] = _HIT  # both threads write the same
+                        else:
+                            outside += 1
+                marked += (ea - sa) * (eb - sb)
     return marked, outside
 
 
