@@ -2,6 +2,7 @@
 
 import io
 import re
+from types import SimpleNamespace
 
 import matplotlib.image as mpimg
 import numpy as np
@@ -17,6 +18,7 @@ from wscli.analysis import maps as MP
 from wscli.analysis import symmetry as SY
 from wscli.cli import app
 from wscli.results import REPORT_MD
+from wscli.sweep.samples import levels
 
 PICTURES = ["workspace_views.png", "paper_envelope_views.png", "sections.png",
             "singularity_conditioning.png", "singularity_type_1.png", "singularity_type_2.png",
@@ -191,6 +193,32 @@ def test_extreme_points_reach_the_mesh_bounds(swept, name):
         bound = lo[axis] if u[axis] < 0 else hi[axis]
         assert abs(p[axis] - bound) < 2 * SWEEP_VOXEL, direction
         assert all(x in ("min", "max", "inside", "fold") for x in e["theta_at"] + e["r_at"])
+
+
+def test_extreme_points_are_the_best_of_all_pairs():
+    """extreme_points prunes the pairs by a bound, in blocks of rows: its extremes are those
+    of every pair, by brute force, on samples spread over several blocks."""
+    from scipy.spatial.transform import Rotation
+
+    from wscli.analysis import extremes as EX
+    from wscli.config import load_design
+    from wscli.geometry import Machine
+
+    rng = np.random.default_rng(5)
+    n_out = 7 * EX._ROWS + 3
+    idx = rng.integers(-8, 9, (600, 3))
+    inner = SimpleNamespace(o=0.1 * idx + 0.003 * rng.standard_normal((600, 3)),
+                            q=rng.uniform(0.5, 0.7, (600, 3)), level=levels(idx))
+    outer = SimpleNamespace(o=rng.standard_normal((n_out, 3)),
+                            R=Rotation.random(n_out, random_state=6).as_matrix(),
+                            q=rng.uniform(-0.5, 0.5, (n_out, 3)),
+                            on_fold=np.zeros(n_out, dtype=bool))
+    found = EX.extreme_points(SimpleNamespace(outer=outer, inner=inner),
+                              Machine.from_design(load_design()))
+    for e in found.values():
+        u = np.array(e["direction"])
+        best = (outer.o @ u)[:, None] + np.einsum("nji,j,bi->nb", outer.R, u, inner.o)
+        assert np.dot(e["point"], u) == pytest.approx(best.max(), abs=1e-12)
 
 
 def test_singularity_section_of_the_report(swept):

@@ -31,6 +31,13 @@ def _limit_labels(q: np.ndarray, lo, hi, on_fold: bool = False) -> list[str]:
     return labels
 
 
+#: Outer poses per product with the inner hull's vertices: a block of values the size of the
+#: second-level cache (128 x 1,225 coarse vertices: 1.2 MB on long-links; half as many rows
+#: with all 10,081). Blocks of 4,096 and 512 rows, 40 MB each, were read back from memory for
+#: their maxima and minima, and took three times as long (2.4-2.8 s against 0.7-1.3 s).
+_ROWS = 128
+
+
 def extreme_points(ws: Workspace, machine: Machine) -> dict:
     """The sampled workspace's extreme point along each of EXTREME_DIRECTIONS and which
     actuator limits (or the fold) it is reached with: a reading of what bounds the workspace.
@@ -54,8 +61,8 @@ def extreme_points(ws: Workspace, machine: Machine) -> dict:
         u = np.asarray(u, dtype=float)
         w = np.einsum("nji,j->ni", ws.outer.R, u)  # R1^T u per outer pose
         hi_, lo_ = [], []
-        for s in range(0, len(w), 4096):
-            values = w[s:s + 4096] @ ws.inner.o[sub].T
+        for s in range(0, len(w), _ROWS):
+            values = w[s:s + _ROWS] @ ws.inner.o[sub].T
             hi_.append(values.max(axis=1))
             lo_.append(values.min(axis=1))
         base = ws.outer.o @ u
@@ -69,7 +76,7 @@ def extreme_points(ws: Workspace, machine: Machine) -> dict:
         base = ws.outer.o @ u
         cand = np.flatnonzero(lower[name] >= lower[name].max() - slack)
         exact = np.concatenate([np.max(w[c] @ ws.inner.o[hull].T, axis=1)
-                                for c in np.array_split(cand, max(1, len(cand) // 512))])
+                                for c in np.array_split(cand, max(1, len(cand) // (_ROWS // 2)))])
         a = int(cand[np.argmax(exact + base[cand])])
         b = int(hull[np.argmax(ws.inner.o[hull] @ w[a])])
         theta, r = ws.outer.q[a], ws.inner.q[b]
