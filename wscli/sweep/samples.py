@@ -84,23 +84,18 @@ def box_surface(lo, hi, n: int, edge_factor: int = 1) -> tuple[np.ndarray, np.nd
             q.append(lo + (hi - lo) * idx / (n - 1))
             level.append(levels(idx))
     edge_n = (n - 1) * edge_factor + 1
-    t = np.arange(edge_n)
     for axis in range(3):
+        # A corner lies on three edges: the four along x hold all eight, the others leave
+        # their ends out, so that each point is sampled once.
+        t = np.arange(edge_n) if axis == 0 else np.arange(1, edge_n - 1)
         for a, b in product((0, 1), repeat=2):
-            e = np.empty((edge_n, 3), dtype=np.int64)
+            e = np.empty((len(t), 3), dtype=np.int64)
             others = [k for k in range(3) if k != axis]
             e[:, axis] = t
             e[:, others[0]], e[:, others[1]] = a * (edge_n - 1), b * (edge_n - 1)
             q.append(lo + (hi - lo) * e / (edge_n - 1))
             level.append(levels(e[:, [axis]]))
-    q, level = np.concatenate(q), np.concatenate(level)
-    # Corners appear on three edges: keep one copy of each point (by one integer per point:
-    # np.unique over rows is several times slower).
-    idx = np.round((q - lo) / (hi - lo) * (edge_n - 1)).astype(np.int64)
-    _, first = np.unique((idx[:, 0] * edge_n + idx[:, 1]) * edge_n + idx[:, 2],
-                         return_index=True)
-    first.sort()
-    return q[first], level[first]
+    return np.concatenate(q), np.concatenate(level)
 
 
 def fold_points(assembles: Callable[[np.ndarray], np.ndarray], lo: float, hi: float, n: int
