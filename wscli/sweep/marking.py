@@ -420,7 +420,7 @@ class PointSet:
     """Inner points sorted into nested groups.
 
     p : (B, 3) sorted points; groups : their :class:`Nesting`; spread : (C + F,)
-    line : (C + F, 2, 6) outward normal lines of each centre (see :func:`_interior`);
+    line : (C + F, 2, 6) outward normal lines of each centre (see :func:`_mark_pairs`);
     line_max : (C + F,) max |line| over the group, 0 where some sample has no usable normal
     (a corner of the r box, the fold); line_dev : (C + F,) max deviation of either line
     """
