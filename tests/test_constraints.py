@@ -184,7 +184,7 @@ def test_capsule_box_clearance_against_dense_sampling():
     n = 300
     p = rng.uniform(-1.2, 1.2, (n, 3))
     q = p + rng.normal(size=(n, 3)) * 0.5
-    out = np.array([C._segment_box(p[k], q[k], half, C._GOLDEN_STEPS) for k in range(n)])
+    out = np.array([C._segment_box(*p[k], *q[k], *half, C._GOLDEN_STEPS) for k in range(n)])
     t = np.linspace(0, 1, 2001)
     for k in range(n):
         pts = p[k] + t[:, None] * (q[k] - p[k])

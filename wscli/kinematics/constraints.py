@@ -242,12 +242,17 @@ def _clamp01(x):
     return min(max(x, 0.0), 1.0)
 
 
-def _segment_distance(S, E, n, i, k):
-    """Distance between segments i and k of configuration n (ends S, E (N, 12, 3)), by
-    their closest points (Ericson 5.1.9)."""
-    d1x, d1y, d1z = E[n, i, 0] - S[n, i, 0], E[n, i, 1] - S[n, i, 1], E[n, i, 2] - S[n, i, 2]
-    d2x, d2y, d2z = E[n, k, 0] - S[n, k, 0], E[n, k, 1] - S[n, k, 1], E[n, k, 2] - S[n, k, 2]
-    rx, ry, rz = S[n, i, 0] - S[n, k, 0], S[n, i, 1] - S[n, k, 1], S[n, i, 2] - S[n, k, 2]
+# The distance helpers take numbers, not arrays: a compiled call that passes an array counts a
+# reference to it (two atomic operations), and the kernels below call them for each capsule
+# pair of each configuration, and for each step of a golden section.
+
+
+def _segments(s1x, s1y, s1z, e1x, e1y, e1z, s2x, s2y, s2z, e2x, e2y, e2z):
+    """Distance between the segments s1-e1 and s2-e2, by their closest points (Ericson
+    5.1.9)."""
+    d1x, d1y, d1z = e1x - s1x, e1y - s1y, e1z - s1z
+    d2x, d2y, d2z = e2x - s2x, e2y - s2y, e2z - s2z
+    rx, ry, rz = s1x - s2x, s1y - s2y, s1z - s2z
     a = d1x * d1x + d1y * d1y + d1z * d1z
     e = d2x * d2x + d2y * d2y + d2z * d2z
     f = d2x * rx + d2y * ry + d2z * rz
@@ -282,45 +287,45 @@ def _box_signed(px, py, pz, hx, hy, hz):
     return np.sqrt(ox * ox + oy * oy + oz * oz) + min(max(ax, max(ay, az)), 0.0)
 
 
-def _box_along(p, q, t, half):
+def _box_along(px, py, pz, qx, qy, qz, t, hx, hy, hz):
     """Signed box distance of the point p + t (q - p)."""
-    return _box_signed(p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1]),
-                       p[2] + t * (q[2] - p[2]), half[0], half[1], half[2])
+    return _box_signed(px + t * (qx - px), py + t * (qy - py), pz + t * (qz - pz), hx, hy, hz)
 
 
-def _segment_box(p, q, half, steps):
-    """Least signed distance from the box of a point on segment p-q (both in the box frame):
-    convex along the segment, so a golden-section search finds it."""
+def _segment_box(px, py, pz, qx, qy, qz, hx, hy, hz, steps):
+    """Least signed distance from the box (half edges h) of a point on segment p-q (both in
+    the box frame): convex along the segment, so a golden-section search finds it."""
     g = 0.6180339887498949
     lo, hi = 0.0, 1.0
     x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
-    f1, f2 = _box_along(p, q, x1, half), _box_along(p, q, x2, half)
+    f1 = _box_along(px, py, pz, qx, qy, qz, x1, hx, hy, hz)
+    f2 = _box_along(px, py, pz, qx, qy, qz, x2, hx, hy, hz)
     for _ in range(steps):
         if f1 < f2:
             hi, x2, f2 = x2, x1, f1
             x1 = hi - g * (hi - lo)
-            f1 = _box_along(p, q, x1, half)
+            f1 = _box_along(px, py, pz, qx, qy, qz, x1, hx, hy, hz)
         else:
             lo, x1, f1 = x1, x2, f2
             x2 = lo + g * (hi - lo)
-            f2 = _box_along(p, q, x2, half)
-    return min(min(f1, f2), min(_box_along(p, q, 0.0, half), _box_along(p, q, 1.0, half)))
+            f2 = _box_along(px, py, pz, qx, qy, qz, x2, hx, hy, hz)
+    return min(min(f1, f2), min(_box_along(px, py, pz, qx, qy, qz, 0.0, hx, hy, hz),
+                                _box_along(px, py, pz, qx, qy, qz, 1.0, hx, hy, hz)))
 
 
-def _pair_clearance(S, E, n, a, b, radius, cap):
-    """Clearance of capsules a and b of configuration n (ends S, E (N, 15, 3)): the core
-    distance less both radii, at most cap; pairs whose bounding spheres are farther apart
-    than cap are not measured (their lower bound, clipped, is cap)."""
-    mx = 0.5 * (S[n, a, 0] + E[n, a, 0] - S[n, b, 0] - E[n, b, 0])
-    my = 0.5 * (S[n, a, 1] + E[n, a, 1] - S[n, b, 1] - E[n, b, 1])
-    mz = 0.5 * (S[n, a, 2] + E[n, a, 2] - S[n, b, 2] - E[n, b, 2])
-    la = 0.5 * np.sqrt((E[n, a, 0] - S[n, a, 0]) ** 2 + (E[n, a, 1] - S[n, a, 1]) ** 2
-                       + (E[n, a, 2] - S[n, a, 2]) ** 2)
-    lb = 0.5 * np.sqrt((E[n, b, 0] - S[n, b, 0]) ** 2 + (E[n, b, 1] - S[n, b, 1]) ** 2
-                       + (E[n, b, 2] - S[n, b, 2]) ** 2)
-    if np.sqrt(mx * mx + my * my + mz * mz) - la - lb - radius[a] - radius[b] >= cap:
+def _capsules(sax, say, saz, eax, eay, eaz, sbx, sby, sbz, ebx, eby, ebz, ra, rb, cap):
+    """Clearance of the capsules s_a-e_a (radius ra) and s_b-e_b (rb): the core distance less
+    both radii, at most cap; pairs whose bounding spheres are farther apart than cap are not
+    measured (their lower bound, clipped, is cap)."""
+    mx = 0.5 * (sax + eax - sbx - ebx)
+    my = 0.5 * (say + eay - sby - eby)
+    mz = 0.5 * (saz + eaz - sbz - ebz)
+    la = 0.5 * np.sqrt((eax - sax) ** 2 + (eay - say) ** 2 + (eaz - saz) ** 2)
+    lb = 0.5 * np.sqrt((ebx - sbx) ** 2 + (eby - sby) ** 2 + (ebz - sbz) ** 2)
+    if np.sqrt(mx * mx + my * my + mz * mz) - la - lb - ra - rb >= cap:
         return cap
-    return min(_segment_distance(S, E, n, a, b) - radius[a] - radius[b], cap)
+    return min(_segments(sax, say, saz, eax, eay, eaz, sbx, sby, sbz, ebx, eby, ebz)
+               - ra - rb, cap)
 
 
 def _box_clearance(S, E, n, a, o2, R, centre, half, radius, cap, steps, p, q):
@@ -333,20 +338,32 @@ def _box_clearance(S, E, n, a, o2, R, centre, half, radius, cap, steps, p, q):
         for j in range(3):
             p[i] += R[n, j, i] * (S[n, a, j] - o2[n, j])
             q[i] += R[n, j, i] * (E[n, a, j] - o2[n, j])
-    mid = np.sqrt((0.5 * (p[0] + q[0])) ** 2 + (0.5 * (p[1] + q[1])) ** 2
-                  + (0.5 * (p[2] + q[2])) ** 2)
-    half_len = 0.5 * np.sqrt((q[0] - p[0]) ** 2 + (q[1] - p[1]) ** 2 + (q[2] - p[2]) ** 2)
-    reach = np.sqrt(half[0] ** 2 + half[1] ** 2 + half[2] ** 2)
-    if mid - half_len - reach - radius[a] >= cap:
+    return _box_capsule(p[0], p[1], p[2], q[0], q[1], q[2], half[0], half[1], half[2],
+                        radius[a], cap, steps)
+
+
+def _box_capsule(px, py, pz, qx, qy, qz, hx, hy, hz, radius, cap, steps):
+    """Clearance from the box (half edges h, centred at the origin) of the capsule p-q of
+    this radius, at most cap."""
+    mid = np.sqrt((0.5 * (px + qx)) ** 2 + (0.5 * (py + qy)) ** 2 + (0.5 * (pz + qz)) ** 2)
+    half_len = 0.5 * np.sqrt((qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2)
+    reach = np.sqrt(hx ** 2 + hy ** 2 + hz ** 2)
+    if mid - half_len - reach - radius >= cap:
         return cap
-    return min(_segment_box(p, q, half, steps) - radius[a], cap)
+    return min(_segment_box(px, py, pz, qx, qy, qz, hx, hy, hz, steps) - radius, cap)
 
 
 def _clearances_of(start, end, radius, pairs, cap, out, lo, hi):
-    """out[n, k] = :func:`_pair_clearance` of capsule pair k (P, 2), for n = lo .. hi."""
+    """out[n, k] = :func:`_capsules` of capsule pair k (P, 2) of configuration n (ends start,
+    end (N, 15, 3)), for n = lo .. hi."""
     for n in range(lo, hi):
         for k in range(pairs.shape[0]):
-            out[n, k] = _pair_clearance(start, end, n, pairs[k, 0], pairs[k, 1], radius, cap)
+            a, b = pairs[k, 0], pairs[k, 1]
+            out[n, k] = _capsules(start[n, a, 0], start[n, a, 1], start[n, a, 2],
+                                  end[n, a, 0], end[n, a, 1], end[n, a, 2],
+                                  start[n, b, 0], start[n, b, 1], start[n, b, 2],
+                                  end[n, b, 0], end[n, b, 1], end[n, b, 2],
+                                  radius[a], radius[b], cap)
 
 
 def _chair_clearances_of(start, end, radius, which, o2, R, centre, half, cap, steps, out, lo,
@@ -365,16 +382,12 @@ def _wrap(a):
     return a - 2.0 * np.pi * np.floor((a + np.pi) / (2.0 * np.pi))
 
 
-def _dot3(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _angle3(a, b):
-    """Angle between two unit 3-vectors (atan2 form)."""
-    cx = a[1] * b[2] - a[2] * b[1]
-    cy = a[2] * b[0] - a[0] * b[2]
-    cz = a[0] * b[1] - a[1] * b[0]
-    return np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), _dot3(a, b))
+def _angle3(ax, ay, az, bx, by, bz):
+    """Angle between two unit 3-vectors a and b (atan2 form)."""
+    cx = ay * bz - az * by
+    cy = az * bx - ax * bz
+    cz = ax * by - ay * bx
+    return np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), ax * bx + ay * by + az * bz)
 
 
 def _fused(theta, o1, R1, o2, R, geo, Q, t, radial, axes, rrs_socket, spr_socket, rev0,
@@ -427,13 +440,15 @@ def _fused(theta, o1, R1, o2, R, geo, Q, t, radial, axes, rrs_socket, spr_socket
                     v[k] = ((B1[j, 0] - C1[j, 0]) * R1[n, 0, k]
                             + (B1[j, 1] - C1[j, 1]) * R1[n, 1, k]
                             + (B1[j, 2] - C1[j, 2]) * R1[n, 2, k]) / lu
-                out[n, col] = limits[0] - _angle3(v, rrs_socket[j])
+                out[n, col] = limits[0] - _angle3(v[0], v[1], v[2], rrs_socket[j, 0],
+                                                  rrs_socket[j, 1], rrs_socket[j, 2])
                 col += 1
         if flags[1]:  # SPR spherical: the leg in {n20} against its socket
             for j in range(3):
                 for k in range(3):
                     v[k] = d[j, 0] * Rb[0, k] + d[j, 1] * Rb[1, k] + d[j, 2] * Rb[2, k]
-                out[n, col] = limits[1] - _angle3(v, spr_socket[j])
+                out[n, col] = limits[1] - _angle3(v[0], v[1], v[2], spr_socket[j, 0],
+                                                  spr_socket[j, 1], spr_socket[j, 2])
                 col += 1
         if flags[2]:  # elbow: the interior angle at C_1j
             for j in range(3):
@@ -445,7 +460,7 @@ def _fused(theta, o1, R1, o2, R, geo, Q, t, radial, axes, rrs_socket, spr_socket
                                     (E1 * radial[j, 1] - C1[j, 1]) / la, -C1[j, 2] / la)
                 w[0], w[1], w[2] = ((B1[j, 0] - C1[j, 0]) / lb, (B1[j, 1] - C1[j, 1]) / lb,
                                     (B1[j, 2] - C1[j, 2]) / lb)
-                a = _angle3(v, w)
+                a = _angle3(v[0], v[1], v[2], w[0], w[1], w[2])
                 out[n, col] = min(a - limits[2], limits[3] - a)
                 col += 1
         if flags[3]:  # SPR revolute: about R R_j, from the chair's z axis to B_2j -> A_2j
@@ -472,14 +487,23 @@ def _fused(theta, o1, R1, o2, R, geo, Q, t, radial, axes, rrs_socket, spr_socket
                     S[0, 12 + j, i], E[0, 12 + j, i] = B2[j, i] - outside * d[j, i], B2[j, i]
         if flags[4]:
             for k in range(pairs.shape[0]):
-                out[n, col] = _pair_clearance(S, E, 0, pairs[k, 0], pairs[k, 1], radius,
-                                              cap) - limits[6]
+                ka, kb = pairs[k, 0], pairs[k, 1]
+                out[n, col] = _capsules(S[0, ka, 0], S[0, ka, 1], S[0, ka, 2], E[0, ka, 0],
+                                        E[0, ka, 1], E[0, ka, 2], S[0, kb, 0], S[0, kb, 1],
+                                        S[0, kb, 2], E[0, kb, 0], E[0, kb, 1], E[0, kb, 2],
+                                        radius[ka], radius[kb], cap) - limits[6]
                 col += 1
         if flags[5] and box.shape[0] == 6:
             for k in range(chair_pairs.shape[0]):
-                out[n, col] = _box_clearance(S, E, 0, chair_pairs[k], o2[n:n + 1],
-                                             R[n:n + 1], box[:3], box[3:], radius, cap, steps,
-                                             v, w) - limits[6]
+                ka = chair_pairs[k]
+                for i in range(3):  # into the box frame, as _box_clearance
+                    v[i] = -box[i]
+                    w[i] = -box[i]
+                    for j in range(3):
+                        v[i] += R[n, j, i] * (S[0, ka, j] - o2[n, j])
+                        w[i] += R[n, j, i] * (E[0, ka, j] - o2[n, j])
+                out[n, col] = _box_capsule(v[0], v[1], v[2], w[0], w[1], w[2], box[3], box[4],
+                                           box[5], radius[ka], cap, steps) - limits[6]
                 col += 1
         elif flags[5]:
             col += chair_pairs.shape[0]  # a mesh chair: filled by fcl afterwards
@@ -500,14 +524,14 @@ def _fused(theta, o1, R1, o2, R, geo, Q, t, radial, axes, rrs_socket, spr_socket
 if numba is not None:
     _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
     _clamp01 = _jit(_clamp01)
-    _segment_distance = _jit(_segment_distance)
+    _segments = _jit(_segments)
     _box_signed = _jit(_box_signed)
     _box_along = _jit(_box_along)
     _segment_box = _jit(_segment_box)
-    _pair_clearance = _jit(_pair_clearance)
     _box_clearance = _jit(_box_clearance)
+    _capsules = _jit(_capsules)
+    _box_capsule = _jit(_box_capsule)
     _wrap = _jit(_wrap)
-    _dot3 = _jit(_dot3)
     _angle3 = _jit(_angle3)
     _fused = _jit(_fused)
     _clearances_of = _jit(_clearances_of)
