@@ -80,7 +80,7 @@ KERNELS = (
            f"b1[::1], b1[::1], i8, i8, {_F2})", 2.05),
     Kernel("wscli.kinematics.constraints", "_fused", f"({_F2}, {_F2}, {_F3}, {_F2}, {_F3}, "
            f"{_F}, {_F2}, {_F}, {_F2}, {_F2}, {_F2}, {_F2}, {_F}, {_F}, {_F}, {_F}, {_F}, "
-           f"i8[:, ::1], i8[::1], {_F}, {_F2}, b1[::1], f8, i8, {_F2}, i8, i8)", 3.7,
+           f"i8[:, ::1], i8[::1], {_F}, {_F2}, b1[::1], f8, i8, {_F2}, i8, i8)", 3.0,
            lambda machine, design: design.constraints is not None),
 )
 
