@@ -373,87 +373,82 @@ if batch.available():
             x[i] = s / M[i, i]
 
     @njit
-    def _step_one(A, C, r, c, lam, u, fixed, d):
-        """One point's step into d (6,) (a separate function: a numba parallel loop around a
-        body this size took 6 s to compile, twice the body alone)."""
-        nr = A.shape[0]
-        held = fixed.copy()
-        W = np.empty((6, 9))
-        V = np.empty((9, 9))
-        sv = np.empty(9)
-        P = np.empty((6, 6))
-        M = np.empty((6, 6))
-        AP = np.empty((nr, 6))
-        res = np.empty(nr)
-        g = np.empty(6)
-        w = np.empty(6)
-        for i in range(6):
-            d[i] = 0.0
-        for _ in range(3):
-            m = _jacobi_svd(C, held, W, V, sv)
-            top = 0.0
-            for j in range(m):
-                top = max(top, sv[j])
-            cut = 1e-9 * max(top, 1e-300)
-            # d0 = (W / sv) diag(1 / sv) V[:3]^T (-c), the least-norm restoring step, and
-            # P = I - sum (W / sv)(W / sv)^T over the rank, the null space's projector.
-            rank = 0
-            for i in range(6):
-                d[i] = 0.0
-                for j in range(6):
-                    P[i, j] = 1.0 if i == j else 0.0
-            for j in range(m):
-                if sv[j] <= cut:
-                    continue
-                rank += 1
-                y = 0.0
-                for i in range(3):
-                    y -= V[i, j] * c[i]
-                y /= sv[j] * sv[j]
-                for i in range(6):
-                    d[i] += W[i, j] * y
-                    for q in range(6):
-                        P[i, q] -= W[i, j] * W[q, j] / (sv[j] * sv[j])
-            if nr > 0:
-                fro = 0.0
-                for a in range(nr):
-                    e = r[a]
-                    for i in range(6):
-                        e += A[a, i] * d[i]
-                        h = 0.0
-                        for q in range(6):
-                            h += A[a, q] * P[q, i]
-                        AP[a, i] = h
-                        fro += h * h
-                    res[a] = e
-                s = max(fro / max(6 - rank, 1), 1e-300)
-                for i in range(6):
-                    gi = 0.0
-                    for a in range(nr):
-                        gi += AP[a, i] * res[a]
-                    g[i] = -gi
-                    for j in range(6):
-                        h = 0.0
-                        for a in range(nr):
-                            h += AP[a, i] * AP[a, j]
-                        M[i, j] = h + (lam * s - 1.0) * P[i, j] + (1.0 if i == j else 0.0)
-                _solve6(M, g, w)
-                for i in range(6):
-                    d[i] += w[i]
-            push = False
-            for i in range(6):
-                if held[i]:
-                    d[i] = 0.0
-                elif (u[i] <= 0.0 and d[i] < 0.0) or (u[i] >= 1.0 and d[i] > 0.0):
-                    push = True
-                    held[i] = True
-            if not push:
-                break
-
-    @njit
     def _fast_step(A, C, r, c, lam, u, good, fixed, start, stop, out):
         """:func:`_step` of points start .. stop, compiled, into out (the same arguments;
-        ``fixed`` a (6,) bool array)."""
+        ``fixed`` a (6,) bool array). One kernel, not a call per point: a call passing the
+        point's rows counted a reference to each (atomic operations), and its scratch was
+        allocated for each point; this way it takes 5 to 10 % less time and compiles in a
+        quarter less."""
+        nr = A.shape[1]
+        held = np.empty(6, np.bool_)
+        W, V, sv = np.empty((6, 9)), np.empty((9, 9)), np.empty(9)
+        P, M = np.empty((6, 6)), np.empty((6, 6))
+        AP, res, g, w = np.empty((nr, 6)), np.empty(nr), np.empty(6), np.empty(6)
         for n in range(start, stop):
-            if good[n]:  # elsewhere every input is zeroed: the step is nil
-                _step_one(A[n], C[n], r[n], c[n], lam[n], u[n], fixed, out[n])
+            if not good[n]:  # elsewhere every input is zeroed: the step is nil
+                continue
+            for i in range(6):
+                held[i] = fixed[i]
+            for i in range(6):
+                out[n, i] = 0.0
+            for _ in range(3):
+                m = _jacobi_svd(C[n], held, W, V, sv)
+                top = 0.0
+                for j in range(m):
+                    top = max(top, sv[j])
+                cut = 1e-9 * max(top, 1e-300)
+                # d0 = (W / sv) diag(1 / sv) V[:3]^T (-c), the least-norm restoring step, and
+                # P = I - sum (W / sv)(W / sv)^T over the rank, the null space's projector.
+                rank = 0
+                for i in range(6):
+                    out[n, i] = 0.0
+                    for j in range(6):
+                        P[i, j] = 1.0 if i == j else 0.0
+                for j in range(m):
+                    if sv[j] <= cut:
+                        continue
+                    rank += 1
+                    y = 0.0
+                    for i in range(3):
+                        y -= V[i, j] * c[n, i]
+                    y /= sv[j] * sv[j]
+                    for i in range(6):
+                        out[n, i] += W[i, j] * y
+                        for q in range(6):
+                            P[i, q] -= W[i, j] * W[q, j] / (sv[j] * sv[j])
+                if nr > 0:
+                    fro = 0.0
+                    for a in range(nr):
+                        e = r[n, a]
+                        for i in range(6):
+                            e += A[n, a, i] * out[n, i]
+                            h = 0.0
+                            for q in range(6):
+                                h += A[n, a, q] * P[q, i]
+                            AP[a, i] = h
+                            fro += h * h
+                        res[a] = e
+                    s = max(fro / max(6 - rank, 1), 1e-300)
+                    for i in range(6):
+                        gi = 0.0
+                        for a in range(nr):
+                            gi += AP[a, i] * res[a]
+                        g[i] = -gi
+                        for j in range(6):
+                            h = 0.0
+                            for a in range(nr):
+                                h += AP[a, i] * AP[a, j]
+                            M[i, j] = h + (lam[n] * s - 1.0) * P[i, j] + (1.0 if i == j else 0.0)
+                    _solve6(M, g, w)
+                    for i in range(6):
+                        out[n, i] += w[i]
+                push = False
+                for i in range(6):
+                    if held[i]:
+                        out[n, i] = 0.0
+                    elif (u[n, i] <= 0.0 and out[n, i] < 0.0) or (u[n, i] >= 1.0
+                                                                   and out[n, i] > 0.0):
+                        push = True
+                        held[i] = True
+                if not push:
+                    break
