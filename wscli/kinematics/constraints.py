@@ -328,18 +328,18 @@ def _capsules(sax, say, saz, eax, eay, eaz, sbx, sby, sbz, ebx, eby, ebz, ra, rb
                - ra - rb, cap)
 
 
-def _box_clearance(S, E, n, a, o2, R, centre, half, radius, cap, steps, p, q):
-    """Clearance of capsule a of configuration n from the chair box (centre, half edges in
-    {n21}; the chair frame o2, R), at most cap; p, q (3,) scratch for the segment in the
-    box frame."""
+def _box_clearance(S, E, a, o2, R, box, radius, cap, steps, p, q):
+    """Clearance of capsule a of one configuration (ends S, E (15, 3)) from the chair box
+    (box: centre, half edges (6,) in {n21}; the chair frame o2 (3,), R (3, 3)), at most cap;
+    p, q (3,) scratch for the segment in the box frame."""
     for i in range(3):  # into the box frame: R^T (x - o2) - centre
-        p[i] = -centre[i]
-        q[i] = -centre[i]
+        p[i] = -box[i]
+        q[i] = -box[i]
         for j in range(3):
-            p[i] += R[n, j, i] * (S[n, a, j] - o2[n, j])
-            q[i] += R[n, j, i] * (E[n, a, j] - o2[n, j])
-    return _box_capsule(p[0], p[1], p[2], q[0], q[1], q[2], half[0], half[1], half[2],
-                        radius[a], cap, steps)
+            p[i] += R[j, i] * (S[a, j] - o2[j])
+            q[i] += R[j, i] * (E[a, j] - o2[j])
+    return _box_capsule(p[0], p[1], p[2], q[0], q[1], q[2], box[3], box[4], box[5], radius[a],
+                        cap, steps)
 
 
 def _box_capsule(px, py, pz, qx, qy, qz, hx, hy, hz, radius, cap, steps):
@@ -366,14 +366,13 @@ def _clearances_of(start, end, radius, pairs, cap, out, lo, hi):
                                   radius[a], radius[b], cap)
 
 
-def _chair_clearances_of(start, end, radius, which, o2, R, centre, half, cap, steps, out, lo,
-                         hi):
+def _chair_clearances_of(start, end, radius, which, o2, R, box, cap, steps, out, lo, hi):
     """out[n, k] = :func:`_box_clearance` of capsule which[k], for n = lo .. hi."""
     for n in range(lo, hi):
         p = np.empty(3)
         q = np.empty(3)
         for k in range(which.shape[0]):
-            out[n, k] = _box_clearance(start, end, n, which[k], o2, R, centre, half, radius,
+            out[n, k] = _box_clearance(start[n], end[n], which[k], o2[n], R[n], box, radius,
                                        cap, steps, p, q)
 
 
@@ -495,15 +494,8 @@ def _fused(theta, o1, R1, o2, R, geo, Q, t, radial, axes, rrs_socket, spr_socket
                 col += 1
         if flags[5] and box.shape[0] == 6:
             for k in range(chair_pairs.shape[0]):
-                ka = chair_pairs[k]
-                for i in range(3):  # into the box frame, as _box_clearance
-                    v[i] = -box[i]
-                    w[i] = -box[i]
-                    for j in range(3):
-                        v[i] += R[n, j, i] * (S[0, ka, j] - o2[n, j])
-                        w[i] += R[n, j, i] * (E[0, ka, j] - o2[n, j])
-                out[n, col] = _box_capsule(v[0], v[1], v[2], w[0], w[1], w[2], box[3], box[4],
-                                           box[5], radius[ka], cap, steps) - limits[6]
+                out[n, col] = _box_clearance(S[0], E[0], chair_pairs[k], o2[n], R[n], box,
+                                             radius, cap, steps, v, w) - limits[6]
                 col += 1
         elif flags[5]:
             col += chair_pairs.shape[0]  # a mesh chair: filled by fcl afterwards
@@ -544,10 +536,12 @@ def _clearances(start, end, radius, pairs, cap, out) -> None:
              len(start), least=_LEAST)
 
 
-def _chair_clearances(start, end, radius, which, o2, R, centre, half, cap, steps, out) -> None:
+def _chair_clearances(start, end, radius, which, o2, R, centre, half, cap, steps, out
+                      ) -> None:
     """:func:`_chair_clearances_of` of every configuration, on threads."""
-    in_parts(lambda a, b, _: _chair_clearances_of(start, end, radius, which, o2, R, centre,
-                                                  half, cap, steps, out, a, b),
+    box = np.r_[centre, half]
+    in_parts(lambda a, b, _: _chair_clearances_of(start, end, radius, which, o2, R, box, cap,
+                                                  steps, out, a, b),
              len(start), least=_LEAST)
 
 
