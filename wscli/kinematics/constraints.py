@@ -244,7 +244,8 @@ def _clamp01(x):
 
 # The distance helpers take numbers, not arrays: a compiled call that passes an array counts a
 # reference to it (two atomic operations), and the kernels below call them for each capsule
-# pair of each configuration, and for each step of a golden section.
+# pair of each configuration, and for each step of a golden section. Only _box_clearance
+# takes a configuration's rows, once per chair pair, for the transform into the box frame.
 
 
 def _segments(s1x, s1y, s1z, e1x, e1y, e1z, s2x, s2y, s2z, e2x, e2y, e2z):
