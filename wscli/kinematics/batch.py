@@ -212,6 +212,9 @@ if numba is not None:
             i2 = min(max(int(np.floor(t2 + 0.5)), 0), n - 1)
             k = (i0 * n + i1) * n + i2
             good = False
+            # The two calls of _track_one pass its steps and use_g as np.int64 and np.bool_:
+            # numba types a literal 1 or True as a type of its own, and compiled _track_one
+            # once for each call (1.1-1.5 s more of a first run).
             c0 = s0 = c1 = s1 = c2 = s2 = 0.0
             cr0 = cz0 = R0 = cr1 = cz1 = R1 = cr2 = cz2 = R2 = 0.0
             if node_ok[k]:
@@ -219,8 +222,8 @@ if numba is not None:
                  R2) = _track_one(
                     kind, p0, p1, p2, side, tol, step_tol, fast_iterations, max_step, ratio,
                     floor, curve, sign, rows[k, 0], rows[k, 1], rows[k, 2], rows[k, 3],
-                    rows[k, 6], rows[k, 4], rows[k, 7], rows[k, 5], rows[k, 8], q0, q1, q2, 1,
-                    True,
+                    rows[k, 6], rows[k, 4], rows[k, 7], rows[k, 5], rows[k, 8], q0, q1, q2,
+                    np.int64(1), np.bool_(True),
                     rows[k, 9], rows[k, 10], rows[k, 11], rows[k, 12], rows[k, 13],
                     rows[k, 14], rows[k, 15], rows[k, 16], rows[k, 17])
             if not good:
@@ -253,7 +256,7 @@ if numba is not None:
                         floor, curve, sign, rows[kk, 0], rows[kk, 1], rows[kk, 2], rows[kk, 3],
                         rows[kk, 6], rows[kk, 4], rows[kk, 7], rows[kk, 5], rows[kk, 8], q0, q1,
                         q2, steps,
-                        False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+                        np.bool_(False), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
                     if good:
                         break
                 if not good:
