@@ -58,15 +58,30 @@ def test_after_compile_cold_a_sweep_compiles_nothing(tmp_path):
     assert {name for name, v in r["kernels"].items() if v["hits"]} == listed
 
 
-def test_shares_split_the_compile_time_evenly():
-    kernels = list(compiled.KERNELS)
-    parts = compiled.shares(kernels, 2)
-    assert sorted(k.name for p in parts for k in p) == sorted(k.name for k in kernels)
-    loads = [sum(k.seconds for k in p) for p in parts]
-    # Longest first, each to the lighter share: the shares differ by at most the largest
-    # kernel they could swap.
-    assert abs(loads[0] - loads[1]) <= max(k.seconds for k in kernels)
-    assert compiled.shares(kernels[:1], 2) == [kernels[:1]]
+def test_the_cold_kernels_go_out_one_per_call_the_longest_first(monkeypatch):
+    """A worker of the pool takes the next call as it finishes one: one kernel per call, the
+    longest first, keeps the cores level (longest-processing-time list scheduling)."""
+    from wscli import forked
+    from wscli.config import load_design
+    from wscli.geometry import Machine
+
+    design = load_design(CONFIGS / "paper-built.yaml")
+    machine = Machine.from_design(design)
+    cold = [k for k in compiled.KERNELS if k.needed(machine, design)]
+    monkeypatch.setattr(compiled, "cold", lambda machine, design: list(cold))
+    handed = []
+
+    def run(calls, workers):
+        handed.extend(args for _, args in calls)
+        return [[k.name for k in share] for share, in handed]
+
+    monkeypatch.setattr(forked, "run", run)
+    names = compiled.compile_cold(machine, design)
+    assert all(len(share) == 1 for share, in handed)
+    seconds = [share[0].seconds for share, in handed]
+    assert seconds == sorted(seconds, reverse=True)
+    assert sorted(names) == sorted(k.name for k in cold)
+    assert len(names) == len(cold) > 2
 
 
 def test_the_kernel_stage_forks_only_when_its_sweep_is_the_only_one(monkeypatch):

@@ -25,8 +25,9 @@ from wscli import forked
 @dataclass(frozen=True)
 class Kernel:
     """One compiled kernel: where it lives, its argument types (numba's signature syntax,
-    with ``readonly(t)`` for an array numba received read-only), the seconds it took to
-    compile (measured on an empty cache; only for sharing the work out evenly) and which
+    with ``readonly(t)`` for an array numba received read-only), the seconds it takes to
+    compile (CPU time alone in a process that has already compiled something, on an empty
+    cache, the median of three; only for the order in which they are handed out) and which
     designs call it (``needed(machine, design)``)."""
 
     module: str
@@ -53,34 +54,34 @@ KERNELS = (
     Kernel("wscli.kinematics.batch", "_fk", "(i8, f8, f8[::1], f8[::1], f8, f8, f8[::1], "
            "f8[:, ::1], b1[::1], b1[::1], readonly(f8[::1]), readonly(f8[::1]), f8[::1], i8, "
            "f8, f8[:, ::1], f8, f8, f8, i8, i8, i8, f8, f8, f8, f8, f8, f8[::1], f8[::1], "
-           "f8[::1], f8[::1], f8[:, ::1], f8[:, :, ::1], f8[::1], b1[::1], b1[::1])", 3.2),
+           "f8[::1], f8[::1], f8[:, ::1], f8[:, :, ::1], f8[::1], b1[::1], b1[::1])", 4.2),
     Kernel("wscli.kinematics.batch", "_compose", f"({_F2}, {_F3}, {_F2}, {_F3}, {_F2}, {_F3}, "
-           "i8, i8)", 0.13),
+           "i8, i8)", 0.24),
     Kernel("wscli.kinematics.batch", "_carry", f"({_F2}, {_F3}, {_F}, {_F2}, {_F2}, {_F3}, "
-           "i8, i8)", 0.13, lambda machine, design: not machine.inner_base_is_identity),
+           "i8, i8)", 0.21, lambda machine, design: not machine.inner_base_is_identity),
     Kernel("wscli.kinematics.batch", "_ik_roots", f"({_F2}, {_F}, {_F}, f8, {_F}, i8, {_F3}, "
-           "i8[::1], i8, i8)", 0.7),
+           "i8[::1], i8, i8)", 1.1),
     Kernel("wscli.kinematics.batch", "_outer_roots", f"({_F3}, {_F3}, {_F}, {_F}, f8, i8, f8, "
-           f"i8, f8, {_F3}, i8[::1])", 2.0, lambda machine, design: not machine.shared_joints),
+           f"i8, f8, {_F3}, i8[::1])", 5.1, lambda machine, design: not machine.shared_joints),
     Kernel("wscli.sweep.marking", "_mark_points", f"({_F2}, {_F}, f8, b1[:, :, ::1], i8, i8)",
-           0.14),
+           0.26),
     Kernel("wscli.sweep.marking", "_mark_points_outermost", f"({_F2}, {_F}, f8, b1[:, :, ::1], "
-           f"i4[:, :, ::1], {_F2}, {_F}, {_F2})", 0.22),
-    Kernel("wscli.sweep.marking", "_cell_least", f"(i8[::1], {_F}, {_F2}, {_F}, {_F2})", 0.11),
+           f"i4[:, :, ::1], {_F2}, {_F}, {_F2})", 0.36),
+    Kernel("wscli.sweep.marking", "_cell_least", f"(i8[::1], {_F}, {_F2}, {_F}, {_F2})", 0.19),
     Kernel("wscli.sweep.marking", "_mark_pairs", f"({_F2}, {_F3}, {_F2}, i8[::1], i8[::1], "
            f"i8[::1], i8[::1], i8[::1], {_F}, {_F}, {_F3}, {_F2}, {_F2}, i1[:, ::1], i8[::1], "
            f"{_F}, {_F3}, {_F}, {_F}, f8, {_F3}, {_F}, f8, f8, i4[:, :, ::1], {_F2}, {_F}, "
-           f"{_F2}, i8, i8)", 1.6),
+           f"{_F2}, i8, i8)", 2.2),
     Kernel("wscli.sweep.marking", "_pair_bounds", f"({_F2}, {_F3}, {_F2}, {_F2}, {_F2}, i8, "
-           "i8)", 0.27),
+           "i8)", 0.32),
     Kernel("wscli.sweep.marking", "_mark_triangles", f"({_F2}, i8[:, ::1], f8, {_F}, f8, "
-           f"b1[:, :, ::1], i4[:, :, ::1], {_F2}, {_F}, {_F2})", 1.0),
-    Kernel("wscli.distance", "_squared_lines", f"({_F2}, i8, i8)", 0.7),
+           f"b1[:, :, ::1], i4[:, :, ::1], {_F2}, {_F}, {_F2})", 1.6),
+    Kernel("wscli.distance", "_squared_lines", f"({_F2}, i8, i8)", 0.53),
     Kernel("wscli.kinematics.fibre", "_fast_step", f"({_F3}, {_F3}, {_F2}, {_F2}, {_F}, {_F2}, "
-           f"b1[::1], b1[::1], i8, i8, {_F2})", 1.4),
+           f"b1[::1], b1[::1], i8, i8, {_F2})", 2.8),
     Kernel("wscli.kinematics.constraints", "_fused", f"({_F2}, {_F2}, {_F3}, {_F2}, {_F3}, "
            f"{_F}, {_F2}, {_F}, {_F2}, {_F2}, {_F2}, {_F2}, {_F}, {_F}, {_F}, {_F}, {_F}, "
-           f"i8[:, ::1], i8[::1], {_F}, {_F2}, b1[::1], f8, i8, {_F2}, i8, i8)", 3.0,
+           f"i8[:, ::1], i8[::1], {_F}, {_F2}, b1[::1], f8, i8, {_F2}, i8, i8)", 4.6,
            lambda machine, design: design.constraints is not None),
 )
 
@@ -116,18 +117,6 @@ def _compile(kernels: list[Kernel]) -> list[str]:
     return [k.name for k in kernels]
 
 
-def shares(kernels: list[Kernel], n: int) -> list[list[Kernel]]:
-    """``kernels`` in n lists of about equal compile time (longest first, each to the list
-    with the least so far)."""
-    out: list[list[Kernel]] = [[] for _ in range(n)]
-    load = [0.0] * n
-    for k in sorted(kernels, key=lambda k: -k.seconds):
-        i = load.index(min(load))
-        out[i].append(k)
-        load[i] += k.seconds
-    return [s for s in out if s]
-
-
 def compile_cold(machine, design, tell: Callable[[str], None] = lambda _: None,
                  workers: int | None = None) -> list[str]:
     """Compile the kernels of :func:`cold` into the disk cache on ``workers`` forked processes
@@ -137,6 +126,10 @@ def compile_cold(machine, design, tell: Callable[[str], None] = lambda _: None,
     if not todo:
         return []
     tell(f"{len(todo)}, first run only (cached for the next)")
-    n = forked.worker_count(workers)
-    done = forked.run([(_compile, (share,)) for share in shares(todo, n)], n)
+    # One call per kernel, the longest first: a worker takes the next as it finishes one (the
+    # pool's queue), so the cores stay level however far this machine is from the seconds
+    # above. As fast as fixed shares planned from those seconds (median 5.96 s against 6.07 s
+    # over 8 paired first runs on the paper design), and nothing rests on the seconds.
+    todo.sort(key=lambda k: -k.seconds)
+    done = forked.run([(_compile, ([k],)) for k in todo], forked.worker_count(workers))
     return [name for names in done for name in names]
