@@ -213,6 +213,12 @@ def test_sweep_refuses_a_foreign_folder_and_bad_values(tmp_path):
         assert r.exit_code == 2 and r.output.count("\n") == 1, r.output
 
 
+def test_a_bad_flag_is_named_before_the_design_is_read(tmp_path):
+    for args, flag in ((["--method", "fast"], "--method"), (["--voxel", "-1"], "--voxel")):
+        r = runner.invoke(app, ["sweep", str(tmp_path / "missing.yaml"), "--quiet", *args])
+        assert r.exit_code == 2 and r.stderr.startswith(f"error: {flag}:"), r.output
+
+
 def test_a_failed_write_keeps_the_previous_result(tmp_path, monkeypatch):
     out = tmp_path / "res"
     results.write_folder(out, {"a.txt": b"old"}, {"name": "old"})

@@ -19,7 +19,7 @@ import numpy as np
 import typer
 
 from wscli import __version__
-from wscli.config import load_design
+from wscli.config import METHODS, load_design
 from wscli.errors import (
     EXIT_INTERRUPTED,
     EXIT_NO_RESULT,
@@ -449,6 +449,10 @@ def sweep(
     as a closed mesh with its volume; report.json, STL/PLY meshes and point clouds.
     Example: wscli sweep configs/long-links.yaml --voxel 0.015 --out outputs/ll
     """
+    # The flags first: a bad one is named before the design is read (and before its atlases
+    # are started ahead), whatever the design holds.
+    if method not in METHODS:
+        raise UsageError(f"--method: expected one of {', '.join(METHODS)}, got {clip(method)}")
     if voxel is not None and not (np.isfinite(voxel) and voxel > 0):
         raise UsageError(f"--voxel: expected a positive length in metres, got {voxel:g}")
     if memory_limit is not None and not (np.isfinite(memory_limit) and memory_limit > 0):
@@ -483,13 +487,11 @@ def _sweep_command(config, design, method, voxel, out, quiet, memory_limit, atla
     from wscli import memory, results
     from wscli.analysis.constrained import HomeViolates
     from wscli.kinematics.branch import HomeNotAssembled
-    from wscli.pipeline import METHODS, Settings, stage_names
+    from wscli.pipeline import Settings, stage_names
     from wscli.pipeline import sweep as run_sweep
     from wscli.report import summary
     from wscli.sweep.reachable import VoxelTooSmall
 
-    if method not in METHODS:
-        raise UsageError(f"--method: expected one of {', '.join(METHODS)}, got {clip(method)}")
     target = out if out is not None else Path("outputs") / design.name
     results.check_target(target)
     with _progress(quiet, stage_names(Settings(design, method, voxel))) as tell:

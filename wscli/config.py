@@ -26,6 +26,9 @@ from pydantic import (
 from wscli.errors import ConfigError, clip, cut
 
 BUNDLED_CONFIG = "paper.yaml"
+#: How a sweep finds the workspace (``wscli sweep --method``, :class:`wscli.pipeline.Settings`):
+#: here, so that the command line checks the flag without importing the pipeline.
+METHODS = ("both", "paper", "dense")
 
 
 def _finite(value: float) -> float:

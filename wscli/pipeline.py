@@ -45,7 +45,7 @@ from wscli.analysis.excursions import held_orientation_excursions
 from wscli.analysis.extremes import extreme_points
 from wscli.analysis.sub_workspaces import measure_sub_workspaces
 from wscli.analysis.symmetry import design_symmetries, symmetry_report
-from wscli.config import Design
+from wscli.config import METHODS, Design
 from wscli.geometry import Machine
 from wscli.grid import Grid
 from wscli.kinematics.dofs import dofs
@@ -54,7 +54,6 @@ from wscli.report import markdown, notes
 from wscli.sweep import paper as paper_method
 from wscli.sweep import reachable as reachable_method
 
-METHODS = ("both", "paper", "dense")
 Tell = Callable[[str], None]
 
 
