@@ -289,3 +289,30 @@ def test_the_paper_envelope_title_says_where_its_surfaces_are_open():
         "its surfaces are open there"]
     report["paper"]["not_assembled"] = 0
     assert "\n" not in paper_envelope_title(report)
+
+
+def test_the_mechanism_picture_cuts_and_projects_the_sub_voxel_mesh(folders, monkeypatch):
+    """With the workspace mesh the section drawn is the mesh's own cut through the z axis
+    (not the voxel layer's stairs) and the silhouette covers the mesh's projection; without
+    it, the voxel solid's contours are drawn."""
+    folder = results.read_folder(folders["paper"])
+    mesh = folder.meshes["workspace"]
+    figures = []
+    monkeypatch.setattr(drawing, "_png", lambda fig, dpi, close=True: figures.append(fig))
+    drawing.mechanism(folder.maps, folder.grids, folder.report, 50, mesh)
+    drawing.mechanism(folder.maps, folder.grids, folder.report, 50)
+    with_mesh, voxels = figures
+    for ax, depth_axis in zip(with_mesh.axes[:2], (1, 0), strict=True):
+        a, b = (0, 2) if depth_axis == 1 else (1, 2)
+        loops = drawing.mesh_section(mesh, depth_axis, 0.0)
+        assert loops
+        drawn = [line.get_xydata() for line in ax.get_lines()]
+        for loop in loops:
+            assert any(len(d) == len(loop) + 1 and np.allclose(d[:-1], loop) for d in drawn)
+        (fill,) = [c for c in ax.collections if isinstance(c, drawing.PolyCollection)]
+        # The projected faces reach the mesh's extent in the view's plane (to the clustering).
+        box = np.concatenate([p.vertices for p in fill.get_paths()])
+        extent = np.ptp(mesh.vertices[:, [a, b]], axis=0)
+        assert np.allclose(np.ptp(box, axis=0), extent, rtol=0.03)
+    for ax in voxels.axes[:2]:
+        assert not [c for c in ax.collections if isinstance(c, drawing.PolyCollection)]
