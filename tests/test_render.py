@@ -195,6 +195,29 @@ def test_extreme_points_reach_the_mesh_bounds(swept, name):
         assert all(x in ("min", "max", "inside", "fold") for x in e["theta_at"] + e["r_at"])
 
 
+@pytest.mark.parametrize("name", DESIGNS)
+def test_the_extremes_are_reached_and_say_how_far_past_the_written_mesh(folders, swept, sims,
+                                                                        name):
+    """Each extreme point is reached (FK of its actuators puts o2 there, on the home branch)
+    and its beyond_mesh_m is its reach past workspace.stl along its direction, as a CAD user
+    measures the file: the surface stops short at sharp rims, by less than two voxels here.
+    The report says so where any point is more than MESH_SHORT_M past."""
+    from wscli.report import MESH_SHORT_M
+
+    rep = swept[name].report
+    stl = results.read_folder(folders[name]).meshes["workspace"]
+    for e in rep["dense"]["extremes"].values():
+        u = np.array(e["direction"])
+        assert abs(e["beyond_mesh_m"] - (np.dot(e["point"], u) - (stl.vertices @ u).max())) < 1e-6
+        assert e["beyond_mesh_m"] < 2 * SWEEP_VOXEL
+        q = np.r_[np.deg2rad(e["theta_deg"]), e["r"]]
+        fk = sims[name].fk(q[None])
+        assert fk.assembled[0] and np.allclose(fk.o2[0], e["point"], atol=1e-9)
+    far = max(e["beyond_mesh_m"] for e in rep["dense"]["extremes"].values()) > MESH_SHORT_M
+    md = swept[name].files[REPORT_MD].decode()
+    assert ("The mesh falls short of the reach" in md) == far
+
+
 def test_extreme_points_are_the_best_of_all_pairs():
     """extreme_points prunes the pairs by a bound, in blocks of rows: its extremes are those
     of every pair, by brute force, on samples spread over several blocks."""

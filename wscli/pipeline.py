@@ -42,7 +42,7 @@ from wscli.analysis import maps as singularity_maps
 from wscli.analysis.assembly import assembled_fraction
 from wscli.analysis.comparison import compare, missed
 from wscli.analysis.excursions import held_orientation_excursions
-from wscli.analysis.extremes import extreme_points
+from wscli.analysis.extremes import beyond_mesh, extreme_points
 from wscli.analysis.sub_workspaces import measure_sub_workspaces
 from wscli.analysis.symmetry import design_symmetries, symmetry_report
 from wscli.config import METHODS, Design
@@ -505,8 +505,12 @@ def comparison(settings: Settings, tell: Tell, reachable: Reachable, dense_mesh:
 
 @stage("extremes", when=lambda s: s.dense)
 def extremes(settings: Settings, tell: Tell, kinematics: Kinematics,
-             reachable: Reachable) -> dict:
-    return extreme_points(reachable.workspace, kinematics.sim.machine)
+             reachable: Reachable, dense_mesh: Mesh | None = None) -> dict:
+    out = extreme_points(reachable.workspace, kinematics.sim.machine)
+    if dense_mesh is not None:
+        for name, d in beyond_mesh(out, dense_mesh.mesh.vertices).items():
+            out[name]["beyond_mesh_m"] = d
+    return out
 
 
 @stage("sub-workspaces")

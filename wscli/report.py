@@ -42,6 +42,18 @@ PICTURES = (
 )
 
 
+#: An extreme point this far beyond the mesh's extent [m] is said to be (below: rounding).
+MESH_SHORT_M = 1e-3
+
+
+def _mesh_short(dense: dict) -> str:
+    """The extreme points beyond the mesh by more than MESH_SHORT_M, as "29 mm (highest),
+    15 mm (+x)" (largest first), or "" where none is (or the mesh was not measured)."""
+    far = sorted(((e["beyond_mesh_m"], n) for n, e in (dense.get("extremes") or {}).items()
+                  if e.get("beyond_mesh_m", 0.0) > MESH_SHORT_M), reverse=True)
+    return ", ".join(f"{1e3 * d:.0f} mm ({n})" for d, n in far)
+
+
 def _pct(x: float | None) -> str:
     return "n/a" if x is None else f"{100 * x:.2f} %"
 
@@ -144,6 +156,14 @@ def reading(rep: dict) -> list[str]:
         folds = [n for n, e in dense["extremes"].items() if "fold" in e["theta_at"]]
         if folds:
             out.append(f"The fold bounds the workspace at the {', '.join(folds)} extreme(s).")
+        short = _mesh_short(dense)
+        if short:
+            out.append(f"**The mesh falls short of the reach at the workspace's rims and "
+                       f"tips**: the extreme points lie beyond its extent by {short}. Each is "
+                       f"a reachable configuration (its actuators above), so `workspace.stl` "
+                       f"and the bounding box stop short of the reach there (the surface is "
+                       f"sub-voxel, the voxel {dense['voxel_m']:g} m, but a sharp rim is the "
+                       f"hardest place for it); the combined DOF ranges are the points'.")
     missed = rep.get("paper_missed_fraction")
     if missed is not None and dense:
         rel = dense["volume"]["relative_error"]
@@ -701,6 +721,9 @@ def summary(rep: dict, target: Path, paths: list[Path]) -> list[str]:
                    f"reported volume)")
         out.append(f"  bounding box {vector(rep['bbox_min'])} .. {vector(rep['bbox_max'])} m, "
                    f"centroid {vector(rep['centroid'])} m")
+        short = _mesh_short(d)
+        if short:
+            out.append(f"  extreme points beyond the mesh (it stops short at sharp rims): {short}")
         ic = d["interior_check"]
         out.append(f"  interior check: {ic['outside_shell']} of {ic['assembled']} random "
                    f"assembled samples outside the boundary-sampled solid")

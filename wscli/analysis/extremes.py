@@ -90,3 +90,16 @@ def extreme_points(ws: Workspace, machine: Machine) -> dict:
             "r_at": _limit_labels(r, *machine.r_limits),
         }
     return out
+
+
+def beyond_mesh(extremes: dict, vertices: np.ndarray) -> dict:
+    """Each extreme point's reach past the mesh along its direction u [m]: p . u less the
+    largest v . u of the mesh's vertices (its extent that way; > 0 where the reachable point
+    lies beyond the mesh, < 0 where the mesh reaches further than any sample found). Where
+    the workspace comes to a sharp rim or tip the sub-voxel surface can stop short of the
+    reach the samples prove: measured on the paper design, 15 mm at its +-x rim at voxel
+    0.02 m and 7 mm at 0.01 m, but 7 then 10 mm at +y and -2 then 12 mm at the top."""
+    V = np.asarray(vertices, dtype=float)
+    return {name: float(np.dot(e["point"], e["direction"]) - (V @ np.asarray(e["direction"])
+                                                               ).max())
+            for name, e in extremes.items()}
