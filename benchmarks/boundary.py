@@ -8,7 +8,7 @@ of a 6-D lattice of the box; a residual below ``TOL_M`` is a witness, so "inside
 and "outside" means no witness was found from any start. For each vertex v with outward
 normal n, bisection on t finds the boundary crossing of v + t n within +-``SPAN`` voxels.
 
-Run: python benchmarks/boundary.py CONFIG MESH [--voxel H] [--vertices N]
+Run: python benchmarks/boundary.py CONFIG MESH [--voxel H] [--vertices N] [--above Z]
 """
 
 from __future__ import annotations
@@ -88,9 +88,10 @@ def reached(sim, x: np.ndarray, starts: np.ndarray) -> np.ndarray:
 
 
 def boundary_distances(sim, mesh: trimesh.Trimesh, h: float, count: int = 200,
-                       seed: int = 0) -> dict:
+                       seed: int = 0, above: float | None = None) -> dict:
     """Distances [m] from ``count`` random vertices of ``mesh`` to the true boundary along
-    their normals (NaN where the crossing is not within +-SPAN voxels)."""
+    their normals (NaN where the crossing is not within +-SPAN voxels); with ``above``, only
+    the vertices higher than z = above [m] whose normals point up (a top rim)."""
     rng = np.random.default_rng(seed)
     m = sim.machine
     axes = [np.linspace(m.lower[k], m.upper[k], LATTICE) for k in range(6)]
@@ -98,7 +99,10 @@ def boundary_distances(sim, mesh: trimesh.Trimesh, h: float, count: int = 200,
     images = _images(sim, lattice)
     ok = np.isfinite(images[:, 0])
     tree, lattice = cKDTree(images[ok]), lattice[ok]
-    pick = rng.choice(len(mesh.vertices), min(count, len(mesh.vertices)), replace=False)
+    pool = np.arange(len(mesh.vertices))
+    if above is not None:
+        pool = pool[(mesh.vertices[:, 2] > above) & (mesh.vertex_normals[:, 2] > 0.5)]
+    pick = rng.choice(pool, min(count, len(pool)), replace=False)
     v, n = mesh.vertices[pick], mesh.vertex_normals[pick]
 
     def member(t):
@@ -129,6 +133,8 @@ def main() -> None:
     ap.add_argument("mesh")
     ap.add_argument("--voxel", type=float, default=0.02)
     ap.add_argument("--vertices", type=int, default=200)
+    ap.add_argument("--above", type=float, default=None,
+                    help="only vertices above this z [m] with upward normals (a top rim)")
     args = ap.parse_args()
     from wscli.config import load_design
     from wscli.geometry import Machine
@@ -136,7 +142,8 @@ def main() -> None:
 
     sim = Simulator(Machine.from_design(load_design(args.config)))
     start = time.perf_counter()
-    out = boundary_distances(sim, trimesh.load(args.mesh), args.voxel, args.vertices)
+    out = boundary_distances(sim, trimesh.load(args.mesh), args.voxel, args.vertices,
+                             above=args.above)
     out["time_s"] = round(time.perf_counter() - start, 2)
     json.dump(out, sys.stdout)
     print()
