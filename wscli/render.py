@@ -542,31 +542,26 @@ def constrained_actuator_map(maps: dict, report: dict, dpi: int = DPI) -> bytes:
 # -- the mechanism ------------------------------------------------------------------------
 
 
-#: Faces of the workspace mesh kept to draw its silhouette behind the mechanism (clustered
-#: from the whole mesh's 85,000 to 135,000): its outline at a picture's scale, at a third of
-#: the drawing time of the views' DRAW_FACES.
-SILHOUETTE_FACES = 6000
-
-
 def mechanism(maps: dict, grids: dict, report: dict, dpi: int = DPI, mesh=None) -> bytes:
     """The mechanism at home (legs, platforms, joints) in front and side view, inside the
     dense workspace's silhouette and its section through the z axis: from its sub-voxel
     ``mesh`` where given (the section cut through it, the silhouette its faces projected,
-    clustered for drawing), else from the voxel solid."""
+    clustered for drawing as in the views), else from the voxel solid."""
     pts = {k[len("home_"):]: maps[k] for k in maps if k.startswith("home_")}
     fig, axes = plt.subplots(1, 2, figsize=(12, 5.6), layout="constrained")
     solid = grids.get("dense")
     if solid is not None:
         origin, h = grids["origin"], float(grids["h"])
     if mesh is not None:
-        drawn_V, drawn_F = decimate(mesh.vertices, mesh.faces, SILHOUETTE_FACES)
+        drawn_V, drawn_F = decimate(mesh.vertices, mesh.faces)  # as the views draw it
     for ax, (view, depth_axis) in zip(axes, (("front", 1), ("side", 0)), strict=True):
         a, b = (0, 2) if view == "front" else (1, 2)
         if mesh is not None:
-            # Edges in the fill's colour close the hairline seams between the triangles.
+            # Not antialiased: the triangles then tile without hairline seams, and need no
+            # edges drawn over them to close those (a third less drawing time).
             ax.add_collection(PolyCollection(drawn_V[drawn_F][:, :, [a, b]],
-                                             facecolors="#deebf7", edgecolors="#deebf7",
-                                             linewidths=0.4))
+                                             facecolors="#deebf7", edgecolors="none",
+                                             linewidths=0.0, antialiased=False))
             for loop in mesh_section(mesh, depth_axis, 0.0):
                 closed = np.vstack([loop, loop[:1]])
                 ax.plot(closed[:, 0], closed[:, 1], color="#6baed6", lw=1.0)
@@ -828,7 +823,7 @@ _WARM = []
 #: only to hand the longest out first.
 _COST = {"loads_map": 0.8, "workspace_views": 0.6, "constrained_binding": 0.6,
          "singularity_maps": 0.6, "sections": 0.3, "actuator_map": 0.3,
-         "constrained_actuator_map": 0.3, "mechanism": 0.4, "capability_sections": 0.2,
+         "constrained_actuator_map": 0.3, "mechanism": 0.6, "capability_sections": 0.2,
          "envelope_chart": 0.1, "orientation_chart": 0.1, "degenerate_map": 0.1}
 
 
