@@ -2,6 +2,7 @@
 
 import io
 import re
+from pathlib import Path
 from types import SimpleNamespace
 
 import matplotlib.image as mpimg
@@ -17,6 +18,7 @@ from wscli import results
 from wscli.analysis import maps as MP
 from wscli.analysis import symmetry as SY
 from wscli.cli import app
+from wscli.report import summary
 from wscli.results import REPORT_MD
 from wscli.sweep.samples import levels
 
@@ -216,6 +218,8 @@ def test_the_extremes_are_reached_and_say_how_far_past_the_written_mesh(folders,
     far = max(e["beyond_mesh_m"] for e in rep["dense"]["extremes"].values()) > MESH_SHORT_M
     md = swept[name].files[REPORT_MD].decode()
     assert ("The mesh falls short of the reach" in md) == far
+    lines = summary(rep, Path("out"), [])
+    assert any(line.startswith("  extreme points beyond the mesh") for line in lines) == far
 
 
 def test_extreme_points_are_the_best_of_all_pairs():

@@ -214,7 +214,7 @@ if numba is not None:
             good = False
             # The two calls of _track_one pass its steps and use_g as np.int64 and np.bool_:
             # numba types a literal 1 or True as a type of its own, and compiled _track_one
-            # once for each call (1.1-1.5 s more of a first run).
+            # once for each call (_fk's compile took 0.8 s longer, median of 4 pairs).
             c0 = s0 = c1 = s1 = c2 = s2 = 0.0
             cr0 = cz0 = R0 = cr1 = cz1 = R1 = cr2 = cz2 = R2 = 0.0
             if node_ok[k]:
