@@ -1063,6 +1063,9 @@ def envelope_chart(report: dict, dpi: int = DPI) -> bytes:
         ax.set_xlabel(f"[{unit}] from home")
         ax.grid(axis="x", alpha=0.3)
         ax.set_ylim(-0.5, len(names) - 0.3)
+        # Bars stick the axis to their ends: the widest outline's end then lay on the spine.
+        ax.use_sticky_edges = False
+        ax.autoscale_view(scaley=False)
     fig.legend(handles=[Patch(facecolor="none", edgecolor="0.45",
                               label="anywhere (the others free)"),
                         Patch(color=_BASE, label="alone from home (the others held)")],
