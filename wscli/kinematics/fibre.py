@@ -43,6 +43,15 @@ _SETTLED = 1e-6
 _NIL = 1e-18
 #: Chord steps that bring a trial step back onto the fibre.
 _CHORD_STEPS = 3
+#: The damping every point starts with. The first step from a seed elsewhere in the node's
+#: cell is long (a third of the actuators' spans): started at 1e-3, 99.5 % of the paper
+#: design's 10,362 tilt-field nodes had their steps rejected until the damping had grown to
+#: 10-60, seven iterations that moved nothing.
+_DAMPING_START = 30.0
+#: A rejected step shorter than this share of every actuator's span ends a point's
+#: iteration: at its least value the steps are the difference quotients' noise (a few 1e-7),
+#: and were rejected until the damping grew past 1e8 (ten to twenty iterations more).
+_STILL = 1e-6
 
 
 def tilt(R: np.ndarray, R_home: np.ndarray) -> np.ndarray:
@@ -74,7 +83,7 @@ def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Calla
     x = np.asarray(x, float)
     u = np.clip((restore(sim, q0, x) - lo) / span, 0.0, 1.0)
     N = len(u)
-    lam = np.full(N, 1e-3)
+    lam = np.full(N, _DAMPING_START)
     P = np.zeros((N, 0)) if params is None else np.asarray(params, float).reshape(N, -1)
     fk = sim.fk(lo + span * u, bulk=True)
     r, c = _residuals(fk, x, residual, P)
@@ -130,6 +139,7 @@ def least_squares(sim: Simulator, q0: np.ndarray, x: np.ndarray, residual: Calla
         stale[take] = True
         lam[take] = np.maximum(lam[take] / 3.0, 1e-9)  # (inf stays inf)
         lam[live[~better]] *= 4.0
+        lam[live[~better & (np.abs(cand - ul).max(axis=1) < _STILL)]] = np.inf
     q = restore(sim, lo + span * u, x)
     fk = sim.fk(q, bulk=True)
     r, c = _residuals(fk, x, residual, P)
