@@ -206,3 +206,35 @@ def test_least_eigenvector_in_closed_form_is_eighs():
     apart = (w[:, 1] - w[:, 0]) > 1e-3 * scale
     assert np.all(residual[apart] <= 1e-12 * scale[apart])
     assert np.abs(np.abs(np.einsum("nd,nd->n", got, v[:, :, 0]))[apart] - 1).max() < 1e-9
+
+
+@pytest.mark.parametrize("name", ["lens", "torus"])
+def test_the_compiled_field_is_numpys_to_rounding(name):
+    """The implicit function's compiled kernel against the NumPy chain, on every band centre of
+    a shape with a sharp rim (the crease rule) and one without, outside centres included."""
+    from wscli import surface_kernels
+
+    sample, _, _, area = SHAPES[name]
+    h = 0.02
+    rng = np.random.default_rng(5)
+    pts = sample(rng, int(DENSITY * area / h**2))
+    grid = Grid.around(pts.min(axis=0), pts.max(axis=0), h, 3 * h)
+    hit = np.zeros(grid.shape, dtype=bool)
+    mark_points(grid, hit, pts)
+    solid = fill(hit)
+    b = S.band(solid)
+    env, normals, _ = S.envelope(grid, S.outermost(grid, b, pts), b)
+    near = (b.distance >= -S.INSIDE_VOXELS - 0.5) & (b.distance <= 0.5)
+    z = grid.centres(b.index[near])
+    d, j = cKDTree(env).query(z, k=S.NEIGHBOURS, distance_upper_bound=S.REACH_VOXELS * h)
+    outside = b.distance[near] > 0
+    want, want_has = S._field_values(z, d, j, env, normals, outside, h)
+    got, got_has = surface_kernels.field_values(z, d, j, env, normals, outside, h)
+    assert np.array_equal(got_has, want_has)
+    assert np.abs(got - want)[want_has].max() <= 1e-12 * h
+    # Every rule ran: centres outside the solid, centres with no point within reach, and at
+    # the lens's rim centres with unlike-facing neighbours (the torus has none).
+    assert (outside & want_has).sum() > 100 and not want_has.all()
+    nn = normals[np.where(np.isfinite(d), j, 0)]
+    unlike = np.isfinite(d) & (np.einsum("nd,nkd->nk", nn[:, 0], nn) <= S.LIKE_FACING)
+    assert ((unlike.any(axis=1) & want_has).sum() > 100) == (name == "lens")

@@ -1,5 +1,5 @@
 """Sub-voxel boundary surfaces: the workspace boundary where the samples put it, not on voxel
-faces (NumPy and SciPy only).
+faces (NumPy and SciPy; the implicit function's loop compiled in :mod:`wscli.surface_kernels`).
 
 A voxel solid (:mod:`wscli.grid`) knows its boundary to a voxel. The samples that made it know
 it far better: where the boundary strata are sampled densely, the outermost samples lie on the
@@ -31,6 +31,7 @@ a sharp rim) and benchmarks/sweep.py against finer runs of the bundled designs.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -283,43 +284,14 @@ def field(grid: Grid, b: Band, pts: np.ndarray, normals: np.ndarray,
     z = grid.centres(idx)
     tree = cKDTree(pts)
     d, j = tree.query(z, k=NEIGHBOURS, distance_upper_bound=REACH_VOXELS * grid.h, workers=-1)
-    found = np.isfinite(d)
-    jj = np.where(found, j, 0)
-    # np.take, not fancy indexing: several times faster on rows of three numbers.
-    near_pts, near_normals = np.take(pts, jj, axis=0), np.take(normals, jj, axis=0)
-    # Only points facing like the nearest one: at a crease the two faces' planes are not
-    # averaged (that would bulge it outward), the nearer face decides, as on the true solid.
-    like = found & (np.einsum("nd,nkd->nk", near_normals[:, 0], near_normals) > LIKE_FACING)
-    weight = _weights(d, WEIGHT_VOXELS * grid.h)
-    w = np.where(like, weight, 0.0)
-    off = z[:, None, :] - near_pts  # (n, k, 3): from each point to the centre
-    dist = np.einsum("nkd,nkd->nk", near_normals, off)
-    total = w.sum(axis=1)
-    has = found[:, 0] & (total > 1e-12)
-    value = (w * dist).sum(axis=1)[has] / total[has]
-    # Near a crease the other face's points (unlike-facing) give a second plane. Inside the
-    # intersection of two half-spaces (a convex crease: the other face lies below the
-    # nearest point's plane) the signed distance is the larger of the two, in their union
-    # (concave) the smaller: the nearest face alone misjudges a centre next to the rim.
-    w2 = np.where(found & ~like, weight, 0.0)[has]
-    total2 = w2.sum(axis=1)
-    other = total2 > 1e-12
-    d2 = np.divide((w2 * dist[has]).sum(axis=1), total2, out=np.zeros_like(total2),
-                   where=other)
-    below = np.einsum("nd,nkd->nk", near_normals[has, 0],
-                      near_pts[has] - near_pts[has, 0][:, None, :])
-    convex = (w2 * below).sum(axis=1) < 0
-    value = np.where(other, np.where(convex, np.maximum(value, d2), np.minimum(value, d2)),
-                     value)
-    # Outside the voxel solid a centre is outside the workspace (its voxel holds no sample),
-    # and its distance to the surface is its distance to the nearest tangent disc: on a face
-    # that is the tangent-plane distance, past a rim it is the distance to the rim, where a
-    # face's plane extended would put the surface on top of the centre.
-    along = lengths(off - dist[:, :, None] * near_normals)
-    beyond = np.maximum(along - DISC_VOXELS * grid.h, 0.0)
-    disc = np.where(found, np.hypot(dist, beyond), np.inf).min(axis=1)
     outside = b.distance[near] > 0
-    value = np.where(outside[has], disc[has], value)
+    if _compiled():
+        from wscli import surface_kernels
+
+        value, has = surface_kernels.field_values(z, d, j, pts, normals, outside, grid.h)
+    else:
+        value, has = _field_values(z, d, j, pts, normals, outside, grid.h)
+    value = value[has]
     lim = width * grid.h
     f[tuple(idx[has].T)] = np.clip(value, -lim, lim)
     # What the voxels know for certain stays true: a voxel outside the solid holds no sample,
@@ -331,6 +303,59 @@ def field(grid: Grid, b: Band, pts: np.ndarray, normals: np.ndarray,
     f = np.where(sd < -INSIDE_VOXELS, np.minimum(f, -tiny), f)
     return f, {"band_centres": int(len(idx)), "centres_without_points": int((~has).sum()),
                "centres_clamped": clamped}
+
+
+def _compiled() -> bool:
+    """The compiled field kernel (:mod:`wscli.surface_kernels`) unless numba is missing or
+    WSCLI_KERNEL=numpy asks for NumPy (as for the kinematics)."""
+    from wscli.kinematics import batch
+
+    return batch.available() and os.environ.get("WSCLI_KERNEL", "auto") != "numpy"
+
+
+def _field_values(z: np.ndarray, d: np.ndarray, j: np.ndarray, pts: np.ndarray,
+                  normals: np.ndarray, outside: np.ndarray, h: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The implicit function at the centres z (n, 3) from their NEIGHBOURS nearest points
+    (distances d and indices j (n, k) of a cKDTree query, inf and len(pts) where none is
+    within reach): (value (n,), has (n,)), the value meaningful where ``has`` (a point
+    within reach, and weight on the like-facing ones); centres ``outside`` the voxel solid
+    take their distance to the nearest tangent disc. NumPy; the compiled kernel
+    (:func:`wscli.surface_kernels.field_values`) computes the same to rounding."""
+    found = np.isfinite(d)
+    jj = np.where(found, j, 0)
+    # np.take, not fancy indexing: several times faster on rows of three numbers.
+    near_pts, near_normals = np.take(pts, jj, axis=0), np.take(normals, jj, axis=0)
+    # Only points facing like the nearest one: at a crease the two faces' planes are not
+    # averaged (that would bulge it outward), the nearer face decides, as on the true solid.
+    like = found & (np.einsum("nd,nkd->nk", near_normals[:, 0], near_normals) > LIKE_FACING)
+    weight = _weights(d, WEIGHT_VOXELS * h)
+    w = np.where(like, weight, 0.0)
+    off = z[:, None, :] - near_pts  # (n, k, 3): from each point to the centre
+    dist = np.einsum("nkd,nkd->nk", near_normals, off)
+    total = w.sum(axis=1)
+    has = found[:, 0] & (total > 1e-12)
+    value = np.divide((w * dist).sum(axis=1), total, out=np.zeros(len(z)), where=has)
+    # Near a crease the other face's points (unlike-facing) give a second plane. Inside the
+    # intersection of two half-spaces (a convex crease: the other face lies below the
+    # nearest point's plane) the signed distance is the larger of the two, in their union
+    # (concave) the smaller: the nearest face alone misjudges a centre next to the rim.
+    w2 = np.where(found & ~like, weight, 0.0)
+    total2 = w2.sum(axis=1)
+    other = total2 > 1e-12
+    d2 = np.divide((w2 * dist).sum(axis=1), total2, out=np.zeros_like(total2), where=other)
+    below = np.einsum("nd,nkd->nk", near_normals[:, 0], near_pts - near_pts[:, 0][:, None, :])
+    convex = (w2 * below).sum(axis=1) < 0
+    value = np.where(other, np.where(convex, np.maximum(value, d2), np.minimum(value, d2)),
+                     value)
+    # Outside the voxel solid a centre is outside the workspace (its voxel holds no sample),
+    # and its distance to the surface is its distance to the nearest tangent disc: on a face
+    # that is the tangent-plane distance, past a rim it is the distance to the rim, where a
+    # face's plane extended would put the surface on top of the centre.
+    along = lengths(off - dist[:, :, None] * near_normals)
+    beyond = np.maximum(along - DISC_VOXELS * h, 0.0)
+    disc = np.where(found, np.hypot(dist, beyond), np.inf).min(axis=1)
+    return np.where(outside, disc, value), has
 
 
 @dataclass

@@ -1,0 +1,76 @@
+"""The sub-voxel surface's implicit function at the band's centres, compiled: what
+:func:`wscli.surface._field_values` computes with (n, k, 3) temporaries, one centre per loop
+iteration over its neighbours, split over the cores (:func:`wscli.kinematics.batch.in_parts`).
+
+``surface.field`` took 1.74 CPU-s of a paper sweep over its 15 surfaces with the NumPy chain,
+0.99 with this kernel (what is left is the neighbour query); on the dense workspace's band
+(92,278 centres) the chain takes 0.36 CPU-s, the kernel 0.04. The same numbers to rounding
+(sums in another order; 3e-17 m there); a test compares the two on shapes with and without
+a sharp rim.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wscli import surface
+from wscli.kinematics import batch
+
+
+@batch.njit
+def _field_values(z, d, j, pts, normals, outside, sigma, disc_radius, like_facing, value, has,
+                  start, stop):
+    """surface._field_values for the centres start .. stop, into value and has."""
+    k_max = d.shape[1]
+    for i in range(start, stop):
+        has[i] = False
+        value[i] = 0.0
+        if not np.isfinite(d[i, 0]):
+            continue
+        j0 = j[i, 0]
+        n00, n01, n02 = normals[j0, 0], normals[j0, 1], normals[j0, 2]
+        p00, p01, p02 = pts[j0, 0], pts[j0, 1], pts[j0, 2]
+        total = weighted = total2 = weighted2 = below = 0.0
+        disc = np.inf
+        for k in range(k_max):
+            dk = d[i, k]
+            if not np.isfinite(dk):  # no further neighbour within reach
+                continue
+            jk = j[i, k]
+            nk0, nk1, nk2 = normals[jk, 0], normals[jk, 1], normals[jk, 2]
+            o0, o1, o2 = z[i, 0] - pts[jk, 0], z[i, 1] - pts[jk, 1], z[i, 2] - pts[jk, 2]
+            dist = nk0 * o0 + nk1 * o1 + nk2 * o2
+            r = dk / sigma
+            w = np.exp(-(r * r))
+            if n00 * nk0 + n01 * nk1 + n02 * nk2 > like_facing:
+                total += w
+                weighted += w * dist
+            else:
+                total2 += w
+                weighted2 += w * dist
+                below += w * (n00 * (pts[jk, 0] - p00) + n01 * (pts[jk, 1] - p01)
+                              + n02 * (pts[jk, 2] - p02))
+            a0, a1, a2 = o0 - dist * nk0, o1 - dist * nk1, o2 - dist * nk2
+            beyond = max(np.sqrt(a0 * a0 + a1 * a1 + a2 * a2) - disc_radius, 0.0)
+            disc = min(disc, np.hypot(dist, beyond))
+        if not total > 1e-12:
+            continue
+        has[i] = True
+        v = weighted / total
+        if total2 > 1e-12:
+            d2 = weighted2 / total2
+            v = max(v, d2) if below < 0.0 else min(v, d2)
+        value[i] = disc if outside[i] else v
+
+
+def field_values(z: np.ndarray, d: np.ndarray, j: np.ndarray, pts: np.ndarray,
+                 normals: np.ndarray, outside: np.ndarray, h: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`wscli.surface._field_values`, compiled."""
+    f = np.ascontiguousarray
+    args = (f(z, float), f(d, float), f(j, np.int64), f(pts, float), f(normals, float),
+            f(outside, bool), float(surface.WEIGHT_VOXELS * h), float(surface.DISC_VOXELS * h),
+            float(surface.LIKE_FACING))
+    value, has = np.empty(len(z)), np.empty(len(z), dtype=bool)
+    batch.in_parts(lambda a, b, _: _field_values(*args, value, has, a, b), len(z), least=4096)
+    return value, has
