@@ -238,3 +238,30 @@ def test_the_compiled_field_is_numpys_to_rounding(name):
     nn = normals[np.where(np.isfinite(d), j, 0)]
     unlike = np.isfinite(d) & (np.einsum("nd,nkd->nk", nn[:, 0], nn) <= S.LIKE_FACING)
     assert ((unlike.any(axis=1) & want_has).sum() > 100) == (name == "lens")
+
+
+def test_the_compiled_envelope_passes_are_numpys_to_rounding():
+    """The envelope's outlier test and the normal fit's covariances, compiled against NumPy,
+    on the lens's boundary layer (its rim has unlike-facing neighbours)."""
+    from wscli import surface_kernels
+
+    sample, _, _, area = SHAPES["lens"]
+    h = 0.02
+    pts = sample(np.random.default_rng(6), int(DENSITY * area / h**2))
+    grid = Grid.around(pts.min(axis=0), pts.max(axis=0), h, 3 * h)
+    hit = np.zeros(grid.shape, dtype=bool)
+    mark_points(grid, hit, pts)
+    b = S.band(fill(hit))
+    slots, env = S.outermost(grid, b, pts).points()
+    env, normals = env[b.layer[slots]], b.normal[slots[b.layer[slots]]]
+    tree = cKDTree(env)
+    d, j = tree.query(env, k=S.NEIGHBOURS + 1, distance_upper_bound=S.REACH_VOXELS * h)
+    d, j = d[:, 1:], j[:, 1:]
+    want = S._below(env, normals, d, j, h)
+    assert np.abs(surface_kernels.below(env, normals, d, j, h) - want).max() <= 1e-12 * h
+    assert (want < -S.OUTLIER_VOXELS * h).any() and (want > 0).any()  # both sides occur
+    d, j = tree.query(env, k=S.NORMAL_NEIGHBOURS, distance_upper_bound=S.NORMAL_REACH_VOXELS * h)
+    cov, usable = S._covariances(env, normals, d, j, h)
+    got, got_usable = surface_kernels.covariances(env, normals, d, j, h)
+    assert np.array_equal(got_usable, usable) and not usable.all()
+    assert np.abs(got - cov)[usable].max() <= 1e-12 * np.abs(cov[usable]).max()

@@ -180,16 +180,30 @@ def envelope(grid: Grid, record: Outermost, b: Band) -> tuple[np.ndarray, np.nda
     tree = cKDTree(pts)
     d, j = tree.query(pts, k=NEIGHBOURS + 1, distance_upper_bound=REACH_VOXELS * h, workers=-1)
     d, j = d[:, 1:], j[:, 1:]  # without the point itself
+    if _compiled():
+        from wscli import surface_kernels
+
+        below = surface_kernels.below(pts, normals, d, j, h)
+    else:
+        below = _below(pts, normals, d, j, h)
+    keep = below > -OUTLIER_VOXELS * h
+    pts, normals = pts[keep], normals[keep]
+    return pts, refine_normals(pts, normals, h), {**info, "outliers": int((~keep).sum())}
+
+
+def _below(pts: np.ndarray, normals: np.ndarray, d: np.ndarray, j: np.ndarray, h: float
+           ) -> np.ndarray:
+    """(n,) how far each point lies above its like-facing neighbours' tangent planes (their
+    weighted mean, 0 without any), from the neighbours' distances d and indices j (n, k) of
+    a cKDTree query (inf and len(pts) where none is within reach). NumPy; the compiled kernel
+    (:func:`wscli.surface_kernels.below`) computes the same to rounding."""
     found = np.isfinite(d)
     jj = np.where(found, j, 0)
     like = found & (np.einsum("nd,nkd->nk", normals, normals[jj]) > LIKE_FACING)
     w = np.where(like, _weights(d, WEIGHT_VOXELS * h), 0.0)
     rise = np.einsum("nkd,nkd->nk", normals[jj], pts[:, None, :] - pts[jj])
     total = w.sum(axis=1)
-    below = np.divide((w * rise).sum(axis=1), total, out=np.zeros(len(pts)), where=total > 0)
-    keep = below > -OUTLIER_VOXELS * h
-    pts, normals = pts[keep], normals[keep]
-    return pts, refine_normals(pts, normals, h), {**info, "outliers": int((~keep).sum())}
+    return np.divide((w * rise).sum(axis=1), total, out=np.zeros(len(pts)), where=total > 0)
 
 
 #: Neighbours and reach [voxels] of the normal fit; passes of it.
@@ -235,6 +249,28 @@ def least_eigenvector(cov: np.ndarray) -> np.ndarray:
     return vec
 
 
+def _covariances(pts: np.ndarray, normals: np.ndarray, d: np.ndarray, j: np.ndarray, h: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """One pass of :func:`refine_normals`: each point's weighted covariance (n, 3, 3) of its
+    like-facing neighbours (d, j (n, k) of a cKDTree query, the point itself included), and
+    whether it is usable (at least five of them, of positive weight). NumPy; the compiled
+    kernel (:func:`wscli.surface_kernels.covariances`) computes the same to rounding."""
+    found = np.isfinite(d)
+    jj = np.where(found, j, 0)
+    w0 = _weights(d, NORMAL_REACH_VOXELS * h)
+    # np.take, not fancy indexing: several times faster on rows of three numbers.
+    near = np.take(pts, jj, axis=0)  # (n, k, 3)
+    like = found & (np.einsum("nd,nkd->nk", normals, np.take(normals, jj, axis=0))
+                    > LIKE_FACING)
+    w = np.where(like, w0, 0.0)
+    total = w.sum(axis=1, keepdims=True)
+    usable = (like.sum(axis=1) >= 5) & (total[:, 0] > 0)
+    centre = (w[:, :, None] * near).sum(axis=1) / np.where(total > 0, total, 1.0)
+    off = near - centre[:, None, :]
+    # (w off)^T off as a batched matrix product: 3 times faster than the einsum.
+    return np.matmul(np.swapaxes(w[:, :, None] * off, 1, 2), off), usable
+
+
 def refine_normals(pts: np.ndarray, normals: np.ndarray, h: float) -> np.ndarray:
     """Normals fitted to the points: the least-variance direction of each point's like-facing
     neighbours (a weighted PCA), oriented as before, in :data:`NORMAL_PASSES` passes. Each
@@ -244,23 +280,16 @@ def refine_normals(pts: np.ndarray, normals: np.ndarray, h: float) -> np.ndarray
         return normals
     d, j = cKDTree(pts).query(pts, k=NORMAL_NEIGHBOURS,
                               distance_upper_bound=NORMAL_REACH_VOXELS * h, workers=-1)
-    found = np.isfinite(d)
-    jj = np.where(found, j, 0)
-    w0 = _weights(d, NORMAL_REACH_VOXELS * h)
-    # np.take, not fancy indexing: several times faster on rows of three numbers.
-    near = np.take(pts, jj, axis=0)  # (n, k, 3)
+    if _compiled():
+        from wscli import surface_kernels
+
+        covariances = surface_kernels.covariances
+    else:
+        covariances = _covariances
     for _ in range(NORMAL_PASSES):
-        like = found & (np.einsum("nd,nkd->nk", normals, np.take(normals, jj, axis=0))
-                        > LIKE_FACING)
-        w = np.where(like, w0, 0.0)
-        total = w.sum(axis=1, keepdims=True)
-        usable = (like.sum(axis=1) >= 5) & (total[:, 0] > 0)
+        cov, usable = covariances(pts, normals, d, j, h)
         # A point with no like-facing neighbour keeps its normal (and has no covariance:
         # 0/0, on which eigh would fail).
-        centre = (w[:, :, None] * near).sum(axis=1) / np.where(total > 0, total, 1.0)
-        off = near - centre[:, None, :]
-        # (w off)^T off as a batched matrix product: 3 times faster than the einsum.
-        cov = np.matmul(np.swapaxes(w[:, :, None] * off, 1, 2), off)
         cov[~usable] = np.eye(3)
         fitted = least_eigenvector(cov)
         fitted *= np.sign(np.einsum("nd,nd->n", fitted, normals))[:, None]

@@ -74,3 +74,97 @@ def field_values(z: np.ndarray, d: np.ndarray, j: np.ndarray, pts: np.ndarray,
     value, has = np.empty(len(z)), np.empty(len(z), dtype=bool)
     batch.in_parts(lambda a, b, _: _field_values(*args, value, has, a, b), len(z), least=4096)
     return value, has
+
+
+@batch.njit
+def _below(pts, normals, d, j, sigma, like_facing, out, start, stop):
+    """surface._below for the points start .. stop, into out."""
+    k_max = d.shape[1]
+    for i in range(start, stop):
+        n0, n1, n2 = normals[i, 0], normals[i, 1], normals[i, 2]
+        total = rise = 0.0
+        for k in range(k_max):
+            dk = d[i, k]
+            if not np.isfinite(dk):
+                continue
+            jk = j[i, k]
+            m0, m1, m2 = normals[jk, 0], normals[jk, 1], normals[jk, 2]
+            if not n0 * m0 + n1 * m1 + n2 * m2 > like_facing:
+                continue
+            r = dk / sigma
+            w = np.exp(-(r * r))
+            total += w
+            rise += w * (m0 * (pts[i, 0] - pts[jk, 0]) + m1 * (pts[i, 1] - pts[jk, 1])
+                         + m2 * (pts[i, 2] - pts[jk, 2]))
+        out[i] = rise / total if total > 0.0 else 0.0
+
+
+def below(pts: np.ndarray, normals: np.ndarray, d: np.ndarray, j: np.ndarray, h: float
+          ) -> np.ndarray:
+    """:func:`wscli.surface._below`, compiled."""
+    f = np.ascontiguousarray
+    args = (f(pts, float), f(normals, float), f(d, float), f(j, np.int64),
+            float(surface.WEIGHT_VOXELS * h), float(surface.LIKE_FACING))
+    out = np.empty(len(pts))
+    batch.in_parts(lambda a, b, _: _below(*args, out, a, b), len(pts), least=4096)
+    return out
+
+
+@batch.njit
+def _covariances(pts, normals, d, j, sigma, like_facing, cov, usable, start, stop):
+    """surface._covariances for the points start .. stop, into cov and usable."""
+    k_max = d.shape[1]
+    for i in range(start, stop):
+        n0, n1, n2 = normals[i, 0], normals[i, 1], normals[i, 2]
+        total = c0 = c1 = c2 = 0.0
+        count = 0
+        for k in range(k_max):  # the weighted centre of the like-facing neighbours
+            dk = d[i, k]
+            if not np.isfinite(dk):
+                continue
+            jk = j[i, k]
+            if not n0 * normals[jk, 0] + n1 * normals[jk, 1] + n2 * normals[jk, 2] > like_facing:
+                continue
+            r = dk / sigma
+            w = np.exp(-(r * r))
+            total += w
+            count += 1
+            c0 += w * pts[jk, 0]
+            c1 += w * pts[jk, 1]
+            c2 += w * pts[jk, 2]
+        for a in range(3):
+            for b in range(3):
+                cov[i, a, b] = 0.0
+        usable[i] = count >= 5 and total > 0.0
+        if not total > 0.0:
+            continue
+        c0, c1, c2 = c0 / total, c1 / total, c2 / total
+        for k in range(k_max):  # their weighted scatter about it
+            dk = d[i, k]
+            if not np.isfinite(dk):
+                continue
+            jk = j[i, k]
+            if not n0 * normals[jk, 0] + n1 * normals[jk, 1] + n2 * normals[jk, 2] > like_facing:
+                continue
+            r = dk / sigma
+            w = np.exp(-(r * r))
+            o0, o1, o2 = pts[jk, 0] - c0, pts[jk, 1] - c1, pts[jk, 2] - c2
+            cov[i, 0, 0] += w * o0 * o0
+            cov[i, 0, 1] += w * o0 * o1
+            cov[i, 0, 2] += w * o0 * o2
+            cov[i, 1, 1] += w * o1 * o1
+            cov[i, 1, 2] += w * o1 * o2
+            cov[i, 2, 2] += w * o2 * o2
+        cov[i, 1, 0], cov[i, 2, 0], cov[i, 2, 1] = cov[i, 0, 1], cov[i, 0, 2], cov[i, 1, 2]
+
+
+def covariances(pts: np.ndarray, normals: np.ndarray, d: np.ndarray, j: np.ndarray, h: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`wscli.surface._covariances`, compiled."""
+    f = np.ascontiguousarray
+    args = (f(pts, float), f(normals, float), f(d, float), f(j, np.int64),
+            float(surface.NORMAL_REACH_VOXELS * h), float(surface.LIKE_FACING))
+    cov, usable = np.empty((len(pts), 3, 3)), np.empty(len(pts), dtype=bool)
+    batch.in_parts(lambda a, b, _: _covariances(*args, cov, usable, a, b), len(pts),
+                   least=4096)
+    return cov, usable
