@@ -7,6 +7,15 @@ iteration over its neighbours, split over the cores (:func:`wscli.kinematics.bat
 (92,278 centres) the chain takes 0.36 CPU-s, the kernel 0.04. The same numbers to rounding
 (sums in another order; 3e-17 m there); a test compares the two on shapes with and without
 a sharp rim.
+
+Downstream, rounding can tip one of the reconstruction's discrete choices where its input is
+degenerate (the side of a crease whose other face's points lie in the nearest point's plane,
+as on the paper's shared triangle edges; a fitted normal's orientation where it stands
+across the voxel normal). On the bundled designs only the long-links paper envelope, the
+noisiest surface (0.96 +- 0.13 m^3), moves: 0.959374 m^3 from the NumPy sums, 0.959337 from
+these (0.03 % of its stated error, its error 0.1289 -> 0.1294 m^3), and its constant-
+orientation workspace by 1e-6 of itself; the paper design's numbers and the dense workspaces
+agree to 1e-12.
 """
 
 from __future__ import annotations
