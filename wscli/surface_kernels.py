@@ -123,11 +123,13 @@ def below(pts: np.ndarray, normals: np.ndarray, d: np.ndarray, j: np.ndarray, h:
 def _covariances(pts, normals, d, j, sigma, like_facing, cov, usable, start, stop):
     """surface._covariances for the points start .. stop, into cov and usable."""
     k_max = d.shape[1]
+    weight = np.empty(k_max)  # of each neighbour, 0 where it does not count
     for i in range(start, stop):
         n0, n1, n2 = normals[i, 0], normals[i, 1], normals[i, 2]
         total = c0 = c1 = c2 = 0.0
         count = 0
         for k in range(k_max):  # the weighted centre of the like-facing neighbours
+            weight[k] = 0.0
             dk = d[i, k]
             if not np.isfinite(dk):
                 continue
@@ -136,6 +138,7 @@ def _covariances(pts, normals, d, j, sigma, like_facing, cov, usable, start, sto
                 continue
             r = dk / sigma
             w = np.exp(-(r * r))
+            weight[k] = w
             total += w
             count += 1
             c0 += w * pts[jk, 0]
@@ -149,14 +152,10 @@ def _covariances(pts, normals, d, j, sigma, like_facing, cov, usable, start, sto
             continue
         c0, c1, c2 = c0 / total, c1 / total, c2 / total
         for k in range(k_max):  # their weighted scatter about it
-            dk = d[i, k]
-            if not np.isfinite(dk):
+            w = weight[k]
+            if w == 0.0:
                 continue
             jk = j[i, k]
-            if not n0 * normals[jk, 0] + n1 * normals[jk, 1] + n2 * normals[jk, 2] > like_facing:
-                continue
-            r = dk / sigma
-            w = np.exp(-(r * r))
             o0, o1, o2 = pts[jk, 0] - c0, pts[jk, 1] - c1, pts[jk, 2] - c2
             cov[i, 0, 0] += w * o0 * o0
             cov[i, 0, 1] += w * o0 * o1
