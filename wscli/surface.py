@@ -164,6 +164,18 @@ def _weights(d: np.ndarray, sigma: float) -> np.ndarray:
     return np.where(np.isfinite(d), np.exp(-(d / sigma) ** 2), 0.0)
 
 
+def _kernel(name: str):
+    """The compiled ``name`` of :mod:`wscli.surface_kernels`, or this module's NumPy ``_name``
+    where numba is missing or WSCLI_KERNEL=numpy asks for NumPy (as for the kinematics)."""
+    from wscli.kinematics import batch
+
+    if batch.available() and os.environ.get("WSCLI_KERNEL", "auto") != "numpy":
+        from wscli import surface_kernels
+
+        return getattr(surface_kernels, name)
+    return globals()[f"_{name}"]
+
+
 def envelope(grid: Grid, record: Outermost, b: Band) -> tuple[np.ndarray, np.ndarray, dict]:
     """The envelope points and their outward normals: the outermost samples of the solid's
     boundary layer (voxels of the solid with a neighbour outside it, edges and corners
@@ -180,12 +192,7 @@ def envelope(grid: Grid, record: Outermost, b: Band) -> tuple[np.ndarray, np.nda
     tree = cKDTree(pts)
     d, j = tree.query(pts, k=NEIGHBOURS + 1, distance_upper_bound=REACH_VOXELS * h, workers=-1)
     d, j = d[:, 1:], j[:, 1:]  # without the point itself
-    if _compiled():
-        from wscli import surface_kernels
-
-        below = surface_kernels.below(pts, normals, d, j, h)
-    else:
-        below = _below(pts, normals, d, j, h)
+    below = _kernel("below")(pts, normals, d, j, h)
     keep = below > -OUTLIER_VOXELS * h
     pts, normals = pts[keep], normals[keep]
     return pts, refine_normals(pts, normals, h), {**info, "outliers": int((~keep).sum())}
@@ -280,12 +287,7 @@ def refine_normals(pts: np.ndarray, normals: np.ndarray, h: float) -> np.ndarray
         return normals
     d, j = cKDTree(pts).query(pts, k=NORMAL_NEIGHBOURS,
                               distance_upper_bound=NORMAL_REACH_VOXELS * h, workers=-1)
-    if _compiled():
-        from wscli import surface_kernels
-
-        covariances = surface_kernels.covariances
-    else:
-        covariances = _covariances
+    covariances = _kernel("covariances")
     for _ in range(NORMAL_PASSES):
         cov, usable = covariances(pts, normals, d, j, h)
         # A point with no like-facing neighbour keeps its normal (and has no covariance:
@@ -314,12 +316,7 @@ def field(grid: Grid, b: Band, pts: np.ndarray, normals: np.ndarray,
     tree = cKDTree(pts)
     d, j = tree.query(z, k=NEIGHBOURS, distance_upper_bound=REACH_VOXELS * grid.h, workers=-1)
     outside = b.distance[near] > 0
-    if _compiled():
-        from wscli import surface_kernels
-
-        value, has = surface_kernels.field_values(z, d, j, pts, normals, outside, grid.h)
-    else:
-        value, has = _field_values(z, d, j, pts, normals, outside, grid.h)
+    value, has = _kernel("field_values")(z, d, j, pts, normals, outside, grid.h)
     value = value[has]
     lim = width * grid.h
     f[tuple(idx[has].T)] = np.clip(value, -lim, lim)
@@ -332,14 +329,6 @@ def field(grid: Grid, b: Band, pts: np.ndarray, normals: np.ndarray,
     f = np.where(sd < -INSIDE_VOXELS, np.minimum(f, -tiny), f)
     return f, {"band_centres": int(len(idx)), "centres_without_points": int((~has).sum()),
                "centres_clamped": clamped}
-
-
-def _compiled() -> bool:
-    """The compiled field kernel (:mod:`wscli.surface_kernels`) unless numba is missing or
-    WSCLI_KERNEL=numpy asks for NumPy (as for the kinematics)."""
-    from wscli.kinematics import batch
-
-    return batch.available() and os.environ.get("WSCLI_KERNEL", "auto") != "numpy"
 
 
 def _field_values(z: np.ndarray, d: np.ndarray, j: np.ndarray, pts: np.ndarray,
