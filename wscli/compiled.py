@@ -78,9 +78,9 @@ KERNELS = (
            f"b1[:, :, ::1], i4[:, :, ::1], {_F2}, {_F}, {_F2})", 1.6),
     Kernel("wscli.distance", "_squared_lines", f"({_F2}, i8, i8)", 0.53),
     Kernel("wscli.surface_kernels", "_field_values", f"({_F2}, {_F2}, i8[:, ::1], {_F2}, {_F2}, "
-           f"b1[::1], f8, f8, f8, {_F}, b1[::1], i8, i8)", 0.5),
+           f"b1[::1], f8, f8, f8, {_F}, b1[::1], i8, i8)", 0.51),
     Kernel("wscli.surface_kernels", "_below", f"({_F2}, {_F2}, {_F2}, i8[:, ::1], f8, f8, {_F}, "
-           "i8, i8)", 0.3),
+           "i8, i8)", 0.2),
     Kernel("wscli.surface_kernels", "_covariances", f"({_F2}, {_F2}, {_F2}, i8[:, ::1], f8, f8, "
            f"{_F3}, b1[::1], i8, i8)", 0.4),
     Kernel("wscli.kinematics.fibre", "_fast_step", f"({_F3}, {_F3}, {_F2}, {_F2}, {_F}, {_F2}, "

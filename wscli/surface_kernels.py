@@ -1,6 +1,9 @@
-"""The sub-voxel surface's implicit function at the band's centres, compiled: what
-:func:`wscli.surface._field_values` computes with (n, k, 3) temporaries, one centre per loop
-iteration over its neighbours, split over the cores (:func:`wscli.kinematics.batch.in_parts`).
+"""The sub-voxel surface's per-point loops, compiled: its implicit function at the band's
+centres (:func:`field_values`), the envelope's outlier test (:func:`below`) and the normal
+fit's covariances (:func:`covariances`). Each does what its NumPy reference in
+:mod:`wscli.surface` (``_field_values``, ``_below``, ``_covariances``) does with (n, k, 3)
+temporaries, one point per loop iteration over its neighbours, split over the cores
+(:func:`wscli.kinematics.batch.in_parts`).
 
 ``surface.field`` took 1.74 CPU-s of a paper sweep over its 15 surfaces with the NumPy chain,
 0.99 with this kernel (what is left is the neighbour query); on the dense workspace's band
