@@ -83,6 +83,8 @@ KERNELS = (
            "i8, i8)", 0.2),
     Kernel("wscli.surface_kernels", "_covariances", f"({_F2}, {_F2}, {_F2}, i8[:, ::1], f8, f8, "
            f"{_F3}, b1[::1], i8, i8)", 0.4),
+    Kernel("wscli.analysis.symmetry_kernels", "_moved_hits", f"(i8[:, ::1], {_F2}, i8, {_F}, f8, "
+           f"{_F3}, b1[:, :, ::1], i8[::1], i8, i8)", 0.59),
     Kernel("wscli.kinematics.fibre", "_fast_step", f"({_F3}, {_F3}, {_F2}, {_F2}, {_F}, {_F2}, "
            f"b1[::1], b1[::1], i8, i8, {_F2})", 2.8),
     Kernel("wscli.kinematics.constraints", "_fused", f"({_F2}, {_F2}, {_F3}, {_F2}, {_F3}, "

@@ -15,6 +15,7 @@ the unmoved grid (the samples move, the grid does not, so no resampling error en
 from __future__ import annotations
 
 import atexit
+import os
 import threading
 import weakref
 
@@ -25,6 +26,7 @@ import trimesh
 from wscli import forked
 from wscli.errors import WscliError
 from wscli.grid import Grid, coarsen_majority
+from wscli.kinematics import batch
 
 
 class BooleanError(WscliError):
@@ -184,15 +186,29 @@ def mesh_iou(mesh: trimesh.Trimesh, what: str = "mesh") -> dict[str, float]:
 def voxel_iou(solid: np.ndarray, grid: Grid, seed: int = 0) -> dict[str, float]:
     """IoU of a voxel solid with each transformed copy: random points, POINTS_PER_VOXEL in
     each solid voxel, are moved and looked up in the unmoved grid. The share f that lands
-    inside estimates |A n TA| / |A|; with |TA| = |A|, IoU = f / (2 - f)."""
+    inside estimates |A n TA| / |A|; with |TA| = |A|, IoU = f / (2 - f). Compiled
+    (:mod:`wscli.analysis.symmetry_kernels`) unless numba is missing or WSCLI_KERNEL=numpy;
+    the same points and counts either way."""
     rng = np.random.default_rng(seed)
-    idx = np.repeat(np.argwhere(solid), POINTS_PER_VOXEL, axis=0)
-    points = grid.origin + (idx + rng.random(idx.shape)) * grid.h
-    out = {}
-    for name, T in TRANSFORMS.items():
-        f = float(np.mean(grid.contains(solid, points @ T.T)))
-        out[name] = f / (2.0 - f)
-    return out
+    voxels = np.argwhere(solid)
+    random = rng.random((len(voxels) * POINTS_PER_VOXEL, 3))
+    matrices = np.array(list(TRANSFORMS.values()))
+    if batch.available() and os.environ.get("WSCLI_KERNEL", "auto") != "numpy":
+        from wscli.analysis.symmetry_kernels import moved_hits
+
+        hits = moved_hits(voxels, random, POINTS_PER_VOXEL, grid.origin, grid.h, matrices,
+                          solid)
+    else:
+        hits = _moved_hits(voxels, random, grid, matrices, solid)
+    f = hits / max(len(random), 1)
+    return {name: float(f[t] / (2.0 - f[t])) for t, name in enumerate(TRANSFORMS)}
+
+
+def _moved_hits(voxels: np.ndarray, random: np.ndarray, grid: Grid, transforms: np.ndarray,
+                solid: np.ndarray) -> np.ndarray:
+    """NumPy reference of :func:`wscli.analysis.symmetry_kernels.moved_hits`."""
+    points = grid.origin + (np.repeat(voxels, POINTS_PER_VOXEL, axis=0) + random) * grid.h
+    return np.array([np.count_nonzero(grid.contains(solid, points @ T.T)) for T in transforms])
 
 
 def not_mapping(volume: float, iou: float) -> float:
