@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from helpers import machine, random_actuators, reference
+from helpers import CONFIGS, machine, random_actuators, reference
 
 from wscli.kinematics import ik
 from wscli.kinematics import ik_general as general
@@ -97,3 +97,48 @@ def test_designs_without_shared_joints_are_solved():
     for k in np.flatnonzero(fk.assembled)[:10]:
         sols = solve_ik(sim, fk.o2[k], fk.R[k])
         assert min(np.abs(s.q - q[k]).max() for s in sols) < 1e-9
+
+
+@pytest.mark.parametrize("name,twist", [("paper", 0.0), ("decoupled", 0.0), ("decoupled", 0.3)])
+def test_the_compiled_best_heights_are_numpys(name, twist):
+    """The level chair's best height along each continuum, compiled (batch.best_heights)
+    against the NumPy search (general._best_heights): the same heights, margins to rounding,
+    on both families of outer poses, for the paper's shared joints, a raised inner base and
+    a raised and twisted one; level poses about home, searched over the whole reach and
+    over a short span about Z = 0, where on some continua no height reaches."""
+    from wscli.config import load_design
+    from wscli.geometry import Machine
+    from wscli.kinematics import batch
+
+    m = dataclasses.replace(Machine.from_design(load_design(CONFIGS / f"{name}.yaml")),
+                            inner_twist=twist)
+    sim = Simulator(m)
+    rng = np.random.default_rng(3)
+    # With E2 = e1 the level chair stands on the z axis only (DESIGN.md s.4); raised, it
+    # also moves sideways.
+    side = 0.0 if m.shared_joints else 0.15
+    o2 = sim.home.o2[0] + rng.uniform([-side, -side, -0.5], [side, side, 0.5], (20, 3))
+    R = np.broadcast_to(sim.home.R[0], (20, 3, 3))
+    C, nz = general.coefficients(m, o2, R)
+    assert np.all(np.max(np.abs(nz), axis=1) < general.LEVEL)  # every pose level
+    reach = float(np.max(m.d1 + m.d2)) + m.e1 + abs(m.inner_offset)
+    seen = {general.TURNS: 0, general.HALF_TURNS: 0}
+    found = unreached = 0
+    for grid in ik._home_grid(sim) + ik._full_grid(sim):
+        rows, a, b = general.level_roots(C, grid, m.e1)
+        a, b = general.wrap(a, b)
+        F = general.basis(a, b, m.e1, family=grid.family)
+        # The whole reach, and a search about Z = 0 only, where the legs reach few heights.
+        for span in (reach, 0.05):
+            want_z, want_v = general._best_heights(m, a, b, o2[rows], R[rows], grid.family,
+                                                   span)
+            got_z, got_v = batch.best_heights(F, o2[rows], R[rows], m, general.HEIGHT_PASSES,
+                                              span)
+            assert np.array_equal(np.isnan(got_z), np.isnan(want_z))
+            ok = ~np.isnan(want_z)
+            assert np.abs(got_z - want_z)[ok].max(initial=0.0) <= 1e-12
+            assert np.abs(got_v - want_v)[ok].max(initial=0.0) <= 1e-12
+            assert np.all(got_v[~ok] == -np.inf) and np.all(want_v[~ok] == -np.inf)
+            found, unreached = found + int(ok.sum()), unreached + int((~ok).sum())
+        seen[grid.family] += len(rows)
+    assert min(seen.values()) > 20 and found > 50 and unreached > 0, (seen, found, unreached)

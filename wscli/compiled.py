@@ -63,6 +63,9 @@ KERNELS = (
            "i8[::1], i8, i8)", 1.1),
     Kernel("wscli.kinematics.batch", "_outer_roots", f"({_F3}, {_F3}, {_F}, {_F}, f8, i8, f8, "
            f"i8, f8, {_F3}, i8[::1])", 5.1, lambda machine, design: not machine.shared_joints),
+    Kernel("wscli.kinematics.batch", "_best_heights", f"({_F2}, {_F2}, {_F3}, f8, {_F}, {_F}, f8, "
+           f"f8, f8, {_F2}, {_F}, {_F}, {_F}, {_F2}, {_F2}, i8[::1], f8, {_F}, {_F}, i8, i8)",
+           0.97),
     Kernel("wscli.sweep.marking", "_mark_points", f"({_F2}, {_F}, f8, b1[:, :, ::1], i8, i8)",
            0.26),
     Kernel("wscli.sweep.marking", "_mark_points_outermost", f"({_F2}, {_F}, f8, b1[:, :, ::1], "

@@ -665,6 +665,93 @@ if numba is not None:
             count[n] = found
 
 
+if numba is not None:
+
+    @njit
+    def _best_heights(F, o2, R, E1, d1, d2, e1, E2, e2, Q, t, lower, upper, radial,
+                      fractions, counts, reach, best, value, start, stop):
+        """ik_general.best_heights for the roots start .. stop: F (K, 12) the outer family's
+        basis at each root, o2 (K, 3), R (K, 3, 3) its pose; fractions (passes, S) the
+        linspace(0, 1, counts[p]) of each pass. Into best, value (K,)."""
+        span = upper - lower
+        q = np.empty(6)
+        R1, R20, o20 = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
+        for k in range(start, stop):
+            for i in range(3):
+                for j in range(3):
+                    R1[i, j] = F[k, 3 + 3 * i + j]
+            for i in range(3):
+                for j in range(3):
+                    R20[i, j] = R1[i, 0] * Q[0, j] + R1[i, 1] * Q[1, j] + R1[i, 2] * Q[2, j]
+                o20[i] = R1[i, 0] * t[0] + R1[i, 1] * t[1] + R1[i, 2] * t[2]
+            o20[0] += F[k, 1]
+            o20[1] += F[k, 2]
+            lo, hi = -reach, reach
+            z_best, v_best = np.nan, -np.inf
+            for p in range(counts.shape[0]):
+                n = counts[p]
+                k_best, v_best = -1, -np.inf
+                for s in range(n):
+                    Z = lo + (hi - lo) * fractions[p, s]
+                    ok = True
+                    for j in range(3):
+                        ux, uy = radial[j, 0], radial[j, 1]
+                        bx = F[k, 1] + e1 * (R1[0, 0] * ux + R1[0, 1] * uy)
+                        by = F[k, 2] + e1 * (R1[1, 0] * ux + R1[1, 1] * uy)
+                        bz = Z + e1 * (R1[2, 0] * ux + R1[2, 1] * uy)
+                        rho = bx * ux + by * uy
+                        L = np.hypot(E1 - rho, bz)
+                        c = (d1[j] * d1[j] + L * L - d2[j] * d2[j]) / (2.0 * d1[j] * L)
+                        if not abs(c) <= 1.0:
+                            ok = False
+                            break
+                        q[j] = np.arctan2(bz, E1 - rho) + np.arccos(c)
+                        ax = o20[0] + E2 * (R20[0, 0] * ux + R20[0, 1] * uy)
+                        ay = o20[1] + E2 * (R20[1, 0] * ux + R20[1, 1] * uy)
+                        az = o20[2] + Z + E2 * (R20[2, 0] * ux + R20[2, 1] * uy)
+                        wx = o2[k, 0] + e2 * (R[k, 0, 0] * ux + R[k, 0, 1] * uy) - ax
+                        wy = o2[k, 1] + e2 * (R[k, 1, 0] * ux + R[k, 1, 1] * uy) - ay
+                        wz = o2[k, 2] + e2 * (R[k, 2, 0] * ux + R[k, 2, 1] * uy) - az
+                        q[3 + j] = np.sqrt(wx * wx + wy * wy + wz * wz)
+                    if not ok:
+                        continue
+                    v = np.inf
+                    for i in range(6):
+                        v = min(v, min(q[i] - lower[i], upper[i] - q[i]) / span[i])
+                    if v > v_best:
+                        k_best, v_best = s, v
+                step = (hi - lo) / (n - 1)
+                if k_best < 0:  # no height reaches: the interval stays, the best is unset
+                    z_best = np.nan
+                    continue
+                z_best = lo + (hi - lo) * fractions[p, k_best]
+                lo, hi = z_best - step, z_best + step
+            best[k], value[k] = z_best, v_best
+
+
+def best_heights(F, o2, R, m, passes, reach: float):
+    """Compiled ik_general.best_heights from the basis F (K, 12) at the roots: (Z (K,),
+    margin (K,)), split over the cores."""
+    K = len(F)
+    best, value = np.empty(K), np.empty(K)
+    width = max(passes)
+    fractions = np.zeros((len(passes), width))
+    for p, n in enumerate(passes):
+        fractions[p, :n] = np.linspace(0.0, 1.0, n)
+    args = (np.ascontiguousarray(F, dtype=np.float64), np.ascontiguousarray(o2, dtype=np.float64),
+            np.ascontiguousarray(R, dtype=np.float64), float(m.E1),
+            np.ascontiguousarray(m.d1, dtype=np.float64),
+            np.ascontiguousarray(m.d2, dtype=np.float64), float(m.e1), float(m.E2),
+            float(m.e2), np.ascontiguousarray(m.inner_base_rotation, dtype=np.float64),
+            np.ascontiguousarray(m.inner_base_offset, dtype=np.float64),
+            np.ascontiguousarray(m.lower, dtype=np.float64),
+            np.ascontiguousarray(m.upper, dtype=np.float64),
+            np.ascontiguousarray(RADIAL, dtype=np.float64), fractions,
+            np.asarray(passes, dtype=np.int64), float(reach), best, value)
+    in_parts(lambda a, b, _: _best_heights(*args, a, b), K, least=64)
+    return best, value
+
+
 def outer_roots(PC, grid, e1: float, tol: float, steps: int, max_step: float,
                 max_roots: int = 64):
     """Compiled ik_general.roots: (pose index (K,), a (K,), b (K,))."""

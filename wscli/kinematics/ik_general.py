@@ -395,9 +395,23 @@ def best_heights(m: Machine, a: np.ndarray, b: np.ndarray, o2: np.ndarray, R: np
     that every leg reaches. a, b (K,); o2 (K, 3); R (K, 3, 3). returns (Z (K,), NaN where no
     height reaches, and its margin (K,))."""
     reach = float(np.max(m.d1 + m.d2)) + m.e1 + abs(m.inner_offset)
+    if len(a) and batch.available() and os.environ.get("WSCLI_KERNEL", "auto") != "numpy":
+        # The basis does not depend on Z: once per root (as outer_pose makes it per sample).
+        return batch.best_heights(basis(a, b, m.e1, family=family), o2, R, m, HEIGHT_PASSES,
+                                  reach)
+    return _best_heights(m, a, b, o2, R, family, reach)
+
+
+#: The samples of Z in each pass of best_heights: the whole reach, then three times around
+#: the best so far (a step either side of it).
+HEIGHT_PASSES = (HEIGHT_SAMPLES, HEIGHT_REFINE, HEIGHT_REFINE, HEIGHT_REFINE)
+
+
+def _best_heights(m: Machine, a, b, o2, R, family: int, reach: float):
+    """NumPy reference of the compiled :func:`wscli.kinematics.batch.best_heights`."""
     lo, hi = np.full(len(a), -reach), np.full(len(a), reach)
     best, value = np.full(len(a), np.nan), np.full(len(a), -np.inf)
-    for count in (HEIGHT_SAMPLES, HEIGHT_REFINE, HEIGHT_REFINE, HEIGHT_REFINE):
+    for count in HEIGHT_PASSES:
         Z = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, count)
         K, S = Z.shape
         o1, R1 = outer_pose(np.repeat(a, S), np.repeat(b, S), Z.ravel(), m.e1, family)
