@@ -312,3 +312,35 @@ def test_constant_orientation_against_brute_force(name, rpy_deg):
     h = entry["voxel_m"]
     assert np.all(np.asarray(entry["bbox_min"]) >= wide.min(axis=0) - 3 * h)
     assert np.all(np.asarray(entry["bbox_max"]) <= wide.max(axis=0) + 3 * h)
+
+
+def test_the_compiled_pairing_keeps_what_numpy_keeps(sims):
+    """The tilt field's seeds: random pairs of outer and inner sets, each cell keeping its
+    least tilt, compiled (marking.paired_least) against the NumPy chain
+    (capability._paired_least): the same least tilts and pairs to the last bit, on a grid
+    that some points miss, cell by cell after two batches into the same arrays."""
+    from wscli.sweep.marking import paired_least
+
+    sim = sims["paper"]
+    m = sim.machine
+    rng = np.random.default_rng(8)
+    outer = sim.outer_fk(rng.uniform(m.lower[:3], m.upper[:3], (4000, 3)), bulk=True)
+    inner = sim.on_platform(sim.inner_fk(rng.uniform(m.lower[3:], m.upper[3:], (4000, 3)),
+                                         bulk=True), bulk=True)
+    a, b = np.flatnonzero(outer.assembled), np.flatnonzero(inner.assembled)
+    h = sim.home.R[0][2]
+    lo, hi = sim.home.o2[0] - [0.6, 0.6, 0.3], sim.home.o2[0] + [0.6, 0.6, 0.3]
+    grid = Grid.around(lo, hi, 0.05, 0.0)
+    want = (np.full(grid.voxels, np.inf), np.full((grid.voxels, 2), np.nan))
+    got = (want[0].copy(), want[1].copy())
+    outside = 0
+    for pooled in (0, 4000):
+        i, j = a[rng.integers(len(a), size=60_000)], b[rng.integers(len(b), size=60_000)]
+        args = (outer.o, outer.R, inner.o, inner.R @ h, i, j, grid, pooled)
+        cap._paired_least(*args, *want)
+        paired_least(*args, *got)
+        o2 = outer.o[i] + np.einsum("nij,nj->ni", outer.R[i], inner.o[j])
+        outside += int((~grid.contains(np.ones(grid.shape, bool), o2)).sum())
+    assert np.array_equal(got[0], want[0])
+    assert np.array_equal(got[1], want[1], equal_nan=True)
+    assert outside > 1000 and np.isfinite(want[0]).sum() > 1000

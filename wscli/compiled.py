@@ -71,6 +71,8 @@ KERNELS = (
     Kernel("wscli.sweep.marking", "_mark_points_outermost", f"({_F2}, {_F}, f8, b1[:, :, ::1], "
            f"i4[:, :, ::1], {_F2}, {_F}, {_F2})", 0.36),
     Kernel("wscli.sweep.marking", "_cell_least", f"(i8[::1], {_F}, {_F2}, {_F}, {_F2})", 0.19),
+    Kernel("wscli.sweep.marking", "_paired_points", f"({_F2}, {_F3}, {_F2}, {_F2}, i8[::1], "
+           f"i8[::1], {_F}, f8, i8, i8, i8, i8[::1], {_F})", 0.74),
     Kernel("wscli.sweep.marking", "_mark_pairs", f"({_F2}, {_F3}, {_F2}, i8[::1], i8[::1], "
            f"i8[::1], i8[::1], i8[::1], {_F}, {_F}, {_F3}, {_F2}, {_F2}, i1[:, ::1], i8[::1], "
            f"{_F}, {_F3}, {_F}, {_F}, f8, {_F3}, {_F}, f8, f8, i4[:, :, ::1], {_F2}, {_F}, "

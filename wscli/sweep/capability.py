@@ -39,7 +39,7 @@ from wscli.grid import Grid, Volume, fill
 from wscli.kinematics import fibre, ik
 from wscli.kinematics.simulator import Simulator
 from wscli.mesh import MeshError, from_field
-from wscli.sweep.marking import cell_least, mark_points
+from wscli.sweep.marking import cell_least, mark_points, paired_least
 
 #: Random actuator sets per batch of the forward seeds.
 SEED_CHUNK = 500_000
@@ -91,7 +91,6 @@ def _cell_bests(sim: Simulator, grid: Grid, samples: int, seed: int
     best = np.full(grid.voxels, np.inf)
     best_pair = np.full((grid.voxels, 2), np.nan)  # rows of the pools below, as floats
     rng = np.random.default_rng(seed)
-    shape = np.array(grid.shape)
     thetas, rs = [], []
     pooled = 0
     for start in range(0, samples, SEED_CHUNK):
@@ -104,22 +103,27 @@ def _cell_bests(sim: Simulator, grid: Grid, samples: int, seed: int
         a, b = np.flatnonzero(outer.assembled), np.flatnonzero(inner.assembled)
         if len(a) and len(b):
             i, j = a[rng.integers(len(a), size=n)], b[rng.integers(len(b), size=n)]
-            # np.take, not fancy indexing: 3 to 5 times faster on rows of a few numbers.
-            R1 = np.take(outer.R, i, axis=0)
-            o2 = np.take(outer.o, i, axis=0) + np.einsum("nij,nj->ni", R1,
-                                                         np.take(inner.o, j, axis=0))
-            z = np.einsum("nk,nk->n", R1[:, 2, :], np.take(inner.R @ h, j, axis=0))
-            idx = grid.index(o2)
-            inside = np.flatnonzero(np.all((idx >= 0) & (idx < shape), axis=1))
-            flat = np.ravel_multi_index(tuple(np.take(idx, inside, axis=0).T), grid.shape)
-            pair = np.column_stack([i[inside], j[inside]]).astype(float) + pooled
-            cell_least(flat, np.arccos(np.clip(z[inside], -1.0, 1.0)), pair, best, best_pair)
+            paired_least(outer.o, outer.R, inner.o, inner.R @ h, i, j, grid, pooled, best,
+                         best_pair)
         pooled += k
     best_q = np.full((grid.voxels, 6), np.nan)
     won = np.flatnonzero(np.isfinite(best))
     i, j = best_pair[won].astype(np.int64).T
     best_q[won] = np.hstack([np.concatenate(thetas)[i], np.concatenate(rs)[j]])
     return best, best_q
+
+
+def _paired_least(o, R, p, z, i, j, grid: Grid, pooled: int, best, best_pair) -> None:
+    """NumPy reference of :func:`wscli.sweep.marking.paired_least`."""
+    # np.take, not fancy indexing: 3 to 5 times faster on rows of a few numbers.
+    R1 = np.take(R, i, axis=0)
+    o2 = np.take(o, i, axis=0) + np.einsum("nij,nj->ni", R1, np.take(p, j, axis=0))
+    c = np.einsum("nk,nk->n", R1[:, 2, :], np.take(z, j, axis=0))
+    idx = grid.index(o2)
+    inside = np.flatnonzero(np.all((idx >= 0) & (idx < np.array(grid.shape)), axis=1))
+    flat = np.ravel_multi_index(tuple(np.take(idx, inside, axis=0).T), grid.shape)
+    pair = np.column_stack([i[inside], j[inside]]).astype(float) + pooled
+    cell_least(flat, np.arccos(np.clip(c[inside], -1.0, 1.0)), pair, best, best_pair)
 
 
 #: A solved node whose tau exceeds the mean of its two neighbours along some axis by more

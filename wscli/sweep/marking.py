@@ -94,6 +94,42 @@ def _cell_least(flat, score, q, best, best_q):
                 best_q[f, j] = q[n, j]
 
 
+@_njit
+def _paired_points(o, R, p, z, i, j, origin, h, nx, ny, nz, flat, c):
+    for n in range(i.shape[0]):
+        a, b = i[n], j[n]
+        f = 0
+        for r, size in ((0, nx), (1, ny), (2, nz)):
+            # summed as np.einsum sums three terms (the first and the last, then the middle)
+            x = o[a, r] + ((R[a, r, 0] * p[b, 0] + R[a, r, 2] * p[b, 2]) + R[a, r, 1] * p[b, 1])
+            k = np.floor((x - origin[r]) / h)
+            if not 0 <= k < size:
+                f = -1
+                break
+            f = f * size + int(k)
+        flat[n] = f
+        c[n] = (R[a, 2, 0] * z[b, 0] + R[a, 2, 2] * z[b, 2]) + R[a, 2, 1] * z[b, 1]
+
+
+def paired_least(o: np.ndarray, R: np.ndarray, p: np.ndarray, z: np.ndarray, i: np.ndarray,
+                 j: np.ndarray, grid: Grid, pooled: int, best: np.ndarray,
+                 best_pair: np.ndarray) -> None:
+    """:func:`cell_least` of the pairs (i[n], j[n]) of two pools: point o[i] + R[i] p[j],
+    score arccos(R[i][2] . z[j]) (clipped to [-1, 1]), row (i + pooled, j + pooled); points
+    outside ``grid`` are left out. The points and dot products in one loop, for what NumPy
+    does with (n, 3, 3) copies of the pools' rows; the same numbers (the sums in np.einsum's
+    order, the arccos NumPy's)."""
+    flat, c = np.empty(len(i), dtype=np.int64), np.empty(len(i))
+    _paired_points(np.ascontiguousarray(o, np.float64), np.ascontiguousarray(R, np.float64),
+                   np.ascontiguousarray(p, np.float64), np.ascontiguousarray(z, np.float64),
+                   np.ascontiguousarray(i, np.int64), np.ascontiguousarray(j, np.int64),
+                   np.ascontiguousarray(grid.origin, np.float64), float(grid.h),
+                   *map(int, grid.shape), flat, c)
+    inside = np.flatnonzero(flat >= 0)
+    pair = np.column_stack([i[inside], j[inside]]).astype(float) + pooled
+    cell_least(flat[inside], np.arccos(np.clip(c[inside], -1.0, 1.0)), pair, best, best_pair)
+
+
 def cell_least(flat: np.ndarray, score: np.ndarray, q: np.ndarray, best: np.ndarray,
                best_q: np.ndarray) -> None:
     """Per cell (flat index): keep in ``best``/``best_q`` (updated in place) the least score
