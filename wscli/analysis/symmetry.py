@@ -26,7 +26,6 @@ import trimesh
 from wscli import forked
 from wscli.errors import WscliError
 from wscli.grid import Grid, coarsen_majority
-from wscli.kinematics import batch
 
 
 class BooleanError(WscliError):
@@ -193,6 +192,9 @@ def voxel_iou(solid: np.ndarray, grid: Grid, seed: int = 0) -> dict[str, float]:
     voxels = np.argwhere(solid)
     random = rng.random((len(voxels) * POINTS_PER_VOXEL, 3))
     matrices = np.array(list(TRANSFORMS.values()))
+    # numba only once a voxel IoU is measured: reading a result folder needs none of it.
+    from wscli.kinematics import batch
+
     if batch.available() and os.environ.get("WSCLI_KERNEL", "auto") != "numpy":
         from wscli.analysis.symmetry_kernels import moved_hits
 
