@@ -142,3 +142,29 @@ def test_the_compiled_best_heights_are_numpys(name, twist):
             found, unreached = found + int(ok.sum()), unreached + int((~ok).sum())
         seen[grid.family] += len(rows)
     assert min(seen.values()) > 20 and found > 50 and unreached > 0, (seen, found, unreached)
+
+
+@pytest.mark.parametrize("name", ["paper", "long-links"])
+def test_the_compiled_newton_polish_is_numpys(sims, name, monkeypatch):
+    """The line kernel's Newton polish of bracketed roots, compiled (batch.polish) against
+    NumPy (ik._batch_polish with WSCLI_KERNEL=numpy): the same line parameters to the last
+    bit on every candidate of assembled random poses, and the polished candidates are
+    solutions (the three joints a triangle of side sqrt(3) e1, Eq. 10)."""
+    from wscli.kinematics import batch
+
+    sim = sims[name]
+    q = random_actuators(sim.machine, 1500, seed=4)
+    fk = sim.fk(q, bulk=True)
+    p0, d, ok = ik._batch_lines(fk.o2[fk.assembled], fk.R[fk.assembled], sim.machine.e2)
+    p0, d = p0[ok], d[ok]
+    side = ik.SQRT3 * sim.machine.e1
+    rows, t = ik._batch_candidates(p0, d, side, ik.BATCH_SAMPLES)
+    p0, d = p0[rows], d[rows]
+    assert len(t) >= ik.COMPILED_MIN_POSES
+    got = batch.polish(t, p0, d, side, 3)
+    monkeypatch.setenv("WSCLI_KERNEL", "numpy")
+    want = ik._batch_polish(t, p0, d, side)
+    assert np.array_equal(got, want, equal_nan=True)
+    P = p0 + got[:, :, None] * d
+    sides = np.linalg.norm(P - np.roll(P, -1, axis=1), axis=2)
+    assert np.median(np.abs(sides - side)) < 1e-12

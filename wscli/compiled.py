@@ -61,6 +61,8 @@ KERNELS = (
            "i8, i8)", 0.21, lambda machine, design: not machine.inner_base_is_identity),
     Kernel("wscli.kinematics.batch", "_ik_roots", f"({_F2}, {_F}, {_F}, f8, {_F}, i8, {_F3}, "
            "i8[::1], i8, i8)", 1.1),
+    Kernel("wscli.kinematics.batch", "_polish", f"({_F2}, {_F3}, {_F3}, f8, i8, {_F2}, i8, i8)",
+           0.79, lambda machine, design: machine.shared_joints),
     Kernel("wscli.kinematics.batch", "_outer_roots", f"({_F3}, {_F3}, {_F}, {_F}, f8, i8, f8, "
            f"i8, f8, {_F3}, i8[::1])", 5.1, lambda machine, design: not machine.shared_joints),
     Kernel("wscli.kinematics.batch", "_best_heights", f"({_F2}, {_F2}, {_F3}, f8, {_F}, {_F}, f8, "

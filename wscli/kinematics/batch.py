@@ -752,6 +752,49 @@ def best_heights(F, o2, R, m, passes, reach: float):
     return best, value
 
 
+if numba is not None:
+
+    @njit
+    def _polish(t, p0, d, side, steps, out, start, stop):
+        """ik._batch_polish for candidates start .. stop, into out (K, 3): Newton on the
+        three distance equations, each sum and product as NumPy makes it there."""
+        P = np.empty((3, 3))
+        F, a, b = np.empty(3), np.empty(3), np.empty(3)
+        s2 = side * side
+        for k in range(start, stop):
+            t0, t1, t2 = t[k, 0], t[k, 1], t[k, 2]
+            for _ in range(steps):
+                for j in range(3):
+                    tj = (t0, t1, t2)[j]
+                    for x in range(3):
+                        P[j, x] = p0[k, j, x] + tj * d[k, j, x]
+                for m in range(3):
+                    i, j = m, (m + 1) % 3
+                    e0, e1, e2 = P[i, 0] - P[j, 0], P[i, 1] - P[j, 1], P[i, 2] - P[j, 2]
+                    F[m] = ((e0 * e0 + e1 * e1) + e2 * e2) - s2
+                    a[m] = 2.0 * ((e0 * d[k, i, 0] + e1 * d[k, i, 1]) + e2 * d[k, i, 2])
+                    b[m] = -2.0 * ((e0 * d[k, j, 0] + e1 * d[k, j, 1]) + e2 * d[k, j, 2])
+                det = a[0] * a[1] * a[2] + b[0] * b[1] * b[2]
+                if abs(det) > 1e-300:
+                    inv = 1.0 / det
+                    s0 = (a[1] * a[2] * F[0] - b[0] * a[2] * F[1] + b[0] * b[1] * F[2]) * inv
+                    s1 = (b[1] * b[2] * F[0] + a[0] * a[2] * F[1] - a[0] * b[1] * F[2]) * inv
+                    s2_ = (b[0] * b[2] * F[1] - a[1] * b[2] * F[0] + a[0] * a[1] * F[2]) * inv
+                    t0, t1, t2 = t0 - s0, t1 - s1, t2 - s2_
+                else:
+                    t0, t1, t2 = t0 - 0.0, t1 - 0.0, t2 - 0.0
+            out[k, 0], out[k, 1], out[k, 2] = t0, t1, t2
+
+
+def polish(t, p0, d, side: float, steps: int):
+    """Compiled ik._batch_polish: (K, 3) line parameters after ``steps`` Newton steps."""
+    out = np.empty((len(t), 3))
+    args = (np.ascontiguousarray(t, dtype=np.float64), np.ascontiguousarray(p0, dtype=np.float64),
+            np.ascontiguousarray(d, dtype=np.float64), float(side), int(steps), out)
+    in_parts(lambda a, b, _: _polish(*args, a, b), len(t), least=2000)
+    return out
+
+
 def outer_roots(PC, grid, e1: float, tol: float, steps: int, max_step: float,
                 max_roots: int = 64):
     """Compiled ik_general.roots: (pose index (K,), a (K,), b (K,))."""

@@ -418,7 +418,10 @@ def _batch_candidates(p0, d, side: float, samples: int):
 def _batch_polish(t, p0, d, side: float, steps: int = 3):
     """Newton on the three distance equations in (t_1, t_2, t_3), lines p0, d (K, 3, 3) per
     candidate; the bisected roots are already close, so a few steps reach the constraint
-    tolerance. (K, 3) -> (K, 3)."""
+    tolerance. (K, 3) -> (K, 3). Compiled (batch.polish, the same numbers) unless NumPy is
+    asked for."""
+    if use_compiled() and len(t) >= COMPILED_MIN_POSES:
+        return batch.polish(t, p0, d, side, steps)
     pairs = ((0, 1), (1, 2), (2, 0))
     for _ in range(steps):
         P = p0 + t[:, :, None] * d
