@@ -760,7 +760,7 @@ if numba is not None:
         three distance equations, each sum and product as NumPy makes it there."""
         P = np.empty((3, 3))
         F, a, b = np.empty(3), np.empty(3), np.empty(3)
-        s2 = side * side
+        side2 = side * side
         for k in range(start, stop):
             t0, t1, t2 = t[k, 0], t[k, 1], t[k, 2]
             for _ in range(steps):
@@ -771,18 +771,16 @@ if numba is not None:
                 for m in range(3):
                     i, j = m, (m + 1) % 3
                     e0, e1, e2 = P[i, 0] - P[j, 0], P[i, 1] - P[j, 1], P[i, 2] - P[j, 2]
-                    F[m] = ((e0 * e0 + e1 * e1) + e2 * e2) - s2
+                    F[m] = ((e0 * e0 + e1 * e1) + e2 * e2) - side2
                     a[m] = 2.0 * ((e0 * d[k, i, 0] + e1 * d[k, i, 1]) + e2 * d[k, i, 2])
                     b[m] = -2.0 * ((e0 * d[k, j, 0] + e1 * d[k, j, 1]) + e2 * d[k, j, 2])
                 det = a[0] * a[1] * a[2] + b[0] * b[1] * b[2]
-                if abs(det) > 1e-300:
+                if abs(det) > 1e-300:  # else a double root: the candidate stays as it is
                     inv = 1.0 / det
                     s0 = (a[1] * a[2] * F[0] - b[0] * a[2] * F[1] + b[0] * b[1] * F[2]) * inv
                     s1 = (b[1] * b[2] * F[0] + a[0] * a[2] * F[1] - a[0] * b[1] * F[2]) * inv
-                    s2_ = (b[0] * b[2] * F[1] - a[1] * b[2] * F[0] + a[0] * a[1] * F[2]) * inv
-                    t0, t1, t2 = t0 - s0, t1 - s1, t2 - s2_
-                else:
-                    t0, t1, t2 = t0 - 0.0, t1 - 0.0, t2 - 0.0
+                    s2 = (b[0] * b[2] * F[1] - a[1] * b[2] * F[0] + a[0] * a[1] * F[2]) * inv
+                    t0, t1, t2 = t0 - s0, t1 - s1, t2 - s2
             out[k, 0], out[k, 1], out[k, 2] = t0, t1, t2
 
 
