@@ -15,7 +15,6 @@ first call, as before.
 from __future__ import annotations
 
 import importlib
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -120,7 +119,7 @@ def cold(machine, design) -> list[Kernel]:
     from wscli.kinematics import batch
 
     # WSCLI_KERNEL=numpy: the kinematics take NumPy; what still compiles does so on first use.
-    if not batch.available() or os.environ.get("WSCLI_KERNEL", "auto") == "numpy":
+    if not batch.compiled():
         return []
     return [k for k in KERNELS if k.needed(machine, design)
             and not _cached(k.dispatcher(), k.signature())]

@@ -13,8 +13,6 @@ the same value), so its square root is scipy's to the last bit; a test compares 
 
 from __future__ import annotations
 
-import os
-
 import numba
 import numpy as np
 from scipy import ndimage
@@ -77,8 +75,7 @@ def edt(mask: np.ndarray) -> np.ndarray:
     The NumPy fallback (numba missing, or WSCLI_KERNEL=numpy) and a mask without a zero voxel
     (no distance is defined; scipy's answer is kept) go to scipy."""
     mask = np.asarray(mask)
-    if mask.ndim != 3 or not batch.available() or mask.all() or \
-            os.environ.get("WSCLI_KERNEL", "auto") == "numpy":
+    if mask.ndim != 3 or not batch.compiled() or mask.all():
         return ndimage.distance_transform_edt(mask)
     f = np.where(mask, np.inf, 0.0)  # (x, y, z)
     _pass(f)  # along z

@@ -31,7 +31,6 @@ a sharp rim) and benchmarks/sweep.py against finer runs of the bundled designs.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -169,7 +168,7 @@ def _kernel(name: str):
     where numba is missing or WSCLI_KERNEL=numpy asks for NumPy (as for the kinematics)."""
     from wscli.kinematics import batch
 
-    if batch.available() and os.environ.get("WSCLI_KERNEL", "auto") != "numpy":
+    if batch.compiled():
         from wscli import surface_kernels
 
         return getattr(surface_kernels, name)

@@ -15,7 +15,6 @@ the unmoved grid (the samples move, the grid does not, so no resampling error en
 from __future__ import annotations
 
 import atexit
-import os
 import threading
 import weakref
 
@@ -195,7 +194,7 @@ def voxel_iou(solid: np.ndarray, grid: Grid, seed: int = 0) -> dict[str, float]:
     # numba only once a voxel IoU is measured: reading a result folder needs none of it.
     from wscli.kinematics import batch
 
-    if batch.available() and os.environ.get("WSCLI_KERNEL", "auto") != "numpy":
+    if batch.compiled():
         from wscli.analysis.symmetry_kernels import moved_hits
 
         hits = moved_hits(voxels, random, POINTS_PER_VOXEL, grid.origin, grid.h, matrices,

@@ -1,6 +1,7 @@
 """Kinematics of large batches, one sample per loop iteration in compiled (numba) code: the
-forward kinematics of one mechanism, the terminal pose by superposition, and the root search
-of the inverse kinematics over many poses.
+forward kinematics of one mechanism, the terminal pose by superposition, the root search
+of the inverse kinematics over many poses (and its Newton polish), and the level chair's best
+heights along each continuum.
 
 Forward kinematics, per sample, does what the NumPy path does in bulk, with the same rules and
 tolerances:
@@ -51,6 +52,12 @@ _AX, _AY = np.ascontiguousarray(AXES[:, 0]), np.ascontiguousarray(AXES[:, 1])
 
 def available() -> bool:
     return numba is not None
+
+
+def compiled() -> bool:
+    """Whether the compiled kernels run: numba is installed and WSCLI_KERNEL=numpy does not
+    ask for the NumPy paths instead. The one switch every compiled loop of wscli asks."""
+    return numba is not None and os.environ.get("WSCLI_KERNEL", "auto") != "numpy"
 
 
 if numba is not None:

@@ -14,7 +14,6 @@ remaining distance equation is a function of t_1 whose sign changes bracket the 
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -302,7 +301,7 @@ COMPILED_MIN_POSES = 64
 
 def use_compiled() -> bool:
     """The compiled root search unless WSCLI_KERNEL=numpy asks for NumPy (as for FK)."""
-    return batch.available() and os.environ.get("WSCLI_KERNEL", "auto") != "numpy"
+    return batch.compiled()
 
 #: :class:`HomeIK` status codes, from worst to best.
 NO_SOLUTION, BEYOND_LIMITS, OTHER_MODE, REACHABLE = 0, 1, 2, 3

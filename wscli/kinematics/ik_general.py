@@ -35,7 +35,6 @@ the first.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -242,7 +241,7 @@ COMPILED_MIN_POSES = 64
 
 def use_compiled() -> bool:
     """The compiled root search unless WSCLI_KERNEL=numpy asks for NumPy (as for FK)."""
-    return batch.available() and os.environ.get("WSCLI_KERNEL", "auto") != "numpy"
+    return batch.compiled()
 
 
 def _compiled_roots(PC: np.ndarray, grid: Grid, e1: float):
@@ -395,7 +394,7 @@ def best_heights(m: Machine, a: np.ndarray, b: np.ndarray, o2: np.ndarray, R: np
     that every leg reaches. a, b (K,); o2 (K, 3); R (K, 3, 3). returns (Z (K,), NaN where no
     height reaches, and its margin (K,))."""
     reach = float(np.max(m.d1 + m.d2)) + m.e1 + abs(m.inner_offset)
-    if len(a) and batch.available() and os.environ.get("WSCLI_KERNEL", "auto") != "numpy":
+    if len(a) and batch.compiled():
         # The basis does not depend on Z: once per root (as outer_pose makes it per sample).
         return batch.best_heights(basis(a, b, m.e1, family=family), o2, R, m, HEIGHT_PASSES,
                                   reach)

@@ -3,7 +3,6 @@ of the S-PM by superposition (Eq. 4a, 5b), and all assembly modes of one configu
 
 from __future__ import annotations
 
-import os
 import threading
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass
@@ -99,8 +98,7 @@ class _Mechanism:
 def _use_compiled(n: int, bulk: bool = False) -> bool:
     """The compiled path for large batches (or any batch when ``bulk``: the caller is a long
     computation that has paid for the JIT anyway), unless WSCLI_KERNEL=numpy asks for NumPy."""
-    return ((bulk or n >= batch.MIN_BATCH) and batch.available()
-            and os.environ.get("WSCLI_KERNEL", "auto") != "numpy")
+    return (bulk or n >= batch.MIN_BATCH) and batch.compiled()
 
 
 def _flag(o, R, residual, ok):
