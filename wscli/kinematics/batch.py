@@ -683,6 +683,11 @@ if numba is not None:
         span = upper - lower
         q = np.empty(6)
         R1, R20, o20 = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
+        # Per leg, what does not depend on Z: the radius of B_1j, its height above the
+        # platform's, and B_2j - A_2j but for A_2j's height (the same products and sums as
+        # at each height, so the same numbers).
+        legs = np.empty((6, 3))
+        rho, bz0, az0, wx, wy, b2z = legs[0], legs[1], legs[2], legs[3], legs[4], legs[5]
         for k in range(start, stop):
             for i in range(3):
                 for j in range(3):
@@ -693,6 +698,18 @@ if numba is not None:
                 o20[i] = R1[i, 0] * t[0] + R1[i, 1] * t[1] + R1[i, 2] * t[2]
             o20[0] += F[k, 1]
             o20[1] += F[k, 2]
+            for j in range(3):
+                ux, uy = radial[j, 0], radial[j, 1]
+                bx = F[k, 1] + e1 * (R1[0, 0] * ux + R1[0, 1] * uy)
+                by = F[k, 2] + e1 * (R1[1, 0] * ux + R1[1, 1] * uy)
+                rho[j] = bx * ux + by * uy
+                bz0[j] = e1 * (R1[2, 0] * ux + R1[2, 1] * uy)
+                ax = o20[0] + E2 * (R20[0, 0] * ux + R20[0, 1] * uy)
+                ay = o20[1] + E2 * (R20[1, 0] * ux + R20[1, 1] * uy)
+                az0[j] = E2 * (R20[2, 0] * ux + R20[2, 1] * uy)
+                wx[j] = o2[k, 0] + e2 * (R[k, 0, 0] * ux + R[k, 0, 1] * uy) - ax
+                wy[j] = o2[k, 1] + e2 * (R[k, 1, 0] * ux + R[k, 1, 1] * uy) - ay
+                b2z[j] = o2[k, 2] + e2 * (R[k, 2, 0] * ux + R[k, 2, 1] * uy)
             lo, hi = -reach, reach
             z_best, v_best = np.nan, -np.inf
             for p in range(counts.shape[0]):
@@ -702,24 +719,15 @@ if numba is not None:
                     Z = lo + (hi - lo) * fractions[p, s]
                     ok = True
                     for j in range(3):
-                        ux, uy = radial[j, 0], radial[j, 1]
-                        bx = F[k, 1] + e1 * (R1[0, 0] * ux + R1[0, 1] * uy)
-                        by = F[k, 2] + e1 * (R1[1, 0] * ux + R1[1, 1] * uy)
-                        bz = Z + e1 * (R1[2, 0] * ux + R1[2, 1] * uy)
-                        rho = bx * ux + by * uy
-                        L = np.hypot(E1 - rho, bz)
+                        bz = Z + bz0[j]
+                        L = np.hypot(E1 - rho[j], bz)
                         c = (d1[j] * d1[j] + L * L - d2[j] * d2[j]) / (2.0 * d1[j] * L)
                         if not abs(c) <= 1.0:
                             ok = False
                             break
-                        q[j] = np.arctan2(bz, E1 - rho) + np.arccos(c)
-                        ax = o20[0] + E2 * (R20[0, 0] * ux + R20[0, 1] * uy)
-                        ay = o20[1] + E2 * (R20[1, 0] * ux + R20[1, 1] * uy)
-                        az = o20[2] + Z + E2 * (R20[2, 0] * ux + R20[2, 1] * uy)
-                        wx = o2[k, 0] + e2 * (R[k, 0, 0] * ux + R[k, 0, 1] * uy) - ax
-                        wy = o2[k, 1] + e2 * (R[k, 1, 0] * ux + R[k, 1, 1] * uy) - ay
-                        wz = o2[k, 2] + e2 * (R[k, 2, 0] * ux + R[k, 2, 1] * uy) - az
-                        q[3 + j] = np.sqrt(wx * wx + wy * wy + wz * wz)
+                        q[j] = np.arctan2(bz, E1 - rho[j]) + np.arccos(c)
+                        wz = b2z[j] - (o20[2] + Z + az0[j])
+                        q[3 + j] = np.sqrt(wx[j] * wx[j] + wy[j] * wy[j] + wz * wz)
                     if not ok:
                         continue
                     v = np.inf
